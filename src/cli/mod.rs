@@ -1,0 +1,127 @@
+//! The command line: parsing, dispatch, and the one-line error every failure ends with.
+
+mod gc;
+mod inspect;
+mod run;
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::{Context, Result};
+use clap::{Parser, Subcommand, ValueEnum};
+
+use crate::config::{ConfigError, Pipeline};
+use crate::dag::Dag;
+use crate::stages;
+use crate::store::Store;
+
+#[derive(Debug, Parser)]
+#[command(
+    name = "wespr",
+    version,
+    about = "Wind-aware quadrotor planning and experiment replay",
+    long_about = "Wind-aware quadrotor planning and experiment replay.\n\n\
+        A pipeline file names a scene and parameters for each stage (scene → grid → …). Every stage \
+        writes a versioned Parquet or MCAP artifact into a content-addressed store, so rerunning an \
+        unchanged pipeline recomputes nothing and a changed parameter recomputes only what depends on it.",
+    after_help = "Start with: wespr run pipelines/env2.toml"
+)]
+pub struct Cli {
+    /// More log output (-v debug, -vv trace); WESPR_LOG=<filter> overrides.
+    #[arg(short, long, action = clap::ArgAction::Count, global = true)]
+    verbose: u8,
+    /// Errors only, no progress bars.
+    #[arg(short, long, global = true, conflicts_with = "verbose")]
+    quiet: bool,
+    /// Artifact store directory.
+    #[arg(long, global = true, env = "WESPR_STORE", default_value = ".wespr")]
+    store: PathBuf,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Run a pipeline, recomputing only stages whose inputs or parameters changed.
+    Run(run::RunArgs),
+    /// Show each stage as fresh or stale, and why.
+    Status {
+        /// Pipeline file (TOML).
+        pipeline: PathBuf,
+    },
+    /// Print the stage graph.
+    Dag {
+        /// Pipeline file (TOML).
+        pipeline: PathBuf,
+        #[arg(long, value_enum, default_value_t = DagFormat::Text)]
+        format: DagFormat,
+    },
+    /// Describe an artifact: schema, version, lineage, columns and a summary.
+    Inspect {
+        /// A .parquet/.mcap file, a store key (or unique prefix), or PIPELINE:STAGE for the
+        /// latest artifact of a stage (e.g. env2:grid).
+        artifact: String,
+    },
+    /// Remove artifacts that no pipeline's latest run references, and leftovers of crashed runs.
+    Gc {
+        /// List what would be removed, remove nothing.
+        #[arg(long)]
+        dry_run: bool,
+    },
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum DagFormat {
+    Text,
+    Dot,
+    Mermaid,
+}
+
+pub fn main() -> ExitCode {
+    let cli = Cli::parse();
+    crate::logging::init(cli.verbose, cli.quiet);
+    match dispatch(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            if let Some(snippet) = e.downcast_ref::<ConfigError>().and_then(|c| c.snippet.as_ref()) {
+                eprintln!("{snippet}");
+            }
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn dispatch(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Run(args) => run::run(&cli.store, &args),
+        Command::Status { pipeline } => run::status(&cli.store, &pipeline),
+        Command::Dag { pipeline, format } => {
+            let (pipeline, dag) = load(&pipeline)?;
+            let text = match format {
+                DagFormat::Text => dag.to_text(),
+                DagFormat::Dot => dag.to_dot(&pipeline.name),
+                DagFormat::Mermaid => dag.to_mermaid(),
+            };
+            print!("{text}");
+            Ok(())
+        }
+        Command::Inspect { artifact } => inspect::inspect(&cli.store, &artifact),
+        Command::Gc { dry_run } => gc::gc(&cli.store, dry_run),
+    }
+}
+
+/// Loads and validates a pipeline and builds its DAG.
+fn load(path: &std::path::Path) -> Result<(Pipeline, Dag)> {
+    let pipeline = Pipeline::load(path)?;
+    let dag = Dag::new(stages::for_pipeline(&pipeline)).with_context(|| format!("{}: bad stage graph", path.display()))?;
+    Ok((pipeline, dag))
+}
+
+fn open_store(path: &std::path::Path) -> Result<Store> {
+    Store::open(path)
+}
+
+fn short(key: &str) -> &str {
+    &key[..12.min(key.len())]
+}

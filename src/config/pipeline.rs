@@ -1,0 +1,74 @@
+//! The pipeline TOML: a name, the scene (a file or inline), and one parameter table per stage.
+
+use std::path::{Path, PathBuf};
+
+use serde::Deserialize;
+use toml::Spanned;
+
+use super::scene::SceneDoc;
+use super::source::{ConfigError, SourceFile};
+use crate::scene::Scene;
+use crate::stages::grid::GridParams;
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PipelineDoc {
+    name: Spanned<String>,
+    scene: Spanned<SceneSourceDoc>,
+    #[serde(default)]
+    grid: Option<Spanned<GridParams>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SceneSourceDoc {
+    /// Path relative to the pipeline file.
+    file: Option<Spanned<String>>,
+    inline: Option<SceneDoc>,
+}
+
+/// A loaded, validated pipeline: everything the stages need, nothing left to check.
+#[derive(Debug, Clone)]
+pub struct Pipeline {
+    pub name: String,
+    pub path: PathBuf,
+    pub scene: Scene,
+    /// Where the scene was written (a scene file, or this pipeline file when inline).
+    pub scene_source: PathBuf,
+    pub grid: GridParams,
+}
+
+impl Pipeline {
+    pub fn load(path: &Path) -> Result<Pipeline, ConfigError> {
+        let src = SourceFile::read(path)?;
+        let doc: PipelineDoc = src.parse()?;
+        let name = doc.name.get_ref().clone();
+        if name.is_empty() || !name.chars().all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_') {
+            return Err(src.error(Some(doc.name.span()), format!("pipeline name {name:?} must be non-empty letters, digits, '-' or '_'")));
+        }
+        let source = doc.scene.get_ref();
+        let (scene, scene_source) = match (&source.file, &source.inline) {
+            (Some(file), None) => {
+                let scene_path = path.parent().unwrap_or(Path::new(".")).join(file.get_ref());
+                let scene_src = SourceFile::read(&scene_path).map_err(|e| {
+                    src.error(Some(file.span()), format!("scene file {}: {}", scene_path.display(), e.message))
+                })?;
+                let scene = scene_src.parse::<SceneDoc>()?.validate(&scene_src)?;
+                (scene, scene_path)
+            }
+            (None, Some(inline)) => (inline.validate(&src)?, path.to_owned()),
+            _ => {
+                return Err(src.error(
+                    Some(doc.scene.span()),
+                    "[scene] needs exactly one of `file = \"path/to/scene.toml\"` or an `[scene.inline]` table",
+                ));
+            }
+        };
+        let (grid, grid_span) = match &doc.grid {
+            Some(g) => (g.get_ref().clone(), Some(g.span())),
+            None => (GridParams::default(), None),
+        };
+        grid.validate(&scene).map_err(|m| src.error(grid_span, format!("[grid] {m}")))?;
+        Ok(Pipeline { name, path: path.to_owned(), scene, scene_source, grid })
+    }
+}

@@ -1,0 +1,182 @@
+//! Executes the stale part of a plan: up to `jobs` stages at once, each as soon as its
+//! inputs exist, every output committed atomically, one run record at the end.
+
+use std::collections::BTreeMap;
+use std::sync::mpsc;
+use std::time::Instant;
+
+use anyhow::{Context, Result, anyhow};
+
+use super::freshness::{Plan, Reason, State};
+use super::{Dag, StageContext};
+use crate::artifact::{InputRef, Lineage};
+use crate::store::runs::{Outcome, RunRecord, StageRecord};
+use crate::store::{Manifest, Store};
+
+#[derive(Debug, Clone, Default)]
+pub struct RunOptions {
+    /// Rerun stages even when fresh (with `only`: just that stage).
+    pub force: bool,
+    /// Run this stage and the stale stages it needs; leave downstream alone.
+    pub only: Option<String>,
+    /// Stages run at once (and threads inside them).
+    pub jobs: usize,
+}
+
+/// What a run will do with each stage, decided before anything runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Action {
+    Run,
+    Cached,
+    Skip,
+}
+
+/// Decides each stage's action; errors for an unknown `--only` stage.
+pub fn actions(dag: &Dag, plan: &mut Plan, opts: &RunOptions) -> Result<Vec<Action>> {
+    let only = match &opts.only {
+        Some(name) => Some(dag.index_of(name).ok_or_else(|| {
+            let names: Vec<_> = dag.order().iter().map(|&k| dag.stage(k).name()).collect();
+            anyhow!("--only {name}: no such stage; this pipeline has {}", names.join(", "))
+        })?),
+        None => None,
+    };
+    let selected = only.map_or_else(|| vec![true; dag.len()], |k| dag.with_ancestors(k));
+    Ok(plan
+        .stages
+        .iter_mut()
+        .map(|p| {
+            let forced = opts.force && only.is_none_or(|k| k == p.index);
+            if forced && p.is_fresh() {
+                p.state = State::Stale(vec![Reason::Forced]);
+            }
+            match (selected[p.index], p.is_fresh()) {
+                (false, _) => Action::Skip,
+                (true, true) => Action::Cached,
+                (true, false) => Action::Run,
+            }
+        })
+        .collect())
+}
+
+/// Runs the plan. The run record is written whether or not a stage fails.
+pub fn run(pipeline: &crate::config::Pipeline, dag: &Dag, store: &Store, plan: &Plan, actions: &[Action], jobs: usize) -> Result<RunRecord> {
+    let started = std::time::SystemTime::now();
+    let clock = Instant::now();
+    let n = plan.stages.len();
+    // Indexed by position in the plan (run order), not by DAG index.
+    let pos_of: BTreeMap<usize, usize> = plan.stages.iter().enumerate().map(|(pos, p)| (p.index, pos)).collect();
+    let deps: Vec<Vec<usize>> = plan.stages.iter().map(|p| dag.deps(p.index).iter().map(|d| pos_of[d]).collect()).collect();
+    let mut manifests: Vec<Option<Manifest>> = plan
+        .stages
+        .iter()
+        .map(|p| match &p.state {
+            State::Fresh { manifest, .. } => Some(manifest.clone()),
+            State::Stale(_) => None,
+        })
+        .collect();
+    let mut outcomes: Vec<(Outcome, f64)> = actions
+        .iter()
+        .map(|a| match a {
+            Action::Cached => (Outcome::Cached, 0.0),
+            Action::Run | Action::Skip => (Outcome::Skipped, 0.0),
+        })
+        .collect();
+    let mut started_stage = vec![false; n];
+    let mut failure: Option<anyhow::Error> = None;
+
+    std::thread::scope(|scope| {
+        let (tx, rx) = mpsc::channel();
+        let mut running = 0;
+        loop {
+            while failure.is_none() && running < jobs.max(1) {
+                let ready = (0..n).find(|&k| {
+                    actions[k] == Action::Run && !started_stage[k] && deps[k].iter().all(|&d| manifests[d].is_some())
+                });
+                let Some(k) = ready else { break };
+                started_stage[k] = true;
+                running += 1;
+                let inputs: BTreeMap<String, InputRef> = deps[k]
+                    .iter()
+                    .map(|&d| {
+                        let m = manifests[d].as_ref().expect("ready means inputs exist");
+                        let stage = plan.stages[d].name.to_owned();
+                        (stage.clone(), InputRef { stage, key: m.key.clone(), content_hash: m.content_hash() })
+                    })
+                    .collect();
+                let tx = tx.clone();
+                let planned = &plan.stages[k];
+                tracing::info!("{}: running ({})", planned.name, planned.why());
+                scope.spawn(move || {
+                    let t = Instant::now();
+                    let result = execute(dag, store, k, plan, inputs);
+                    let _ = tx.send((k, result, t.elapsed().as_secs_f64()));
+                });
+            }
+            if running == 0 {
+                break;
+            }
+            let (k, result, seconds) = rx.recv().expect("a running stage always reports");
+            running -= 1;
+            match result {
+                Ok(manifest) => {
+                    tracing::debug!("{}: done in {seconds:.2} s", plan.stages[k].name);
+                    manifests[k] = Some(manifest);
+                    outcomes[k] = (Outcome::Ran, seconds);
+                }
+                Err(e) => {
+                    outcomes[k] = (Outcome::Failed, seconds);
+                    failure.get_or_insert(e);
+                }
+            }
+        }
+    });
+
+    let run_id = format!("{}-{}", humantime::format_rfc3339_millis(started).to_string().replace([':', '-', '.'], ""), std::process::id());
+    let record = RunRecord {
+        run_id: run_id.clone(),
+        pipeline: pipeline.name.clone(),
+        pipeline_file: pipeline.path.clone(),
+        started: humantime::format_rfc3339_seconds(started).to_string(),
+        seconds: clock.elapsed().as_secs_f64(),
+        ok: failure.is_none(),
+        error: failure.as_ref().map(|e| format!("{e:#}")),
+        stages: plan
+            .stages
+            .iter()
+            .zip(&outcomes)
+            .map(|(p, &(outcome, seconds))| StageRecord {
+                stage: p.name.into(),
+                key: p.key.clone(),
+                stage_version: p.version.into(),
+                params: p.params.clone(),
+                inputs: p.inputs.clone(),
+                outcome,
+                seconds,
+                run_id: run_id.clone(),
+            })
+            .collect(),
+    };
+    store.record_run(&record).context("cannot write the run record")?;
+    match failure {
+        Some(e) => Err(e),
+        None => Ok(record),
+    }
+}
+
+fn execute(dag: &Dag, store: &Store, pos: usize, plan: &Plan, inputs: BTreeMap<String, InputRef>) -> Result<Manifest> {
+    let planned = &plan.stages[pos];
+    let stage = dag.stage(planned.index);
+    let pending = store.begin(&planned.key, planned.name)?;
+    let lineage = Lineage {
+        producer: planned.name.into(),
+        stage_version: planned.version.into(),
+        params_hash: planned.params_hash.clone(),
+        params: planned.params.clone(),
+        inputs: inputs.values().cloned().collect(),
+        wespr_version: env!("CARGO_PKG_VERSION").into(),
+        created: humantime::format_rfc3339_seconds(std::time::SystemTime::now()).to_string(),
+    };
+    let ctx = StageContext { store, inputs, out_dir: pending.dir(), lineage };
+    stage.run(&ctx).with_context(|| format!("stage {} failed", planned.name))?;
+    store.commit(pending).with_context(|| format!("stage {}: cannot store its artifact", planned.name))
+}

@@ -1,0 +1,52 @@
+//! The stage interface: a small struct holding its parameters, reading typed inputs from the
+//! store and writing typed outputs into its pending entry.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use anyhow::{Context, Result};
+use indicatif::ProgressBar;
+use serde_json::Value;
+
+use crate::artifact::{Artifact, InputRef, Lineage};
+use crate::store::Store;
+
+pub trait Stage: Send + Sync {
+    /// Stable name: the pipeline's parameter table and the run records use it.
+    fn name(&self) -> &'static str;
+    /// Bump whenever the output for the same inputs and parameters changes.
+    fn version(&self) -> &'static str;
+    /// Upstream stages whose artifacts this one reads.
+    fn inputs(&self) -> &'static [&'static str];
+    /// Everything that determines the output besides the inputs; hashed into the key, and
+    /// diffed field by field to explain a rerun.
+    fn params(&self) -> Value;
+    fn run(&self, ctx: &StageContext) -> Result<()>;
+}
+
+/// What a running stage may touch: its inputs, its output directory, progress.
+pub struct StageContext<'a> {
+    pub(crate) store: &'a Store,
+    pub(crate) inputs: BTreeMap<String, InputRef>,
+    pub(crate) out_dir: &'a Path,
+    pub(crate) lineage: Lineage,
+}
+
+impl StageContext<'_> {
+    /// Reads the artifact of upstream stage `stage`.
+    pub fn input<A: Artifact>(&self, stage: &str) -> Result<A> {
+        let input = self.inputs.get(stage).with_context(|| format!("stage {} did not declare input {stage:?}", self.lineage.producer))?;
+        let (artifact, _) = A::read(&self.store.file(&input.key, A::FILE_NAME))?;
+        Ok(artifact)
+    }
+
+    /// Writes this stage's artifact; lineage is filled in here, not by the stage.
+    pub fn write<A: Artifact>(&self, artifact: &A) -> Result<()> {
+        artifact.write(&self.out_dir.join(A::FILE_NAME), &self.lineage)
+    }
+
+    /// A progress bar for `len` steps of `what`, drawn under the run's other bars.
+    pub fn progress(&self, len: u64, what: &str) -> ProgressBar {
+        crate::logging::progress_bar(len, &format!("{} {what}", self.lineage.producer))
+    }
+}

@@ -1,0 +1,175 @@
+//! The occupancy grid at the flight altitude, and its exact rasterisation: a cell is solid
+//! when its centre lies in the footprint of an obstacle taller than `h_min`.
+
+use nalgebra::{Point2, Vector2};
+use rayon::prelude::*;
+
+use crate::scene::Scene;
+
+/// Row-major occupancy: cell (i, j) covers `origin + [i, i+1) × [j, j+1) · resolution`,
+/// row j = 0 is the southern edge.
+#[derive(Debug, Clone, PartialEq)]
+pub struct OccupancyGrid {
+    pub nx: usize,
+    pub ny: usize,
+    pub resolution: f64,
+    pub origin: Point2<f64>,
+    pub h_min: f64,
+    pub solid: Vec<bool>,
+}
+
+impl OccupancyGrid {
+    pub fn cell_centre(&self, i: usize, j: usize) -> Point2<f64> {
+        self.origin + Vector2::new((i as f64 + 0.5) * self.resolution, (j as f64 + 0.5) * self.resolution)
+    }
+
+    pub fn is_solid(&self, i: usize, j: usize) -> bool {
+        self.solid[j * self.nx + i]
+    }
+
+    pub fn solid_count(&self) -> usize {
+        self.solid.iter().filter(|&&s| s).count()
+    }
+}
+
+/// Cells along `length` at `resolution`, when it divides the length (to 1e-6 of a cell).
+pub fn cells_along(length: f64, resolution: f64) -> Option<usize> {
+    let n = length / resolution;
+    let rounded = n.round();
+    ((n - rounded).abs() < 1e-6 && rounded >= 1.0).then_some(rounded as usize)
+}
+
+/// Rasterises the blocking obstacles of `scene` onto `nx × ny` cells of `resolution` from the
+/// arena origin. Rows are filled independently (one scanline each, threads over rows), so the
+/// result does not depend on the thread count. `on_row` is called once per finished row.
+pub fn rasterise(scene: &Scene, resolution: f64, (nx, ny): (usize, usize), on_row: &(dyn Fn() + Sync)) -> OccupancyGrid {
+    let mut grid = OccupancyGrid { nx, ny, resolution, origin: Point2::origin(), h_min: scene.h_min, solid: vec![false; nx * ny] };
+    let obstacles: Vec<_> = scene.blocking_obstacles().map(|o| (&o.footprint, o.footprint.bounds())).collect();
+    grid.solid.par_chunks_mut(nx).enumerate().for_each_init(Vec::new, |crossings, (j, row)| {
+        let y = (j as f64 + 0.5) * resolution;
+        for (footprint, (lo, hi)) in &obstacles {
+            if y < lo.y || y > hi.y {
+                continue;
+            }
+            crossings.clear();
+            footprint.row_crossings(y, crossings);
+            crossings.sort_by(f64::total_cmp);
+            for span in crossings.chunks_exact(2) {
+                // Cells whose centre x = (i + ½)·res satisfies span[0] <= x < span[1].
+                let first = ((span[0] / resolution - 0.5).ceil().max(0.0)) as usize;
+                let end = ((span[1] / resolution - 0.5).ceil().max(0.0) as usize).min(nx);
+                row[first.min(end)..end].fill(true);
+            }
+        }
+        on_row();
+    });
+    grid
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::Polygon;
+    use crate::scene::Obstacle;
+
+    fn scene_with(obstacles: Vec<(Polygon, f64)>) -> Scene {
+        Scene {
+            name: "t".into(),
+            arena: Vector2::new(3.0, 1.8),
+            walls: vec![],
+            h_min: 0.2,
+            drone_radius: 0.05,
+            start: Point2::new(0.1, 0.1),
+            goal: Point2::new(2.9, 1.7),
+            obstacles: obstacles
+                .into_iter()
+                .enumerate()
+                .map(|(k, (footprint, height))| Obstacle { name: format!("o{k}"), footprint, height })
+                .collect(),
+            fans: vec![],
+        }
+    }
+
+    fn raster(scene: &Scene, resolution: f64) -> OccupancyGrid {
+        let shape = (cells_along(scene.arena.x, resolution).unwrap(), cells_along(scene.arena.y, resolution).unwrap());
+        rasterise(scene, resolution, shape, &|| ())
+    }
+
+    fn rect(cx: f64, cy: f64, w: f64, h: f64, yaw_deg: f64) -> Polygon {
+        Polygon::rotated_rectangle(Point2::new(cx, cy), Vector2::new(w, h), yaw_deg.to_radians()).unwrap()
+    }
+
+    #[test]
+    fn cell_aligned_box_fills_exactly_its_cells() {
+        // 1.0 × 0.4 m box with edges on cell boundaries at 1 cm: exactly 100 × 40 cells.
+        let grid = raster(&scene_with(vec![(rect(1.5, 0.9, 1.0, 0.4, 0.0), 0.25)]), 0.01);
+        assert_eq!((grid.nx, grid.ny), (300, 180));
+        assert_eq!(grid.solid_count(), 4000);
+        assert!(grid.is_solid(100, 70) && grid.is_solid(199, 109));
+        assert!(!grid.is_solid(99, 70) && !grid.is_solid(200, 70) && !grid.is_solid(150, 69) && !grid.is_solid(150, 110));
+    }
+
+    #[test]
+    fn obstacles_below_flight_altitude_are_free() {
+        let grid = raster(&scene_with(vec![(rect(1.5, 0.9, 1.0, 0.4, 0.0), 0.15)]), 0.01);
+        assert_eq!(grid.solid_count(), 0);
+    }
+
+    #[test]
+    fn rotated_box_matches_point_in_polygon_at_every_cell_centre() {
+        let footprints = vec![
+            (rect(1.23, 0.77, 1.0, 0.4, 37.0), 0.25),
+            (
+                Polygon::new(vec![
+                    Point2::new(2.0, 0.2),
+                    Point2::new(2.8, 0.25),
+                    Point2::new(2.5, 0.8),
+                    Point2::new(2.3, 0.5),
+                    Point2::new(2.1, 1.1),
+                ])
+                .unwrap(),
+                0.3,
+            ),
+            (rect(0.0, 1.8, 0.5, 0.5, 15.0), 0.3), // partly outside the arena
+        ];
+        let scene = scene_with(footprints);
+        for resolution in [0.01, 0.03, 0.05] {
+            let grid = raster(&scene, resolution);
+            for j in 0..grid.ny {
+                for i in 0..grid.nx {
+                    let c = grid.cell_centre(i, j);
+                    let expected = scene.obstacles.iter().any(|o| o.footprint.contains(c));
+                    assert_eq!(grid.is_solid(i, j), expected, "cell ({i}, {j}) at {resolution} m");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn rotated_box_area_converges_to_the_footprint_area() {
+        // Solid area differs from 0.4 m² by at most the cells the boundary crosses.
+        let scene = scene_with(vec![(rect(1.5, 0.9, 1.0, 0.4, 30.0), 0.25)]);
+        for resolution in [0.02, 0.01, 0.005] {
+            let grid = raster(&scene, resolution);
+            let area = grid.solid_count() as f64 * resolution * resolution;
+            let boundary_cells = 2.0 * 2.8 / resolution * 2.0_f64.sqrt();
+            assert!((area - 0.4).abs() <= boundary_cells * resolution * resolution / 2.0, "area {area} at {resolution}");
+        }
+    }
+
+    #[test]
+    fn same_grid_whatever_the_thread_count() {
+        let scene = scene_with(vec![(rect(1.23, 0.77, 1.0, 0.4, 37.0), 0.25), (rect(2.2, 1.2, 1.0, 0.4, 100.0), 0.25)]);
+        let run = |threads| {
+            rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap().install(|| raster(&scene, 0.005))
+        };
+        assert_eq!(run(1), run(3));
+    }
+
+    #[test]
+    fn divisibility_is_checked() {
+        assert_eq!(cells_along(3.0, 0.01), Some(300));
+        assert_eq!(cells_along(1.8, 0.01), Some(180));
+        assert_eq!(cells_along(3.0, 0.07), None);
+    }
+}

@@ -1,0 +1,12 @@
+//! wespr: wind-aware quadrotor planning and experiment replay. See ARCHITECTURE.md for the map.
+
+pub mod artifact;
+pub mod cli;
+pub mod config;
+pub mod dag;
+pub mod geometry;
+pub mod grid;
+pub mod logging;
+pub mod scene;
+pub mod stages;
+pub mod store;

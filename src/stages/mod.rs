@@ -1,0 +1,12 @@
+//! The pipeline's stages, one file each; every stage adapts pure numerics to artifacts.
+
+pub mod grid;
+pub mod scene;
+
+use crate::config::Pipeline;
+use crate::dag::Stage;
+
+/// The stages of `pipeline`, with their parameters.
+pub fn for_pipeline(pipeline: &Pipeline) -> Vec<Box<dyn Stage>> {
+    vec![Box::new(scene::SceneStage { scene: pipeline.scene.clone() }), Box::new(grid::GridStage { params: pipeline.grid.clone() })]
+}
