@@ -32,12 +32,13 @@ impl Polygon {
             return Err(PolygonError::TooFewVertices(vertices.len()));
         }
         let polygon = Polygon { vertices };
+        // Crossings first: a bow-tie's lobes cancel, and "zero area" would mislead.
+        if let Some((a, b)) = polygon.first_crossing() {
+            return Err(PolygonError::SelfIntersecting(a, b));
+        }
         let area = polygon.signed_area();
         if area.abs() <= f64::EPSILON * polygon.bounding_box_area().max(f64::MIN_POSITIVE) {
             return Err(PolygonError::ZeroArea);
-        }
-        if let Some((a, b)) = polygon.first_crossing() {
-            return Err(PolygonError::SelfIntersecting(a, b));
         }
         let mut polygon = polygon;
         if area < 0.0 {

@@ -20,7 +20,7 @@ pub struct OccupancyGrid {
 
 impl OccupancyGrid {
     pub fn cell_centre(&self, i: usize, j: usize) -> Point2<f64> {
-        self.origin + Vector2::new((i as f64 + 0.5) * self.resolution, (j as f64 + 0.5) * self.resolution)
+        self.origin + Vector2::new(centre_offset(i, self.resolution), centre_offset(j, self.resolution))
     }
 
     pub fn is_solid(&self, i: usize, j: usize) -> bool {
@@ -30,6 +30,25 @@ impl OccupancyGrid {
     pub fn solid_count(&self) -> usize {
         self.solid.iter().filter(|&&s| s).count()
     }
+}
+
+/// Offset of the centre of cell `k` from the grid origin. The rasteriser and every consumer
+/// compute centres through this one expression, so "is the centre inside" has one answer.
+pub fn centre_offset(k: usize, resolution: f64) -> f64 {
+    (k as f64 + 0.5) * resolution
+}
+
+/// First cell whose centre is at or beyond `x` (in `0..=n`), exact in floating point: the
+/// division only seeds the search, the comparisons decide.
+fn first_centre_at_or_after(x: f64, resolution: f64, n: usize) -> usize {
+    let mut k = ((x / resolution - 0.5).ceil().max(0.0) as usize).min(n);
+    while k > 0 && centre_offset(k - 1, resolution) >= x {
+        k -= 1;
+    }
+    while k < n && centre_offset(k, resolution) < x {
+        k += 1;
+    }
+    k
 }
 
 /// Cells along `length` at `resolution`, when it divides the length (to 1e-6 of a cell).
@@ -46,7 +65,7 @@ pub fn rasterise(scene: &Scene, resolution: f64, (nx, ny): (usize, usize), on_ro
     let mut grid = OccupancyGrid { nx, ny, resolution, origin: Point2::origin(), h_min: scene.h_min, solid: vec![false; nx * ny] };
     let obstacles: Vec<_> = scene.blocking_obstacles().map(|o| (&o.footprint, o.footprint.bounds())).collect();
     grid.solid.par_chunks_mut(nx).enumerate().for_each_init(Vec::new, |crossings, (j, row)| {
-        let y = (j as f64 + 0.5) * resolution;
+        let y = centre_offset(j, resolution);
         for (footprint, (lo, hi)) in &obstacles {
             if y < lo.y || y > hi.y {
                 continue;
@@ -55,10 +74,10 @@ pub fn rasterise(scene: &Scene, resolution: f64, (nx, ny): (usize, usize), on_ro
             footprint.row_crossings(y, crossings);
             crossings.sort_by(f64::total_cmp);
             for span in crossings.chunks_exact(2) {
-                // Cells whose centre x = (i + ½)·res satisfies span[0] <= x < span[1].
-                let first = ((span[0] / resolution - 0.5).ceil().max(0.0)) as usize;
-                let end = ((span[1] / resolution - 0.5).ceil().max(0.0) as usize).min(nx);
-                row[first.min(end)..end].fill(true);
+                // Cells whose centre x satisfies span[0] <= x < span[1].
+                let first = first_centre_at_or_after(span[0], resolution, nx);
+                let end = first_centre_at_or_after(span[1], resolution, nx);
+                row[first..end.max(first)].fill(true);
             }
         }
         on_row();

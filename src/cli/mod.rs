@@ -30,7 +30,7 @@ pub struct Cli {
     /// More log output (-v debug, -vv trace); WESPR_LOG=<filter> overrides.
     #[arg(short, long, action = clap::ArgAction::Count, global = true)]
     verbose: u8,
-    /// Errors only, no progress bars.
+    /// Errors only: no logs, no progress bars, no run summary.
     #[arg(short, long, global = true, conflicts_with = "verbose")]
     quiet: bool,
     /// Artifact store directory.
@@ -94,7 +94,7 @@ pub fn main() -> ExitCode {
 
 fn dispatch(cli: Cli) -> Result<()> {
     match cli.command {
-        Command::Run(args) => run::run(&cli.store, &args),
+        Command::Run(args) => run::run(&cli.store, &args, cli.quiet),
         Command::Status { pipeline } => run::status(&cli.store, &pipeline),
         Command::Dag { pipeline, format } => {
             let (pipeline, dag) = load(&pipeline)?;

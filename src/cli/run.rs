@@ -27,7 +27,7 @@ pub struct RunArgs {
     jobs: Option<u16>,
 }
 
-pub fn run(store_path: &Path, args: &RunArgs) -> Result<()> {
+pub fn run(store_path: &Path, args: &RunArgs, quiet: bool) -> Result<()> {
     let (pipeline, dag) = load(&args.pipeline)?;
     let jobs = args.jobs.map(usize::from).unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
     // The global pool serves the threads inside stages; sizing it is what keeps --jobs honest.
@@ -58,8 +58,11 @@ pub fn run(store_path: &Path, args: &RunArgs) -> Result<()> {
         return Ok(());
     }
 
-    let record = crate::dag::run(&pipeline, &dag, &store, &plan, &actions, jobs)
+    let record = crate::dag::run(&pipeline.name, &pipeline.path, &dag, &store, &plan, &actions, jobs)
         .with_context(|| format!("{}: run failed", args.pipeline.display()))?;
+    if quiet {
+        return Ok(());
+    }
     let count = |o: Outcome| record.stages.iter().filter(|s| s.outcome == o).count();
     println!(
         "{}: {} stages, {} ran, {} cached in {:.2} s (store {})",

@@ -2,6 +2,7 @@
 //! inputs exist, every output committed atomically, one run record at the end.
 
 use std::collections::BTreeMap;
+use std::path::Path;
 use std::sync::mpsc;
 use std::time::Instant;
 
@@ -59,7 +60,7 @@ pub fn actions(dag: &Dag, plan: &mut Plan, opts: &RunOptions) -> Result<Vec<Acti
 }
 
 /// Runs the plan. The run record is written whether or not a stage fails.
-pub fn run(pipeline: &crate::config::Pipeline, dag: &Dag, store: &Store, plan: &Plan, actions: &[Action], jobs: usize) -> Result<RunRecord> {
+pub fn run(pipeline: &str, pipeline_file: &Path, dag: &Dag, store: &Store, plan: &Plan, actions: &[Action], jobs: usize) -> Result<RunRecord> {
     let started = std::time::SystemTime::now();
     let clock = Instant::now();
     let n = plan.stages.len();
@@ -134,8 +135,8 @@ pub fn run(pipeline: &crate::config::Pipeline, dag: &Dag, store: &Store, plan: &
     let run_id = format!("{}-{}", humantime::format_rfc3339_millis(started).to_string().replace([':', '-', '.'], ""), std::process::id());
     let record = RunRecord {
         run_id: run_id.clone(),
-        pipeline: pipeline.name.clone(),
-        pipeline_file: pipeline.path.clone(),
+        pipeline: pipeline.to_owned(),
+        pipeline_file: pipeline_file.to_owned(),
         started: humantime::format_rfc3339_seconds(started).to_string(),
         seconds: clock.elapsed().as_secs_f64(),
         ok: failure.is_none(),
@@ -179,4 +180,79 @@ fn execute(dag: &Dag, store: &Store, pos: usize, plan: &Plan, inputs: BTreeMap<S
     let ctx = StageContext { store, inputs, out_dir: pending.dir(), lineage };
     stage.run(&ctx).with_context(|| format!("stage {} failed", planned.name))?;
     store.commit(pending).with_context(|| format!("stage {}: cannot store its artifact", planned.name))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dag::Stage;
+    use serde_json::{Value, json};
+
+    /// Writes one file, or fails when told to.
+    struct Step {
+        name: &'static str,
+        inputs: &'static [&'static str],
+        param: u32,
+        fail: bool,
+    }
+
+    impl Stage for Step {
+        fn name(&self) -> &'static str {
+            self.name
+        }
+        fn version(&self) -> &'static str {
+            "1.0.0"
+        }
+        fn inputs(&self) -> &'static [&'static str] {
+            self.inputs
+        }
+        fn params(&self) -> Value {
+            json!({ "param": self.param })
+        }
+        fn run(&self, ctx: &StageContext) -> Result<()> {
+            anyhow::ensure!(!self.fail, "{} broke", self.name);
+            Ok(std::fs::write(ctx.out_dir.join("out.txt"), self.param.to_string())?)
+        }
+    }
+
+    fn dag(b_param: u32, b_fails: bool) -> Dag {
+        Dag::new(vec![
+            Box::new(Step { name: "a", inputs: &[], param: 1, fail: false }),
+            Box::new(Step { name: "b", inputs: &["a"], param: b_param, fail: b_fails }),
+            Box::new(Step { name: "c", inputs: &["b"], param: 3, fail: false }),
+        ])
+        .unwrap()
+    }
+
+    fn run_once(store: &Store, dag: &Dag) -> Result<RunRecord> {
+        let latest = store.latest_run("p").unwrap();
+        let mut plan = Plan::new(dag, store, latest.as_ref());
+        let actions = actions(dag, &mut plan, &RunOptions { jobs: 2, ..RunOptions::default() }).unwrap();
+        run("p", Path::new("p.toml"), dag, store, &plan, &actions, 2)
+    }
+
+    #[test]
+    fn a_failing_stage_stops_its_dependents_and_is_recorded() {
+        let dir = tempfile::tempdir().unwrap();
+        let store = Store::open(dir.path()).unwrap();
+        let good = run_once(&store, &dag(2, false)).unwrap();
+        assert!(good.ok && good.stages.iter().all(|s| s.outcome == Outcome::Ran));
+
+        let err = run_once(&store, &dag(20, true)).unwrap_err();
+        assert_eq!(format!("{err:#}"), "stage b failed: b broke");
+        let history: Vec<RunRecord> = std::fs::read_dir(dir.path().join("runs/p/history"))
+            .unwrap()
+            .map(|e| serde_json::from_slice(&std::fs::read(e.unwrap().path()).unwrap()).unwrap())
+            .collect();
+        let failed = history.iter().find(|r| !r.ok).expect("the failed run is recorded");
+        let outcomes: Vec<_> = failed.stages.iter().map(|s| s.outcome).collect();
+        assert_eq!(outcomes, [Outcome::Cached, Outcome::Failed, Outcome::Skipped]);
+        assert_eq!(failed.error.as_deref(), Some("stage b failed: b broke"));
+        // The latest state still points at the last good b and c, which gc must keep.
+        let latest = store.latest_run("p").unwrap().unwrap();
+        assert_eq!(latest.stage("b").unwrap().key, good.stage("b").unwrap().key);
+        assert_eq!(latest.stage("c").unwrap().key, good.stage("c").unwrap().key);
+        assert_eq!(store.keys().unwrap().len(), 3);
+        assert_eq!(std::fs::read_dir(dir.path().join("tmp")).unwrap().count(), 0, "the failed entry is discarded");
+    }
 }

@@ -1,0 +1,285 @@
+//! The DAG runner and the store, end to end through the `wespr` binary: caching, why a stage
+//! reruns, corruption, crashes, concurrent runs, gc, --only, --dry-run and determinism.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::time::Duration;
+
+use wespr::artifact::Artifact;
+use wespr::grid::OccupancyGrid;
+use wespr::store::{EntryState, Store};
+
+const ROOT: &str = env!("CARGO_MANIFEST_DIR");
+
+/// A private store and a private copy of the env2 pipeline that tests may edit.
+struct Sandbox {
+    dir: tempfile::TempDir,
+}
+
+impl Sandbox {
+    fn new() -> Sandbox {
+        let dir = tempfile::tempdir().unwrap();
+        let scene = std::fs::read_to_string(Path::new(ROOT).join("datasets/env2/scene.toml")).unwrap();
+        std::fs::write(dir.path().join("scene.toml"), scene).unwrap();
+        let sandbox = Sandbox { dir };
+        sandbox.set_resolution("0.01");
+        sandbox
+    }
+
+    fn pipeline(&self) -> PathBuf {
+        self.dir.path().join("env2.toml")
+    }
+
+    fn store(&self) -> PathBuf {
+        self.dir.path().join("store")
+    }
+
+    fn set_resolution(&self, resolution: &str) {
+        let text = format!("name = \"env2\"\n[scene]\nfile = \"scene.toml\"\n[grid]\nresolution_m = {resolution}\n");
+        std::fs::write(self.pipeline(), text).unwrap();
+    }
+
+    fn edit_scene(&self, from: &str, to: &str) {
+        let path = self.dir.path().join("scene.toml");
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert!(text.contains(from), "scene has no {from:?}");
+        std::fs::write(&path, text.replacen(from, to, 1)).unwrap();
+    }
+
+    fn command(&self, args: &[&str]) -> Command {
+        let mut cmd = Command::new(env!("CARGO_BIN_EXE_wespr"));
+        cmd.arg("--store").arg(self.store()).args(args).env_remove("WESPR_LOG");
+        cmd
+    }
+
+    fn wespr(&self, args: &[&str]) -> Output {
+        let out = self.command(args).output().unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(!stderr.contains("panicked"), "wespr {args:?} panicked:\n{stderr}");
+        out
+    }
+
+    /// Runs and expects success; returns stdout.
+    fn ok(&self, args: &[&str]) -> String {
+        let out = self.wespr(args);
+        assert!(out.status.success(), "wespr {args:?} failed:\n{}", String::from_utf8_lossy(&out.stderr));
+        String::from_utf8(out.stdout).unwrap()
+    }
+
+    fn run(&self) -> String {
+        self.ok(&["run", self.pipeline().to_str().unwrap()])
+    }
+
+    fn status(&self) -> String {
+        self.ok(&["status", self.pipeline().to_str().unwrap()])
+    }
+
+    fn open_store(&self) -> Store {
+        Store::open(&self.store()).unwrap()
+    }
+
+    fn latest_key(&self, stage: &str) -> String {
+        self.open_store().latest_run("env2").unwrap().unwrap().stage(stage).unwrap().key.clone()
+    }
+
+    fn grid(&self) -> OccupancyGrid {
+        let path = self.open_store().file(&self.latest_key("grid"), OccupancyGrid::FILE_NAME);
+        OccupancyGrid::read(&path).unwrap().0
+    }
+
+    /// Every entry of the store is complete and matches its manifest.
+    fn assert_store_consistent(&self) {
+        let store = self.open_store();
+        for key in store.keys().unwrap() {
+            assert!(matches!(store.verify(&key), EntryState::Valid(_)), "entry {key} is not valid: {:?}", store.verify(&key));
+        }
+    }
+}
+
+/// The outcome column of `wespr run` for a stage.
+fn outcome<'a>(run_output: &'a str, stage: &str) -> &'a str {
+    let line = run_output.lines().find(|l| l.split_whitespace().next() == Some(stage)).unwrap_or_else(|| panic!("no {stage} in\n{run_output}"));
+    line.split_whitespace().nth(1).unwrap()
+}
+
+#[test]
+fn unchanged_pipeline_is_all_cached_and_one_parameter_reruns_only_its_stage() {
+    let s = Sandbox::new();
+    let first = s.run();
+    assert_eq!((outcome(&first, "scene"), outcome(&first, "grid")), ("ran", "ran"));
+    let second = s.run();
+    assert_eq!((outcome(&second, "scene"), outcome(&second, "grid")), ("cached", "cached"));
+    assert!(second.contains("0 ran, 2 cached"), "{second}");
+
+    s.set_resolution("0.02");
+    let status = s.status();
+    assert!(status.contains("scene      fresh"), "{status}");
+    assert!(status.contains("grid       stale") && status.contains("parameter resolution_m changed 0.01 → 0.02"), "{status}");
+    let third = s.run();
+    assert_eq!((outcome(&third, "scene"), outcome(&third, "grid")), ("cached", "ran"));
+    assert_eq!((s.grid().nx, s.grid().ny), (150, 90));
+
+    // Back to the old value: the earlier artifact is still in the store and is reused.
+    s.set_resolution("0.01");
+    assert_eq!(outcome(&s.run(), "grid"), "cached");
+    assert_eq!((s.grid().nx, s.grid().ny), (300, 180));
+}
+
+#[test]
+fn a_scene_edit_reruns_the_scene_and_everything_downstream_and_status_says_why() {
+    let s = Sandbox::new();
+    s.run();
+    s.edit_scene("centre = [1.90, 1.25]", "centre = [1.95, 1.25]");
+    let status = s.status();
+    assert!(status.contains("scene      stale") && status.contains("parameter obstacles[1].footprint.vertices"), "{status}");
+    assert!(status.contains("grid       stale") && status.contains("input scene changed"), "{status}");
+    let run = s.run();
+    assert_eq!((outcome(&run, "scene"), outcome(&run, "grid")), ("ran", "ran"));
+    // Comments and layout are not part of the scene: editing them reruns nothing.
+    s.edit_scene("# Environment 2", "#   Environment 2 (reworded)");
+    assert!(s.run().contains("0 ran, 2 cached"));
+}
+
+#[test]
+fn a_corrupt_artifact_is_reported_and_recomputed_not_used() {
+    let s = Sandbox::new();
+    s.run();
+    let key = s.latest_key("grid");
+    let file = s.open_store().file(&key, OccupancyGrid::FILE_NAME);
+    let mut bytes = std::fs::read(&file).unwrap();
+    let middle = bytes.len() / 2;
+    bytes[middle] ^= 0xff;
+    std::fs::write(&file, bytes).unwrap();
+
+    let status = s.status();
+    assert!(status.contains("grid       stale") && status.contains("corrupt: grid.parquet does not match its content hash"), "{status}");
+    let inspect = s.wespr(&["inspect", &key[..10]]);
+    assert!(!inspect.status.success() && String::from_utf8_lossy(&inspect.stderr).contains("corrupt"));
+    assert_eq!(outcome(&s.run(), "grid"), "ran");
+    s.assert_store_consistent();
+    assert_eq!(s.grid().solid_count(), 8000);
+}
+
+#[test]
+fn killing_a_run_mid_write_leaves_the_store_consistent() {
+    let s = Sandbox::new();
+    // 1.35 M cells: long enough to be killed while writing.
+    s.set_resolution("0.002");
+    let mut killed_mid_run = 0;
+    for delay_ms in [5u64, 20, 40, 80, 120, 200, 300, 450] {
+        let mut child = s.command(&["-q", "run", "--force", s.pipeline().to_str().unwrap()]).stdout(Stdio::null()).spawn().unwrap();
+        std::thread::sleep(Duration::from_millis(delay_ms));
+        if child.try_wait().unwrap().is_none() {
+            killed_mid_run += 1;
+        }
+        let _ = child.kill();
+        child.wait().unwrap();
+        s.assert_store_consistent();
+    }
+    assert!(killed_mid_run >= 3, "only {killed_mid_run} kills landed mid-run; the test lost its point");
+    let run = s.run();
+    assert!(run.contains("env2: 2 stages"), "{run}");
+    s.assert_store_consistent();
+    let tmp_left = std::fs::read_dir(s.store().join("tmp")).unwrap().count();
+    assert_eq!(tmp_left, 0, "the next run cleans what the killed ones left");
+    let grid = s.grid();
+    assert_eq!((grid.nx, grid.ny, grid.solid_count()), (1500, 900, 2 * 200 * 500));
+}
+
+#[test]
+fn concurrent_runs_take_turns_and_agree() {
+    let s = Sandbox::new();
+    s.set_resolution("0.005");
+    let children: Vec<_> =
+        (0..3).map(|_| s.command(&["-q", "run", s.pipeline().to_str().unwrap()]).stdout(Stdio::null()).spawn().unwrap()).collect();
+    for mut child in children {
+        assert!(child.wait().unwrap().success());
+    }
+    s.assert_store_consistent();
+    assert_eq!(s.open_store().keys().unwrap().len(), 2, "one scene and one grid, however many runs raced");
+    assert!(s.run().contains("0 ran, 2 cached"));
+}
+
+#[test]
+fn gc_keeps_what_the_latest_run_references() {
+    let s = Sandbox::new();
+    s.run();
+    let old_grid = s.latest_key("grid");
+    s.set_resolution("0.02");
+    s.run();
+    assert_eq!(s.open_store().keys().unwrap().len(), 3);
+
+    let dry = s.ok(&["gc", "--dry-run"]);
+    assert!(dry.contains(&format!("would remove {}", &old_grid[..12])) && dry.contains("would remove 1 artifacts"), "{dry}");
+    assert_eq!(s.open_store().keys().unwrap().len(), 3);
+
+    let gc = s.ok(&["gc"]);
+    assert!(gc.contains("removed 1 artifacts"), "{gc}");
+    let keys = s.open_store().keys().unwrap();
+    assert_eq!(keys, {
+        let mut k = vec![s.latest_key("scene"), s.latest_key("grid")];
+        k.sort();
+        k
+    });
+    assert!(s.run().contains("0 ran, 2 cached"));
+    // The removed grid is recomputed, with the reason, when asked for again.
+    s.set_resolution("0.01");
+    assert!(s.status().contains("parameter resolution_m changed 0.02 → 0.01"));
+}
+
+#[test]
+fn only_runs_a_stage_and_what_it_needs_and_dry_run_writes_nothing() {
+    let s = Sandbox::new();
+    let dry = s.ok(&["run", "--dry-run", s.pipeline().to_str().unwrap()]);
+    assert!(dry.contains("scene      would run") && dry.contains("grid       would run"), "{dry}");
+    assert!(s.open_store().keys().unwrap().is_empty() && s.open_store().latest_run("env2").unwrap().is_none());
+
+    let only = s.ok(&["run", "--only", "scene", s.pipeline().to_str().unwrap()]);
+    assert_eq!((outcome(&only, "scene"), outcome(&only, "grid")), ("ran", "skipped"));
+    assert!(s.status().contains("grid       stale  ") && s.status().contains("never run"));
+
+    let forced = s.ok(&["run", "--only", "grid", "--force", s.pipeline().to_str().unwrap()]);
+    assert_eq!((outcome(&forced, "scene"), outcome(&forced, "grid")), ("cached", "ran"));
+
+    let bad = s.wespr(&["run", "--only", "feild", s.pipeline().to_str().unwrap()]);
+    let stderr = String::from_utf8_lossy(&bad.stderr);
+    assert!(!bad.status.success() && stderr.contains("--only feild: no such stage; this pipeline has scene, grid"), "{stderr}");
+}
+
+#[test]
+fn the_grid_does_not_depend_on_the_thread_count() {
+    let one = Sandbox::new();
+    one.set_resolution("0.005");
+    one.ok(&["run", "--jobs", "1", one.pipeline().to_str().unwrap()]);
+    let two = Sandbox::new();
+    two.set_resolution("0.005");
+    two.ok(&["run", "--jobs", "2", two.pipeline().to_str().unwrap()]);
+    assert_eq!(one.grid(), two.grid());
+    assert_eq!(one.latest_key("grid"), two.latest_key("grid"), "keys are content addresses, not run ids");
+}
+
+#[test]
+fn dag_and_inspect_describe_the_pipeline_and_its_artifacts() {
+    let s = Sandbox::new();
+    let p = s.pipeline();
+    assert_eq!(s.ok(&["dag", p.to_str().unwrap(), "--format", "mermaid"]), "flowchart LR\n  scene[\"scene v1.0.0\"]\n  grid[\"grid v1.0.0\"]\n  scene --> grid\n");
+    assert!(s.ok(&["dag", p.to_str().unwrap(), "--format", "dot"]).contains("\"scene\" -> \"grid\";"));
+    s.run();
+    let inspect = s.ok(&["inspect", "env2:grid"]);
+    for needle in ["schema    wespr.grid 1.0.0", "producer  stage grid v1.0.0", "params    {\"resolution_m\":0.01}", "input     scene key", "rows      54000", "8000 true, 46000 false"] {
+        assert!(inspect.contains(needle), "no {needle:?} in\n{inspect}");
+    }
+    let file = s.open_store().file(&s.latest_key("scene"), "scene.parquet");
+    let scene = s.ok(&["inspect", file.to_str().unwrap()]);
+    assert!(scene.contains("schema    wespr.scene 1.0.0") && scene.contains("4 distinct: fan, goal, obstacle, start"), "{scene}");
+}
+
+#[test]
+fn the_committed_pipelines_load_and_run() {
+    let s = Sandbox::new();
+    for env in ["env1", "env2", "env3"] {
+        let pipeline = Path::new(ROOT).join("pipelines").join(format!("{env}.toml"));
+        let run = s.ok(&["run", pipeline.to_str().unwrap()]);
+        assert!(run.contains(&format!("{env}: 2 stages")), "{run}");
+    }
+}
