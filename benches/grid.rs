@@ -44,12 +44,6 @@ fn main() {
             black_box(reference(scene, resolution, shape));
         });
         assert_eq!(rasterise(scene, resolution, shape, &|| ()).solid_count(), reference(scene, resolution, shape));
-        println!(
-            "{resolution:<10} {:>12} {:>14.3} {:>14.3} {:>7.0}×",
-            shape.0 * shape.1,
-            fast * 1e3,
-            slow * 1e3,
-            slow / fast
-        );
+        println!("{resolution:<10} {:>12} {:>14.3} {:>14.3} {:>7.0}×", shape.0 * shape.1, fast * 1e3, slow * 1e3, slow / fast);
     }
 }

@@ -51,8 +51,7 @@ impl Polygon {
     pub fn rotated_rectangle(centre: Point2<f64>, size: Vector2<f64>, yaw: f64) -> Result<Self, PolygonError> {
         let rotation = Rotation2::new(yaw);
         let half = size / 2.0;
-        let corners = [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)]
-            .map(|(sx, sy)| centre + rotation * Vector2::new(sx * half.x, sy * half.y));
+        let corners = [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)].map(|(sx, sy)| centre + rotation * Vector2::new(sx * half.x, sy * half.y));
         Polygon::new(corners.to_vec())
     }
 
@@ -177,10 +176,7 @@ mod tests {
     #[test]
     fn degenerate_polygons_are_rejected() {
         assert_eq!(Polygon::new(vec![p(0.0, 0.0), p(1.0, 0.0)]), Err(PolygonError::TooFewVertices(2)));
-        assert_eq!(
-            Polygon::new(vec![p(0.0, 0.0), p(1.0, 1.0), p(2.0, 2.0)]),
-            Err(PolygonError::ZeroArea)
-        );
+        assert_eq!(Polygon::new(vec![p(0.0, 0.0), p(1.0, 1.0), p(2.0, 2.0)]), Err(PolygonError::ZeroArea));
         let bowtie = Polygon::new(vec![p(0.0, 0.0), p(1.0, 1.0), p(1.0, 0.0), p(0.0, 1.0)]);
         assert!(matches!(bowtie, Err(PolygonError::SelfIntersecting(_, _))));
     }
@@ -191,9 +187,7 @@ mod tests {
         assert!((r.area() - 0.4).abs() < 1e-12);
         assert!((r.centroid() - p(1.5, 0.9)).norm() < 1e-12);
         // A quarter turn swaps the extents.
-        let (lo, hi) = Polygon::rotated_rectangle(p(0.0, 0.0), Vector2::new(1.0, 0.4), std::f64::consts::FRAC_PI_2)
-            .unwrap()
-            .bounds();
+        let (lo, hi) = Polygon::rotated_rectangle(p(0.0, 0.0), Vector2::new(1.0, 0.4), std::f64::consts::FRAC_PI_2).unwrap().bounds();
         assert!((hi.x - lo.x - 0.4).abs() < 1e-12 && (hi.y - lo.y - 1.0).abs() < 1e-12);
     }
 

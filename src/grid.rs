@@ -179,9 +179,7 @@ mod tests {
     #[test]
     fn same_grid_whatever_the_thread_count() {
         let scene = scene_with(vec![(rect(1.23, 0.77, 1.0, 0.4, 37.0), 0.25), (rect(2.2, 1.2, 1.0, 0.4, 100.0), 0.25)]);
-        let run = |threads| {
-            rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap().install(|| raster(&scene, 0.005))
-        };
+        let run = |threads| rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap().install(|| raster(&scene, 0.005));
         assert_eq!(run(1), run(3));
     }
 

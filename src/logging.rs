@@ -45,8 +45,6 @@ impl Write for SuspendingStderr {
 
 /// A bar of `len` steps; drawn only on a terminal.
 pub fn progress_bar(len: u64, message: &str) -> ProgressBar {
-    let style = ProgressStyle::with_template("{msg:<28} [{bar:30}] {pos}/{len} ({eta})")
-        .expect("the template is valid")
-        .progress_chars("=> ");
+    let style = ProgressStyle::with_template("{msg:<28} [{bar:30}] {pos}/{len} ({eta})").expect("the template is valid").progress_chars("=> ");
     PROGRESS.add(ProgressBar::new(len).with_style(style).with_message(message.to_owned()))
 }

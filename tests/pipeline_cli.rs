@@ -190,8 +190,7 @@ fn killing_a_run_mid_write_leaves_the_store_consistent() {
 fn concurrent_runs_take_turns_and_agree() {
     let s = Sandbox::new();
     s.set_resolution("0.005");
-    let children: Vec<_> =
-        (0..3).map(|_| s.command(&["-q", "run", s.pipeline().to_str().unwrap()]).stdout(Stdio::null()).spawn().unwrap()).collect();
+    let children: Vec<_> = (0..3).map(|_| s.command(&["-q", "run", s.pipeline().to_str().unwrap()]).stdout(Stdio::null()).spawn().unwrap()).collect();
     for mut child in children {
         assert!(child.wait().unwrap().success());
     }
@@ -262,11 +261,21 @@ fn the_grid_does_not_depend_on_the_thread_count() {
 fn dag_and_inspect_describe_the_pipeline_and_its_artifacts() {
     let s = Sandbox::new();
     let p = s.pipeline();
-    assert_eq!(s.ok(&["dag", p.to_str().unwrap(), "--format", "mermaid"]), "flowchart LR\n  scene[\"scene v1.0.0\"]\n  grid[\"grid v1.0.0\"]\n  scene --> grid\n");
+    assert_eq!(
+        s.ok(&["dag", p.to_str().unwrap(), "--format", "mermaid"]),
+        "flowchart LR\n  scene[\"scene v1.0.0\"]\n  grid[\"grid v1.0.0\"]\n  scene --> grid\n"
+    );
     assert!(s.ok(&["dag", p.to_str().unwrap(), "--format", "dot"]).contains("\"scene\" -> \"grid\";"));
     s.run();
     let inspect = s.ok(&["inspect", "env2:grid"]);
-    for needle in ["schema    wespr.grid 1.0.0", "producer  stage grid v1.0.0", "params    {\"resolution_m\":0.01}", "input     scene key", "rows      54000", "8000 true, 46000 false"] {
+    for needle in [
+        "schema    wespr.grid 1.0.0",
+        "producer  stage grid v1.0.0",
+        "params    {\"resolution_m\":0.01}",
+        "input     scene key",
+        "rows      54000",
+        "8000 true, 46000 false",
+    ] {
         assert!(inspect.contains(needle), "no {needle:?} in\n{inspect}");
     }
     let file = s.open_store().file(&s.latest_key("scene"), "scene.parquet");

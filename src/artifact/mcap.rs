@@ -6,7 +6,7 @@ use std::fs::File;
 use std::io::BufWriter;
 use std::path::Path;
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Context, Result};
 use mcap::records::{MessageHeader, Metadata};
 use serde_json::Value;
 
@@ -24,10 +24,7 @@ pub struct Channel(u16);
 impl McapArtifactWriter {
     pub fn create(path: &Path, meta: &ArtifactMeta) -> Result<Self> {
         let file = File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
-        let options = mcap::WriteOptions::new()
-            .compression(None)
-            .profile("")
-            .library(format!("wespr {}", env!("CARGO_PKG_VERSION")));
+        let options = mcap::WriteOptions::new().compression(None).profile("").library(format!("wespr {}", env!("CARGO_PKG_VERSION")));
         let mut writer = options.create(BufWriter::new(file))?;
         writer.write_metadata(&Metadata { name: MCAP_METADATA_NAME.into(), metadata: meta.to_map() })?;
         Ok(McapArtifactWriter { writer, sequences: BTreeMap::new() })
@@ -77,11 +74,13 @@ fn summary_of(bytes: &[u8], path: &Path) -> Result<mcap::Summary> {
 pub fn read_meta(path: &Path) -> Result<ArtifactMeta> {
     let bytes = load(path)?;
     let summary = summary_of(&bytes, path)?;
-    for index in summary.metadata_indexes.iter().filter(|i| i.name == MCAP_METADATA_NAME) {
-        let record = mcap::read::metadata(&bytes, index)?;
-        return ArtifactMeta::from_map(&record.metadata, path);
-    }
-    bail!("{}: not a wespr artifact (no {MCAP_METADATA_NAME:?} metadata record)", path.display())
+    let index = summary
+        .metadata_indexes
+        .iter()
+        .find(|i| i.name == MCAP_METADATA_NAME)
+        .with_context(|| format!("{}: not a wespr artifact (no {MCAP_METADATA_NAME:?} metadata record)", path.display()))?;
+    let record = mcap::read::metadata(&bytes, index).with_context(|| format!("{}: unreadable metadata record", path.display()))?;
+    ArtifactMeta::from_map(&record.metadata, path)
 }
 
 pub fn summary(path: &Path) -> Result<McapSummary> {
@@ -96,11 +95,7 @@ pub fn summary(path: &Path) -> Result<McapSummary> {
             (c.topic.clone(), c.schema.as_ref().map(|s| s.name.clone()).unwrap_or_default(), count)
         })
         .collect();
-    Ok(McapSummary {
-        channels,
-        start_ns: stats.map_or(0, |s| s.message_start_time),
-        end_ns: stats.map_or(0, |s| s.message_end_time),
-    })
+    Ok(McapSummary { channels, start_ns: stats.map_or(0, |s| s.message_start_time), end_ns: stats.map_or(0, |s| s.message_end_time) })
 }
 
 /// Every message as (topic, log time, JSON value), in file order.

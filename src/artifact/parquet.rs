@@ -17,16 +17,21 @@ use parquet::file::reader::{FileReader, SerializedFileReader};
 
 use super::ArtifactMeta;
 
+/// Writes `batch` with `meta` both in the file's key-value metadata (DuckDB, parquet tools) and
+/// on the Arrow schema (what `pyarrow.parquet.read_table(...).schema.metadata` and polars show).
 pub fn write(path: &Path, batch: &RecordBatch, meta: &ArtifactMeta) -> Result<()> {
     let file = File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
-    let kv = meta.to_map().into_iter().map(|(k, v)| KeyValue::new(k, v)).collect();
+    let map = meta.to_map();
+    let kv = map.iter().map(|(k, v)| KeyValue::new(k.clone(), v.clone())).collect();
+    let schema = Arc::new(batch.schema().as_ref().clone().with_metadata(map.into_iter().collect()));
+    let batch = batch.clone().with_schema(schema)?;
     let props = WriterProperties::builder()
         .set_compression(Compression::SNAPPY)
         .set_created_by(format!("wespr {}", env!("CARGO_PKG_VERSION")))
         .set_key_value_metadata(Some(kv))
         .build();
     let mut writer = ArrowWriter::try_new(file, batch.schema(), Some(props))?;
-    writer.write(batch)?;
+    writer.write(&batch)?;
     writer.close().with_context(|| format!("cannot write {}", path.display()))?;
     Ok(())
 }
@@ -48,17 +53,16 @@ pub fn read_meta(path: &Path) -> Result<ArtifactMeta> {
 }
 
 fn meta_from(kv: Option<&Vec<KeyValue>>, path: &Path) -> Result<ArtifactMeta> {
-    let map: BTreeMap<String, String> =
-        kv.into_iter().flatten().filter_map(|e| Some((e.key.clone(), e.value.clone()?))).collect();
+    let map: BTreeMap<String, String> = kv.into_iter().flatten().filter_map(|e| Some((e.key.clone(), e.value.clone()?))).collect();
     ArtifactMeta::from_map(&map, path)
 }
 
 /// A column of the expected Arrow type, or an error naming the file and the column.
 pub fn column<'a, T: Array + 'static>(batch: &'a RecordBatch, name: &str, path: &Path) -> Result<&'a T> {
     let col = batch.column_by_name(name).with_context(|| format!("{}: column {name:?} is missing", path.display()))?;
-    col.as_any().downcast_ref::<T>().with_context(|| {
-        format!("{}: column {name:?} has type {}, expected {}", path.display(), col.data_type(), std::any::type_name::<T>())
-    })
+    col.as_any()
+        .downcast_ref::<T>()
+        .with_context(|| format!("{}: column {name:?} has type {}, expected {}", path.display(), col.data_type(), std::any::type_name::<T>()))
 }
 
 /// Builds a batch from named columns; a thin wrapper so writers read as a column list.

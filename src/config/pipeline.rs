@@ -50,25 +50,26 @@ impl Pipeline {
         let (scene, scene_source) = match (&source.file, &source.inline) {
             (Some(file), None) => {
                 let scene_path = path.parent().unwrap_or(Path::new(".")).join(file.get_ref());
-                let scene_src = SourceFile::read(&scene_path).map_err(|e| {
-                    src.error(Some(file.span()), format!("scene file {}: {}", scene_path.display(), e.message))
-                })?;
+                let scene_src = SourceFile::read(&scene_path)
+                    .map_err(|e| src.error(Some(file.span()), format!("scene file {}: {}", scene_path.display(), e.message)))?;
                 let scene = scene_src.parse::<SceneDoc>()?.validate(&scene_src)?;
                 (scene, scene_path)
             }
             (None, Some(inline)) => (inline.validate(&src)?, path.to_owned()),
             _ => {
-                return Err(src.error(
-                    Some(doc.scene.span()),
-                    "[scene] needs exactly one of `file = \"path/to/scene.toml\"` or an `[scene.inline]` table",
-                ));
+                return Err(
+                    src.error(Some(doc.scene.span()), "[scene] needs exactly one of `file = \"path/to/scene.toml\"` or an `[scene.inline]` table")
+                );
             }
         };
         let (grid, grid_span) = match &doc.grid {
             Some(g) => (g.get_ref().clone(), Some(g.span())),
             None => (GridParams::default(), None),
         };
-        grid.validate(&scene).map_err(|m| src.error(grid_span, format!("[grid] {m}")))?;
+        grid.validate(&scene).map_err(|m| match grid_span {
+            Some(span) => src.error(Some(span), format!("[grid] {m}")),
+            None => src.error(None, format!("the default [grid] {m}; add a [grid] table with a resolution_m that fits")),
+        })?;
         Ok(Pipeline { name, path: path.to_owned(), scene, scene_source, grid })
     }
 }

@@ -72,7 +72,7 @@ pub struct FanDoc {
 }
 
 #[derive(Debug, Deserialize)]
-#[serde(untagged)]
+#[serde(untagged, expecting = "fan speed must be a speed in m/s (a number) or a measured setting, one of \"low\", \"high\"")]
 pub enum FanSpeedDoc {
     MetresPerSecond(f64),
     Setting(String),
@@ -93,9 +93,11 @@ impl SceneDoc {
         }
         let scale = match &self.length_unit {
             None => 1.0,
-            Some(unit) => LENGTH_UNITS.iter().find(|(u, _)| u == unit.get_ref()).map(|(_, s)| *s).ok_or_else(|| {
-                err(unit.span(), format!("unknown length_unit {:?}: allowed are \"m\", \"cm\", \"mm\"", unit.get_ref()))
-            })?,
+            Some(unit) => LENGTH_UNITS
+                .iter()
+                .find(|(u, _)| u == unit.get_ref())
+                .map(|(_, s)| *s)
+                .ok_or_else(|| err(unit.span(), format!("unknown length_unit {:?}: allowed are \"m\", \"cm\", \"mm\"", unit.get_ref())))?,
         };
         let length = |v: &Spanned<f64>, what: &str| -> Result<f64, ConfigError> {
             positive(*v.get_ref(), what).map(|x| x * scale).map_err(|m| err(v.span(), m))
@@ -174,7 +176,10 @@ impl SceneDoc {
             if !strictly_inside {
                 return Err(err(
                     spanned.span(),
-                    format!("{what} ({}, {}) is outside the arena [0, {}] × [0, {}] m", p.x, p.y, arena.x, arena.y),
+                    format!(
+                        "{what} ({}, {}) is not inside the arena: it must lie strictly within (0, {}) × (0, {}) m, off the edges",
+                        p.x, p.y, arena.x, arena.y
+                    ),
                 ));
             }
             if let Some(o) = scene_without_fans.blocking_obstacles().find(|o| o.footprint.contains(p)) {
@@ -202,7 +207,10 @@ impl SceneDoc {
             if !on_or_inside {
                 return Err(err(
                     doc.position.span(),
-                    format!("fan at ({}, {}) is outside the arena [0, {}] × [0, {}] m; put it on the perimeter or inside", position.x, position.y, arena.x, arena.y),
+                    format!(
+                        "fan at ({}, {}) is outside the arena [0, {}] × [0, {}] m; put it on the perimeter or inside",
+                        position.x, position.y, arena.x, arena.y
+                    ),
                 ));
             }
             let direction = Vector2::new(doc.direction_deg.get_ref().to_radians().cos(), doc.direction_deg.get_ref().to_radians().sin());
@@ -211,7 +219,10 @@ impl SceneDoc {
                     doc.direction_deg.span(),
                     format!(
                         "fan at ({}, {}) on the {} edge points out of the arena (direction_deg = {}); turn it to blow inward",
-                        position.x, position.y, side.name(), doc.direction_deg.get_ref()
+                        position.x,
+                        position.y,
+                        side.name(),
+                        doc.direction_deg.get_ref()
                     ),
                 ));
             }

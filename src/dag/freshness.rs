@@ -28,7 +28,10 @@ pub struct PlannedStage {
 #[derive(Debug)]
 pub enum State {
     /// The store holds a valid entry; `earlier` when it is not the latest run's (a reverted change).
-    Fresh { manifest: Manifest, earlier: bool },
+    Fresh {
+        manifest: Manifest,
+        earlier: bool,
+    },
     Stale(Vec<Reason>),
 }
 
@@ -36,11 +39,20 @@ pub enum State {
 pub enum Reason {
     NeverRun,
     Forced,
-    StageVersion { old: String, new: String },
-    Param { path: String, old: Option<String>, new: Option<String> },
+    StageVersion {
+        old: String,
+        new: String,
+    },
+    Param {
+        path: String,
+        old: Option<String>,
+        new: Option<String>,
+    },
     /// More parameter changes than are worth listing.
     MoreParams(usize),
-    Input { stage: String },
+    Input {
+        stage: String,
+    },
     /// The latest run made it, but the store no longer has it.
     Missing,
     Corrupt(String),
@@ -82,11 +94,8 @@ impl Plan {
         for &k in dag.order() {
             let stage = dag.stage(k);
             let params = stage.params();
-            let inputs: BTreeMap<String, String> = dag
-                .deps(k)
-                .iter()
-                .map(|&d| (dag.stage(d).name().to_owned(), keys[d].clone().expect("inputs are planned first")))
-                .collect();
+            let inputs: BTreeMap<String, String> =
+                dag.deps(k).iter().map(|&d| (dag.stage(d).name().to_owned(), keys[d].clone().expect("inputs are planned first"))).collect();
             let key = hash_json(&json!({
                 "stage": stage.name(),
                 "stage_version": stage.version(),
@@ -107,9 +116,8 @@ impl Plan {
                             reasons.push(Reason::StageVersion { old: p.stage_version.clone(), new: stage.version().into() });
                         }
                         reasons.extend(param_changes(&p.params, &params));
-                        reasons.extend(
-                            inputs.iter().filter(|(s, key)| p.inputs.get(*s) != Some(key)).map(|(s, _)| Reason::Input { stage: s.clone() }),
-                        );
+                        reasons
+                            .extend(inputs.iter().filter(|(s, key)| p.inputs.get(*s) != Some(key)).map(|(s, _)| Reason::Input { stage: s.clone() }));
                         reasons
                     }
                 }),

@@ -90,9 +90,7 @@ pub fn run(pipeline: &str, pipeline_file: &Path, dag: &Dag, store: &Store, plan:
         let mut running = 0;
         loop {
             while failure.is_none() && running < jobs.max(1) {
-                let ready = (0..n).find(|&k| {
-                    actions[k] == Action::Run && !started_stage[k] && deps[k].iter().all(|&d| manifests[d].is_some())
-                });
+                let ready = (0..n).find(|&k| actions[k] == Action::Run && !started_stage[k] && deps[k].iter().all(|&d| manifests[d].is_some()));
                 let Some(k) = ready else { break };
                 started_stage[k] = true;
                 running += 1;

@@ -38,7 +38,17 @@ impl GridParams {
         }
         let along = |length: f64, what: &str| {
             cells_along(length, r).ok_or_else(|| {
-                format!("resolution_m = {r} does not divide the arena {what} ({length} m); pick a resolution such as 0.01, 0.02 or 0.05")
+                let fits: Vec<String> = [0.05, 0.02, 0.01, 0.005, 0.002, 0.001]
+                    .into_iter()
+                    .filter(|&c| cells_along(scene.arena.x, c).is_some() && cells_along(scene.arena.y, c).is_some())
+                    .map(|c| c.to_string())
+                    .collect();
+                let hint = if fits.is_empty() {
+                    "pick one that divides both arena sides".to_string()
+                } else {
+                    format!("resolutions that fit this arena: {}", fits.join(", "))
+                };
+                format!("resolution_m = {r} does not divide the arena {what} ({length} m); {hint}")
             })
         };
         let (nx, ny) = (along(scene.arena.x, "width")?, along(scene.arena.y, "depth")?);

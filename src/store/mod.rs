@@ -106,12 +106,11 @@ impl Store {
         if !dir.exists() {
             return EntryState::Missing;
         }
-        let manifest: Manifest = match fs::read(dir.join(MANIFEST)).map_err(|e| e.to_string()).and_then(|b| {
-            serde_json::from_slice(&b).map_err(|e| e.to_string())
-        }) {
-            Ok(m) => m,
-            Err(e) => return EntryState::Corrupt(format!("unreadable manifest ({e})")),
-        };
+        let manifest: Manifest =
+            match fs::read(dir.join(MANIFEST)).map_err(|e| e.to_string()).and_then(|b| serde_json::from_slice(&b).map_err(|e| e.to_string())) {
+                Ok(m) => m,
+                Err(e) => return EntryState::Corrupt(format!("unreadable manifest ({e})")),
+            };
         for f in &manifest.files {
             match hash_file(&dir.join(&f.name)) {
                 Ok((hash, _)) if hash == f.blake3 => {}
@@ -187,12 +186,7 @@ impl Store {
 
     /// Bytes on disk under an entry (manifest or not), for `gc`'s report.
     pub fn entry_bytes(&self, key: &str) -> u64 {
-        fs::read_dir(self.entry_dir(key))
-            .into_iter()
-            .flatten()
-            .filter_map(|e| e.ok()?.metadata().ok())
-            .map(|m| m.len())
-            .sum()
+        fs::read_dir(self.entry_dir(key)).into_iter().flatten().filter_map(|e| e.ok()?.metadata().ok()).map(|m| m.len()).sum()
     }
 
     pub fn remove(&self, key: &str) -> Result<()> {

@@ -86,9 +86,7 @@ impl Store {
             .iter()
             .filter_map(|s| match s.outcome {
                 Outcome::Ran | Outcome::Cached => Some(s.clone()),
-                Outcome::Failed | Outcome::Skipped => {
-                    previous.as_ref().and_then(|p| p.stages.iter().find(|old| old.stage == s.stage).cloned())
-                }
+                Outcome::Failed | Outcome::Skipped => previous.as_ref().and_then(|p| p.stages.iter().find(|old| old.stage == s.stage).cloned()),
             })
             .collect();
         write_atomic(&dir.join("latest.json"), &serde_json::to_vec_pretty(&latest)?)

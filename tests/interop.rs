@@ -1,0 +1,250 @@
+//! Interop: the artifacts wespr writes open in the tools users have — pyarrow, polars and DuckDB
+//! for the Parquet tables, the `mcap` Python reader for MCAP — with the wespr metadata intact.
+//!
+//! Runs the real binary on pipelines/env2.toml into a temporary store, writes an MCAP artifact
+//! with the library, and hands all three files to tests/interop/read_artifacts.py.
+//!
+//! Python: `$WESPR_PYTHON` if set, else `<crate>/.venv/bin/python`, which needs the packages of
+//! tests/interop/requirements.txt:
+//!
+//!     python3 -m venv .venv && .venv/bin/pip install -r tests/interop/requirements.txt
+//!
+//! Without that Python the test is skipped with a `SKIPPED interop:` line on stderr, except
+//! under `CI=true`, where it fails: CI must run it. `WESPR_INTEROP_KEEP=1` keeps the temporary
+//! files (they are kept anyway when the Python side fails) and prints where.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use semver::Version;
+use serde_json::{Value, json};
+use wespr::artifact::mcap::McapArtifactWriter;
+use wespr::artifact::{Artifact, ArtifactMeta, Lineage};
+use wespr::grid::OccupancyGrid;
+use wespr::scene::Scene;
+
+const MODULES: &str = "pyarrow, polars, duckdb, mcap";
+const POSE_MESSAGES: u64 = 100;
+const EVENT_MESSAGES: u64 = 3;
+
+fn manifest_dir() -> &'static Path {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// The Python to use, or why there is none fit for the test.
+fn find_python() -> Result<PathBuf, String> {
+    let python = match std::env::var_os("WESPR_PYTHON") {
+        Some(p) => PathBuf::from(p),
+        None => manifest_dir().join(".venv/bin/python"),
+    };
+    let probe = Command::new(&python).args(["-c", &format!("import {MODULES}")]).output();
+    match probe {
+        Err(e) => Err(format!("cannot run {} ({e})", python.display())),
+        Ok(out) if !out.status.success() => Err(format!(
+            "{} cannot import {MODULES}: {}",
+            python.display(),
+            String::from_utf8_lossy(&out.stderr).trim().lines().last().unwrap_or("(no output)")
+        )),
+        Ok(_) => Ok(python),
+    }
+}
+
+/// Skips (visibly) on a developer machine; fails under CI, where the venv must exist.
+fn python_or_skip() -> Option<PathBuf> {
+    match find_python() {
+        Ok(p) => Some(p),
+        Err(why) => {
+            let setup = "python3 -m venv .venv && .venv/bin/pip install -r tests/interop/requirements.txt";
+            if std::env::var("CI").as_deref() == Ok("true") {
+                panic!("interop test needs Python with {MODULES}: {why}. Run .ci/run, which creates the venv ({setup}), or set WESPR_PYTHON");
+            }
+            // Straight to the process's stderr: libtest captures eprintln! of passing tests.
+            let _ = writeln!(std::io::stderr(), "SKIPPED interop: {why}; to run it: {setup} (or set WESPR_PYTHON)");
+            None
+        }
+    }
+}
+
+fn run_wespr(store: &Path, args: &[&str]) -> String {
+    let out = Command::new(env!("CARGO_BIN_EXE_wespr")).arg("--quiet").arg("--store").arg(store).args(args).output().expect("run the wespr binary");
+    assert!(
+        out.status.success(),
+        "wespr {args:?} failed ({}):\nstdout:\n{}\nstderr:\n{}",
+        out.status,
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8(out.stdout).expect("wespr prints UTF-8")
+}
+
+/// The file of `stage`'s latest artifact, found through runs/<pipeline>/latest.json and the
+/// store layout objects/<k0k1>/<key>/<file>.
+fn latest_artifact(store: &Path, pipeline: &str, stage: &str, file: &str) -> PathBuf {
+    let latest = store.join("runs").join(pipeline).join("latest.json");
+    let record: Value = serde_json::from_slice(&std::fs::read(&latest).unwrap_or_else(|e| panic!("read {}: {e}", latest.display())))
+        .unwrap_or_else(|e| panic!("{} is not JSON: {e}", latest.display()));
+    let stages = record["stages"].as_array().unwrap_or_else(|| panic!("{} has no stages array", latest.display()));
+    let entry = stages.iter().find(|s| s["stage"] == stage).unwrap_or_else(|| panic!("{} has no stage {stage:?}: {record}", latest.display()));
+    let key = entry["key"].as_str().unwrap_or_else(|| panic!("stage {stage} has no key: {entry}"));
+    let path = store.join("objects").join(&key[..2]).join(key).join(file);
+    assert!(path.is_file(), "{} does not exist", path.display());
+    path
+}
+
+fn pose_schema() -> Value {
+    // The shape of foxglove.PoseInFrame, so Foxglove shows the channel as a pose.
+    let xyz = |names: &[&str]| {
+        let props: serde_json::Map<_, _> = names.iter().map(|n| (n.to_string(), json!({"type": "number"}))).collect();
+        json!({"type": "object", "properties": props, "required": names})
+    };
+    json!({
+        "title": "foxglove.PoseInFrame",
+        "type": "object",
+        "properties": {
+            "timestamp": {
+                "type": "object",
+                "properties": {"sec": {"type": "integer", "minimum": 0}, "nsec": {"type": "integer", "minimum": 0}},
+                "required": ["sec", "nsec"]
+            },
+            "frame_id": {"type": "string"},
+            "pose": {
+                "type": "object",
+                "properties": {"position": xyz(&["x", "y", "z"]), "orientation": xyz(&["x", "y", "z", "w"])},
+                "required": ["position", "orientation"]
+            }
+        },
+        "required": ["timestamp", "frame_id", "pose"]
+    })
+}
+
+fn pose(k: u64) -> (u64, Value) {
+    let t_ns = k * 10_000_000; // 100 Hz
+    let s = k as f64 / POSE_MESSAGES as f64;
+    let yaw = std::f64::consts::FRAC_PI_2 * s;
+    let message = json!({
+        "timestamp": {"sec": t_ns / 1_000_000_000, "nsec": t_ns % 1_000_000_000},
+        "frame_id": "arena",
+        "pose": {
+            "position": {"x": 0.2 + 2.6 * s, "y": 0.9 + 0.5 * (std::f64::consts::PI * s).sin(), "z": 0.5},
+            "orientation": {"x": 0.0, "y": 0.0, "z": (yaw / 2.0).sin(), "w": (yaw / 2.0).cos()}
+        }
+    });
+    (t_ns, message)
+}
+
+fn event(k: u64) -> (u64, Value) {
+    let t_ns = k * 400_000_000;
+    let text = ["takeoff", "cruise", "land"][k as usize];
+    (t_ns, json!({"seq": k, "text": text}))
+}
+
+/// A flight-like MCAP artifact: /pose at 100 Hz and a few /events. Returns the expectations.
+fn write_mcap(path: &Path) -> Value {
+    let meta = ArtifactMeta {
+        schema: "wespr.interop".into(),
+        schema_version: Version::new(1, 0, 0),
+        lineage: Lineage::standalone("tests/interop.rs"),
+        attrs: json!({"pose_hz": 100, "frame_id": "arena"}),
+    };
+    let mut writer = McapArtifactWriter::create(path, &meta).expect("create the MCAP artifact");
+    let pose_channel = writer.json_channel("/pose", "foxglove.PoseInFrame", &pose_schema()).unwrap();
+    let event_schema = json!({
+        "title": "wespr.Event", "type": "object",
+        "properties": {"seq": {"type": "integer"}, "text": {"type": "string"}}, "required": ["seq", "text"]
+    });
+    let event_channel = writer.json_channel("/events", "wespr.Event", &event_schema).unwrap();
+    // Interleaved in log-time order, as a recorder would write them.
+    let mut messages: Vec<_> = (0..POSE_MESSAGES).map(|k| (pose(k), pose_channel)).collect();
+    messages.extend((0..EVENT_MESSAGES).map(|k| (event(k), event_channel)));
+    messages.sort_by_key(|((t, _), _)| *t);
+    for ((t, message), channel) in &messages {
+        writer.write_json(*channel, *t, message).unwrap();
+    }
+    writer.finish().expect("finish the MCAP artifact");
+
+    let last_pose = pose(POSE_MESSAGES - 1);
+    let last_event = event(EVENT_MESSAGES - 1);
+    json!({
+        "schema": meta.schema,
+        "schema_major": meta.schema_version.major,
+        "attrs": meta.attrs,
+        "topics": {
+            "/pose": {
+                "count": POSE_MESSAGES, "schema_name": "foxglove.PoseInFrame",
+                "first": pose(0).1, "last": last_pose.1, "first_log_time": 0, "last_log_time": last_pose.0
+            },
+            "/events": {
+                "count": EVENT_MESSAGES, "schema_name": "wespr.Event",
+                "first": event(0).1, "last": last_event.1, "first_log_time": 0, "last_log_time": last_event.0
+            }
+        }
+    })
+}
+
+#[test]
+fn artifacts_open_in_pyarrow_polars_duckdb_and_mcap() {
+    let Some(python) = python_or_skip() else { return };
+
+    let tmp = tempfile::tempdir().unwrap();
+    let store = tmp.path().join("store");
+    let pipeline = manifest_dir().join("pipelines/env2.toml");
+    run_wespr(&store, &["run", pipeline.to_str().unwrap()]);
+
+    let grid_path = latest_artifact(&store, "env2", "grid", OccupancyGrid::FILE_NAME);
+    let scene_path = latest_artifact(&store, "env2", "scene", Scene::FILE_NAME);
+    let entry = grid_path.parent().unwrap();
+    let inspect = run_wespr(&store, &["inspect", "env2:grid"]);
+    assert!(inspect.contains(entry.to_str().unwrap()), "`wespr inspect env2:grid` does not name {}:\n{inspect}", entry.display());
+
+    // What wespr itself reads back is what the other tools must see.
+    let (grid, _) = OccupancyGrid::read(&grid_path).expect("wespr reads its grid");
+    let (scene, _) = Scene::read(&scene_path).expect("wespr reads its scene");
+    assert!(grid.solid_count() > 0 && grid.solid_count() < grid.nx * grid.ny, "env2's grid should be partly solid");
+
+    let mcap_path = tmp.path().join("flight.mcap");
+    let mcap_expect = write_mcap(&mcap_path);
+    run_wespr(&store, &["inspect", mcap_path.to_str().unwrap()]);
+
+    let expect = json!({
+        "grid": {"nx": grid.nx, "ny": grid.ny, "solid_cells": grid.solid_count()},
+        "scene": {
+            "name": scene.name,
+            "kinds": {"start": 1, "goal": 1, "obstacle": scene.obstacles.len(), "fan": scene.fans.len()}
+        },
+        "mcap": mcap_expect,
+    });
+    let expect_path = tmp.path().join("expect.json");
+    std::fs::write(&expect_path, serde_json::to_vec_pretty(&expect).unwrap()).unwrap();
+
+    let script = manifest_dir().join("tests/interop/read_artifacts.py");
+    let out = Command::new(&python)
+        .arg(&script)
+        .arg("--grid")
+        .arg(&grid_path)
+        .arg("--scene")
+        .arg(&scene_path)
+        .arg("--mcap")
+        .arg(&mcap_path)
+        .arg("--expect")
+        .arg(format!("@{}", expect_path.display()))
+        .output()
+        .expect("run read_artifacts.py");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    if !out.status.success() || std::env::var_os("WESPR_INTEROP_KEEP").is_some() {
+        // Keep the files for a look (or a rerun of the script by hand).
+        let kept = tmp.keep();
+        let _ = writeln!(std::io::stderr(), "interop: files kept in {}", kept.display());
+    }
+    assert!(
+        out.status.success(),
+        "{} {} failed ({}):\n{stderr}{stdout}\nexpected values:\n{}",
+        python.display(),
+        script.display(),
+        out.status,
+        serde_json::to_string_pretty(&expect).unwrap()
+    );
+    assert!(stdout.contains("interop ok:"), "read_artifacts.py printed no success line:\n{stdout}{stderr}");
+    println!("{}", stdout.trim());
+}

@@ -1,0 +1,337 @@
+#!/usr/bin/env python3
+"""Opens wespr artifacts with the tools users have: pyarrow, polars, DuckDB and the `mcap` reader.
+
+Run by tests/interop.rs; can also be run by hand:
+
+    read_artifacts.py --grid G.parquet --scene S.parquet --mcap F.mcap --expect '{...}'
+
+`--expect` is a JSON object (or `@FILE` holding one), every part optional:
+
+    {
+      "grid":  {"nx": 300, "ny": 180, "solid_cells": 1234},
+      "scene": {"kinds": {"start": 1, "goal": 1, "obstacle": 3, "fan": 1}},
+      "mcap":  {"schema": "wespr.flight", "schema_major": 1,
+                "topics": {"/pose": {"count": 100, "schema_name": "foxglove.PoseInFrame",
+                                     "first": {...}, "last": {...},
+                                     "first_log_time": 0, "last_log_time": 990000000}}}
+    }
+
+Exits 0 and prints one `interop ok: ...` line when every check passes; otherwise exits 1 with
+one `interop FAILED: ...` line per mismatch.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import struct
+import sys
+import zlib
+from collections import Counter
+from pathlib import Path
+
+try:
+    import duckdb
+    import mcap
+    import polars as pl
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+    from mcap.reader import make_reader
+    from mcap.stream_reader import StreamReader
+except ImportError as e:  # the Rust test checks the imports first; this is for runs by hand
+    sys.exit(f"interop FAILED: missing Python module ({e}); install tests/interop/requirements.txt")
+
+WESPR_KEYS = [
+    "wespr.schema",
+    "wespr.schema_version",
+    "wespr.producer",
+    "wespr.stage_version",
+    "wespr.params_hash",
+    "wespr.params",
+    "wespr.inputs",
+    "wespr.wespr_version",
+    "wespr.created",
+    "wespr.attrs",
+]
+JSON_KEYS = ["wespr.params", "wespr.inputs", "wespr.attrs"]
+
+failures: list[str] = []
+
+
+def fail(msg: str) -> None:
+    failures.append(msg)
+
+
+def check(cond: bool, msg: str) -> bool:
+    if not cond:
+        fail(msg)
+    return cond
+
+
+def check_wespr_meta(meta: dict[str, str], where: str, schema: str, major: int = 1) -> dict:
+    """Checks the wespr.* map; returns it with the JSON entries decoded (attrs as a dict)."""
+    missing = [k for k in WESPR_KEYS if k not in meta]
+    check(not missing, f"{where}: wespr metadata keys missing: {missing}")
+    check(meta.get("wespr.schema") == schema, f"{where}: wespr.schema is {meta.get('wespr.schema')!r}, expected {schema!r}")
+    version = meta.get("wespr.schema_version", "")
+    parts = version.split(".")
+    if check(len(parts) == 3 and all(p.isdigit() for p in parts), f"{where}: wespr.schema_version {version!r} is not semver"):
+        check(int(parts[0]) == major, f"{where}: wespr.schema_version {version} has major {parts[0]}, expected {major}")
+    decoded = dict(meta)
+    for k in JSON_KEYS:
+        if k in meta:
+            try:
+                decoded[k] = json.loads(meta[k])
+            except json.JSONDecodeError as e:
+                fail(f"{where}: {k} is not valid JSON ({e}): {meta[k][:80]!r}")
+                decoded[k] = None
+    if not isinstance(decoded.get("wespr.attrs"), dict):
+        fail(f"{where}: wespr.attrs is not a JSON object")
+        decoded["wespr.attrs"] = {}
+    return decoded
+
+
+def parquet_wespr_meta(path: Path, table: pa.Table, where: str) -> dict[str, str]:
+    """The wespr.* entries of the file's key-value metadata (where wespr writes them).
+
+    pyarrow builds `Table.schema.metadata` from the embedded `ARROW:schema` when there is one,
+    not from the file's key-value metadata, so the entries are read from the file metadata; if
+    the Arrow schema carries wespr.* entries too, they must agree.
+    """
+    raw = pq.read_metadata(path).metadata or {}
+    meta = {k.decode(): v.decode() for k, v in raw.items() if k.startswith(b"wespr.")}
+    arrow = {k.decode(): v.decode() for k, v in (table.schema.metadata or {}).items() if k.startswith(b"wespr.")}
+    for k, v in arrow.items():
+        check(meta.get(k) == v, f"{where}: Arrow schema metadata {k} = {v!r} differs from the file metadata {meta.get(k)!r}")
+    return meta
+
+
+# --- grid -------------------------------------------------------------------------------------
+
+
+def check_grid(path: Path, expect: dict) -> str:
+    where = f"grid {path.name} (pyarrow)"
+    table = pq.read_table(path)
+    meta = check_wespr_meta(parquet_wespr_meta(path, table, where), where, "wespr.grid")
+    attrs = meta["wespr.attrs"]
+    want_types = {"i": pa.uint32(), "j": pa.uint32(), "x": pa.float64(), "y": pa.float64(), "solid": pa.bool_()}
+    for name, typ in want_types.items():
+        field = table.schema.field(name) if name in table.schema.names else None
+        if check(field is not None, f"{where}: column {name!r} is missing (columns: {table.schema.names})"):
+            check(field.type == typ, f"{where}: column {name!r} has type {field.type}, expected {typ}")
+    nx, ny, solid_attr = attrs.get("nx"), attrs.get("ny"), attrs.get("solid_cells")
+    rows = table.num_rows
+    if check(isinstance(nx, int) and isinstance(ny, int), f"{where}: attrs nx/ny missing or not integers: {attrs}"):
+        check(nx * ny == rows, f"{where}: attrs nx*ny = {nx}*{ny} = {nx * ny}, but the table has {rows} rows")
+    solid = None
+    if "solid" in table.schema.names:
+        col = table.column("solid")
+        check(col.null_count == 0, f"{where}: column solid has {col.null_count} nulls")
+        solid = sum(1 for v in col.to_pylist() if v)
+        check(solid == solid_attr, f"{where}: {solid} solid cells, but attrs solid_cells = {solid_attr}")
+    if "i" in table.schema.names and "j" in table.schema.names and isinstance(nx, int):
+        i, j = table.column("i").to_pylist(), table.column("j").to_pylist()
+        bad = next((k for k in range(rows) if i[k] != k % nx or j[k] != k // nx), None)
+        check(bad is None, f"{where}: row {bad} is cell ({i[bad] if bad is not None else ''}, "
+                           f"{j[bad] if bad is not None else ''}), rows must be row-major from the south row")
+    for key in ("nx", "ny", "solid_cells"):
+        if key in expect:
+            check(attrs.get(key) == expect[key], f"{where}: attrs {key} = {attrs.get(key)}, expected {expect[key]}")
+
+    where = f"grid {path.name} (polars)"
+    df = pl.read_parquet(path)
+    check(df.height == rows, f"{where}: {df.height} rows, pyarrow read {rows}")
+    if "solid" in df.columns:
+        check(df.schema["solid"] == pl.Boolean, f"{where}: column solid has type {df.schema['solid']}, expected Boolean")
+        psolid = int(df["solid"].sum())
+        check(psolid == solid, f"{where}: solid sum {psolid}, pyarrow counted {solid}")
+    else:
+        fail(f"{where}: column solid is missing")
+
+    where = f"grid {path.name} (duckdb)"
+    con = duckdb.connect()
+    try:
+        count, dsolid = con.execute("SELECT count(*), sum(solid::INT) FROM read_parquet(?)", [str(path)]).fetchone()
+        check(count == rows, f"{where}: count(*) = {count}, pyarrow read {rows}")
+        check(dsolid == solid, f"{where}: sum(solid) = {dsolid}, pyarrow counted {solid}")
+        kv = con.execute(
+            "SELECT value::VARCHAR FROM parquet_kv_metadata(?) WHERE key::VARCHAR = 'wespr.schema'", [str(path)]
+        ).fetchall()
+        check(kv == [("wespr.grid",)], f"{where}: parquet_kv_metadata wespr.schema = {kv}, expected [('wespr.grid',)]")
+    finally:
+        con.close()
+    return f"grid {nx}x{ny} ({rows} rows, {solid} solid)"
+
+
+# --- scene ------------------------------------------------------------------------------------
+
+
+def check_scene(path: Path, expect: dict) -> str:
+    where = f"scene {path.name} (pyarrow)"
+    table = pq.read_table(path)
+    meta = check_wespr_meta(parquet_wespr_meta(path, table, where), where, "wespr.scene")
+    if not check("kind" in table.schema.names, f"{where}: column 'kind' is missing"):
+        return "scene ?"
+    kinds = Counter(table.column("kind").to_pylist())
+    unknown = set(kinds) - {"start", "goal", "obstacle", "fan"}
+    check(not unknown, f"{where}: unknown row kinds {sorted(unknown)}")
+    check(kinds["start"] == 1 and kinds["goal"] == 1, f"{where}: expected one start and one goal row, found {dict(kinds)}")
+    if "kinds" in expect:
+        want = {k: v for k, v in expect["kinds"].items() if v}
+        check(dict(kinds) == want, f"{where}: row kinds {dict(kinds)}, expected {want}")
+    if "name" in expect:
+        name = meta["wespr.attrs"].get("name")
+        check(name == expect["name"], f"{where}: attrs name = {name!r}, expected {expect['name']!r}")
+    # Obstacles carry footprints; the other kinds leave the list null.
+    if "footprint_x" in table.schema.names:
+        fx = table.column("footprint_x").to_pylist()
+        for k, (kind, xs) in enumerate(zip(table.column("kind").to_pylist(), fx)):
+            if kind == "obstacle":
+                check(xs is not None and len(xs) >= 3, f"{where}: obstacle row {k} has footprint {xs}")
+            else:
+                check(xs is None, f"{where}: {kind} row {k} has a footprint")
+    else:
+        fail(f"{where}: column 'footprint_x' is missing")
+    return "scene " + ", ".join(f"{n} {k}" for k, n in sorted(kinds.items()))
+
+
+# --- mcap -------------------------------------------------------------------------------------
+
+
+def check_summary_crc(path: Path) -> None:
+    """The footer's summary CRC: CRC32 of the summary section through footer.summary_offset_start."""
+    data = path.read_bytes()
+    where = f"mcap {path.name}"
+    magic = b"\x89MCAP0\r\n"
+    if not check(data[:8] == magic and data[-8:] == magic, f"{where}: bad magic"):
+        return
+    # Footer record: opcode(1) length(8) summary_start(8) summary_offset_start(8) summary_crc(4), then magic.
+    footer = data[-8 - 29 : -8]
+    opcode, length, summary_start, _summary_offset_start, summary_crc = struct.unpack("<BQQQI", footer)
+    if not check(opcode == 0x02 and length == 20, f"{where}: no footer record at the end (opcode {opcode:#x}, length {length})"):
+        return
+    if not check(summary_start != 0, f"{where}: no summary section (was the file finished?)"):
+        return
+    if not check(summary_crc != 0, f"{where}: footer summary_crc is 0 (not computed)"):
+        return
+    actual = zlib.crc32(data[summary_start : len(data) - 8 - 4])
+    check(actual == summary_crc, f"{where}: summary CRC mismatch: footer says {summary_crc:#010x}, computed {actual:#010x}")
+
+
+def check_mcap(path: Path, expect: dict) -> str:
+    where = f"mcap {path.name}"
+    # Linear pass with CRC validation: the data section CRC (DataEnd) and every chunk CRC.
+    with open(path, "rb") as f:
+        for _ in StreamReader(f, validate_crcs=True).records:
+            pass
+    check_summary_crc(path)
+
+    with open(path, "rb") as f:
+        reader = make_reader(f, validate_crcs=True)
+        header = reader.get_header()
+        check(header.library.startswith("wespr "), f"{where}: header library {header.library!r}, expected 'wespr <version>'")
+        summary = reader.get_summary()
+        if not check(summary is not None, f"{where}: no summary section"):
+            return "mcap ?"
+
+        metas = [m for m in reader.iter_metadata() if m.name == "wespr"]
+        if check(len(metas) == 1, f"{where}: {len(metas)} metadata records named 'wespr', expected 1"):
+            meta = check_wespr_meta(dict(metas[0].metadata), f"{where} metadata 'wespr'",
+                                    expect.get("schema", ""), expect.get("schema_major", 1))
+            for k, v in expect.get("attrs", {}).items():
+                got = meta["wespr.attrs"].get(k)
+                check(got == v, f"{where}: metadata attrs {k} = {got!r}, expected {v!r}")
+
+        topics = expect.get("topics", {})
+        seen: dict[str, list] = {}
+        last_seq: dict[int, int] = {}
+        for schema, channel, message in reader.iter_messages(log_time_order=False):
+            t = channel.topic
+            if channel.message_encoding != "json":
+                fail(f"{where}: channel {t} has message encoding {channel.message_encoding!r}, expected 'json'")
+            if schema is None or schema.encoding != "jsonschema":
+                fail(f"{where}: channel {t} has schema encoding {schema and schema.encoding!r}, expected 'jsonschema'")
+            try:
+                payload = json.loads(message.data)
+            except (json.JSONDecodeError, UnicodeDecodeError) as e:
+                fail(f"{where}: message {message.sequence} on {t} is not JSON ({e})")
+                continue
+            prev = last_seq.get(channel.id, 0)
+            if message.sequence != prev + 1:
+                fail(f"{where}: message on {t} has sequence {message.sequence} after {prev}")
+            last_seq[channel.id] = message.sequence
+            if schema is not None and schema.encoding == "jsonschema":
+                js = json.loads(schema.data)
+                missing = [k for k in js.get("required", []) if k not in payload]
+                if missing:
+                    fail(f"{where}: message {message.sequence} on {t} lacks required fields {missing}")
+            seen.setdefault(t, []).append((schema.name if schema else None, message.log_time, payload))
+
+        check(set(seen) == set(topics) or not topics, f"{where}: topics {sorted(seen)}, expected {sorted(topics)}")
+        for t, want in topics.items():
+            got = seen.get(t, [])
+            if "count" in want:
+                check(len(got) == want["count"], f"{where}: {len(got)} messages on {t}, expected {want['count']}")
+            if not got:
+                continue
+            names = {n for n, _, _ in got}
+            if "schema_name" in want:
+                check(names == {want["schema_name"]}, f"{where}: schema of {t} is {names}, expected {want['schema_name']!r}")
+            times = [lt for _, lt, _ in got]
+            check(times == sorted(times), f"{where}: log times on {t} are not in order")
+            for key, idx in (("first", 0), ("last", -1)):
+                if key in want:
+                    check(got[idx][2] == want[key], f"{where}: {key} message on {t} is {got[idx][2]}, expected {want[key]}")
+                if f"{key}_log_time" in want:
+                    check(times[idx] == want[f"{key}_log_time"],
+                          f"{where}: {key} log time on {t} is {times[idx]}, expected {want[f'{key}_log_time']}")
+
+        stats = summary.statistics
+        total = sum(len(v) for v in seen.values())
+        if check(stats is not None, f"{where}: summary has no statistics record"):
+            check(stats.message_count == total, f"{where}: statistics message_count {stats.message_count}, read {total}")
+            for cid, n in stats.channel_message_counts.items():
+                topic = summary.channels[cid].topic
+                check(n == len(seen.get(topic, [])), f"{where}: statistics say {n} messages on {topic}, read {len(seen.get(topic, []))}")
+    return "mcap " + ", ".join(f"{t} {len(v)}" for t, v in sorted(seen.items()))
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--grid", type=Path, help="a wespr.grid Parquet file")
+    ap.add_argument("--scene", type=Path, help="a wespr.scene Parquet file")
+    ap.add_argument("--mcap", type=Path, help="a wespr MCAP file")
+    ap.add_argument("--expect", default="{}", help="expected values: a JSON object, or @FILE")
+    args = ap.parse_args()
+    text = Path(args.expect[1:]).read_text() if args.expect.startswith("@") else args.expect
+    try:
+        expect = json.loads(text)
+    except json.JSONDecodeError as e:
+        print(f"interop FAILED: --expect is not valid JSON ({e})", file=sys.stderr)
+        return 2
+    if not (args.grid or args.scene or args.mcap):
+        ap.error("give at least one of --grid, --scene, --mcap")
+
+    done = []
+    for path, fn, key in ((args.grid, check_grid, "grid"), (args.scene, check_scene, "scene"), (args.mcap, check_mcap, "mcap")):
+        if path is None:
+            continue
+        if not path.is_file():
+            fail(f"{key}: {path} does not exist")
+            continue
+        try:
+            done.append(fn(path, expect.get(key, {})))
+        except Exception as e:  # a reader refusing the file is the failure this test exists for
+            fail(f"{key} {path}: {type(e).__name__}: {e}")
+
+    if failures:
+        for f in failures:
+            print(f"interop FAILED: {f}", file=sys.stderr)
+        return 1
+    versions = f"pyarrow {pa.__version__}, polars {pl.__version__}, duckdb {duckdb.__version__}, mcap {mcap.__version__}"
+    print(f"interop ok: {'; '.join(done)} [{versions}]")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
