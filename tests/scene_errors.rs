@@ -387,7 +387,13 @@ fn grid_resolution_not_dividing_arena() {
     let pipeline = edit(BASE_PIPELINE, "resolution_m = 0.01", "resolution_m = 0.07");
     let (_case, path, out) = run_pipeline(&pipeline);
     let at = locate(&pipeline, "[grid]", "[grid]");
-    assert_fails_at(&out, &path, &pipeline, at, &["[grid] resolution_m = 0.07 does not divide the arena width (3 m)", "resolutions that fit this arena: 0.05, 0.02, 0.01,"]);
+    assert_fails_at(
+        &out,
+        &path,
+        &pipeline,
+        at,
+        &["[grid] resolution_m = 0.07 does not divide the arena width (3 m)", "resolutions that fit this arena: 0.05, 0.02, 0.01,"],
+    );
 }
 
 #[test]
