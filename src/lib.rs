@@ -6,6 +6,7 @@ pub mod config;
 pub mod dag;
 pub mod geometry;
 pub mod grid;
+pub mod lbm;
 pub mod logging;
 pub mod scene;
 pub mod stages;

@@ -1,0 +1,13 @@
+//! The D2Q9 lattice-Boltzmann wind solver (SPEC §3): a backend-independent problem
+//! description ([`Domain`]), units and stability limits, the CPU kernel, and the driver that
+//! averages to a statistically steady field.
+
+pub mod domain;
+pub mod kernel;
+pub mod lattice;
+pub mod solver;
+pub mod units;
+
+pub use domain::{Domain, Edge, Node};
+pub use solver::{Control, Solution, SolveError, solve};
+pub use units::{Collision, LatticeParams};

@@ -1,0 +1,163 @@
+//! Time stepping to a statistically steady field: window means of the velocity, the RMS
+//! fluctuation about them, the convergence test between consecutive windows, and divergence
+//! detection.
+
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use super::domain::{Domain, Node};
+use super::kernel::Lattice;
+use super::units::LatticeParams;
+
+/// Largest lattice speed tolerated before the run is declared diverged.
+pub const DIVERGENCE_SPEED: f32 = 0.3;
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Control {
+    pub max_steps: u64,
+    /// Steps per averaging window; the output is the mean over the last complete window.
+    pub window_steps: u64,
+    /// Steps between samples inside a window.
+    pub sample_every: u64,
+    /// Converged when the relative L2 change between consecutive window means is below this.
+    pub tolerance: f64,
+}
+
+impl Default for Control {
+    fn default() -> Self {
+        Control { max_steps: 10_000, window_steps: 1_000, sample_every: 10, tolerance: 1e-3 }
+    }
+}
+
+impl Control {
+    pub fn validate(&self) -> Result<(), String> {
+        if self.window_steps == 0 || self.sample_every == 0 || self.window_steps % self.sample_every != 0 {
+            return Err(format!("window_steps ({}) must be a positive multiple of sample_every ({})", self.window_steps, self.sample_every));
+        }
+        if self.max_steps < 2 * self.window_steps {
+            return Err(format!("max_steps ({}) must allow two windows of {} steps", self.max_steps, self.window_steps));
+        }
+        if !(self.tolerance > 0.0) {
+            return Err(format!("tolerance = {} must be positive", self.tolerance));
+        }
+        Ok(())
+    }
+}
+
+/// Interior fields in lattice units, row-major from the south row.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Solution {
+    pub nx: usize,
+    pub ny: usize,
+    pub mean_ux: Vec<f32>,
+    pub mean_uy: Vec<f32>,
+    /// sqrt(⟨|u − ⟨u⟩|²⟩) over the window.
+    pub rms: Vec<f32>,
+    pub mean_rho: Vec<f32>,
+    pub steps: u64,
+    pub residual: f64,
+    pub converged: bool,
+}
+
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SolveError {
+    #[error(
+        "the flow diverged at step {step}: |u| = {speed} (lattice) at cell ({i}, {j}), above {DIVERGENCE_SPEED}; \
+         lower u_lb or Re, refine the grid, or use collision = \"trt\""
+    )]
+    Diverged { step: u64, i: usize, j: usize, speed: f32 },
+    #[error("{0}")]
+    Control(String),
+}
+
+/// Per-cell sums over one window: ux, uy, |u|², ρ.
+#[derive(Clone, Copy, Default)]
+struct Sums([f64; 4]);
+
+pub fn solve(domain: &Domain, params: &LatticeParams, control: &Control, on_step: &(dyn Fn(u64) + Sync)) -> Result<Solution, SolveError> {
+    control.validate().map_err(SolveError::Control)?;
+    let (nx, ny) = (domain.nx, domain.ny);
+    let fluid: Vec<bool> = (0..ny).flat_map(|j| (0..nx).map(move |i| (i, j))).map(|(i, j)| domain.interior(i, j) == Node::Fluid).collect();
+    let mut lattice = Lattice::new(domain, params);
+    let mut sums = vec![Sums::default(); nx * ny];
+    let mut previous: Option<(Vec<f32>, Vec<f32>)> = None;
+    let samples_per_window = (control.window_steps / control.sample_every) as f64;
+    let mut step = 0u64;
+    loop {
+        for _ in 0..control.sample_every {
+            lattice.step();
+        }
+        step += control.sample_every;
+        sample(&lattice, &fluid, &mut sums, step)?;
+        on_step(control.sample_every);
+        if step % control.window_steps != 0 {
+            continue;
+        }
+        let window = finish_window(&sums, samples_per_window, &fluid);
+        sums.fill(Sums::default());
+        let residual = previous.as_ref().map_or(f64::INFINITY, |(ux, uy)| relative_change(ux, uy, &window.mean_ux, &window.mean_uy));
+        let converged = residual < control.tolerance;
+        previous = Some((window.mean_ux.clone(), window.mean_uy.clone()));
+        if converged || step + control.window_steps > control.max_steps {
+            return Ok(Solution { nx, ny, steps: step, residual, converged, ..window });
+        }
+    }
+}
+
+/// Adds the current state to the window sums; fails on NaN or a lattice speed above the limit.
+fn sample(lattice: &Lattice, fluid: &[bool], sums: &mut [Sums], step: u64) -> Result<(), SolveError> {
+    let nx = lattice.nx();
+    // First bad cell per row, gathered in row order so the report is the same for any thread count.
+    let bad: Vec<Option<(usize, usize, f32)>> = sums
+        .par_chunks_mut(nx)
+        .enumerate()
+        .map(|(j, row)| {
+            let mut first_bad = None;
+            for (i, s) in row.iter_mut().enumerate() {
+                if !fluid[j * nx + i] {
+                    continue;
+                }
+                let (rho, ux, uy) = lattice.macroscopic(i, j);
+                let speed2 = ux * ux + uy * uy;
+                if !(speed2 <= DIVERGENCE_SPEED * DIVERGENCE_SPEED) && first_bad.is_none() {
+                    first_bad = Some((i, j, speed2.sqrt()));
+                }
+                let (ux, uy) = (ux as f64, uy as f64);
+                s.0[0] += ux;
+                s.0[1] += uy;
+                s.0[2] += ux * ux + uy * uy;
+                s.0[3] += rho as f64;
+            }
+            first_bad
+        })
+        .collect();
+    match bad.into_iter().flatten().next() {
+        Some((i, j, speed)) => Err(SolveError::Diverged { step, i, j, speed }),
+        None => Ok(()),
+    }
+}
+
+fn finish_window(sums: &[Sums], samples: f64, fluid: &[bool]) -> Solution {
+    let n = sums.len();
+    let (mut mean_ux, mut mean_uy, mut rms, mut mean_rho) = (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![1.0; n]);
+    for k in (0..n).filter(|&k| fluid[k]) {
+        let [sx, sy, s2, sr] = sums[k].0.map(|v| v / samples);
+        mean_ux[k] = sx as f32;
+        mean_uy[k] = sy as f32;
+        rms[k] = (s2 - sx * sx - sy * sy).max(0.0).sqrt() as f32;
+        mean_rho[k] = sr as f32;
+    }
+    Solution { nx: 0, ny: 0, mean_ux, mean_uy, rms, mean_rho, steps: 0, residual: 0.0, converged: false }
+}
+
+/// ‖new − old‖₂ / ‖new‖₂ over all cells (0 when both are zero), summed in a fixed order.
+fn relative_change(old_x: &[f32], old_y: &[f32], new_x: &[f32], new_y: &[f32]) -> f64 {
+    let (mut diff, mut norm) = (0.0f64, 0.0f64);
+    for k in 0..new_x.len() {
+        let (dx, dy) = ((new_x[k] - old_x[k]) as f64, (new_y[k] - old_y[k]) as f64);
+        diff += dx * dx + dy * dy;
+        norm += (new_x[k] as f64).powi(2) + (new_y[k] as f64).powi(2);
+    }
+    if norm == 0.0 { if diff == 0.0 { 0.0 } else { f64::INFINITY } } else { (diff / norm).sqrt() }
+}
