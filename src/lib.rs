@@ -11,3 +11,4 @@ pub mod logging;
 pub mod scene;
 pub mod stages;
 pub mod store;
+pub mod wind;

@@ -8,6 +8,7 @@ use std::time::Duration;
 use wespr::artifact::Artifact;
 use wespr::grid::OccupancyGrid;
 use wespr::store::{EntryState, Store};
+use wespr::wind::WindField;
 
 const ROOT: &str = env!("CARGO_MANIFEST_DIR");
 
@@ -35,7 +36,10 @@ impl Sandbox {
     }
 
     fn set_resolution(&self, resolution: &str) {
-        let text = format!("name = \"env2\"\n[scene]\nfile = \"scene.toml\"\n[grid]\nresolution_m = {resolution}\n");
+        // A short field run keeps these tests about the runner, not the solver.
+        let text = format!(
+            "name = \"env2\"\n[scene]\nfile = \"scene.toml\"\n[grid]\nresolution_m = {resolution}\n[field]\nmax_steps = 200\nwindow_steps = 100\n"
+        );
         std::fs::write(self.pipeline(), text).unwrap();
     }
 
@@ -106,17 +110,19 @@ fn outcome<'a>(run_output: &'a str, stage: &str) -> &'a str {
 fn unchanged_pipeline_is_all_cached_and_one_parameter_reruns_only_its_stage() {
     let s = Sandbox::new();
     let first = s.run();
-    assert_eq!((outcome(&first, "scene"), outcome(&first, "grid")), ("ran", "ran"));
+    assert_eq!((outcome(&first, "scene"), outcome(&first, "grid"), outcome(&first, "field")), ("ran", "ran", "ran"));
     let second = s.run();
-    assert_eq!((outcome(&second, "scene"), outcome(&second, "grid")), ("cached", "cached"));
-    assert!(second.contains("0 ran, 2 cached"), "{second}");
+    assert_eq!((outcome(&second, "scene"), outcome(&second, "grid"), outcome(&second, "field")), ("cached", "cached", "cached"));
+    assert!(second.contains("0 ran, 3 cached"), "{second}");
 
     s.set_resolution("0.02");
     let status = s.status();
     assert!(status.contains("scene      fresh"), "{status}");
     assert!(status.contains("grid       stale") && status.contains("parameter resolution_m changed 0.01 → 0.02"), "{status}");
+    assert!(status.contains("field      stale") && status.contains("input grid changed"), "{status}");
     let third = s.run();
-    assert_eq!((outcome(&third, "scene"), outcome(&third, "grid")), ("cached", "ran"));
+    // The grid reruns, and the field because it reads the grid; the scene does not.
+    assert_eq!((outcome(&third, "scene"), outcome(&third, "grid"), outcome(&third, "field")), ("cached", "ran", "ran"));
     assert_eq!((s.grid().nx, s.grid().ny), (150, 90));
 
     // Back to the old value: the earlier artifact is still in the store and is reused.
@@ -134,10 +140,10 @@ fn a_scene_edit_reruns_the_scene_and_everything_downstream_and_status_says_why()
     assert!(status.contains("scene      stale") && status.contains("parameter obstacles[1].footprint.vertices"), "{status}");
     assert!(status.contains("grid       stale") && status.contains("input scene changed"), "{status}");
     let run = s.run();
-    assert_eq!((outcome(&run, "scene"), outcome(&run, "grid")), ("ran", "ran"));
+    assert_eq!((outcome(&run, "scene"), outcome(&run, "grid"), outcome(&run, "field")), ("ran", "ran", "ran"));
     // Comments and layout are not part of the scene: editing them reruns nothing.
     s.edit_scene("# Environment 2", "#   Environment 2 (reworded)");
-    assert!(s.run().contains("0 ran, 2 cached"));
+    assert!(s.run().contains("0 ran, 3 cached"));
 }
 
 #[test]
@@ -167,7 +173,7 @@ fn killing_a_run_mid_write_leaves_the_store_consistent() {
     s.set_resolution("0.002");
     let mut killed_mid_run = 0;
     for delay_ms in [5u64, 20, 40, 80, 120, 200, 300, 450] {
-        let mut child = s.command(&["-q", "run", "--force", s.pipeline().to_str().unwrap()]).stdout(Stdio::null()).spawn().unwrap();
+        let mut child = s.command(&["-q", "run", "--force", "--only", "grid", s.pipeline().to_str().unwrap()]).stdout(Stdio::null()).spawn().unwrap();
         std::thread::sleep(Duration::from_millis(delay_ms));
         if child.try_wait().unwrap().is_none() {
             killed_mid_run += 1;
@@ -177,8 +183,8 @@ fn killing_a_run_mid_write_leaves_the_store_consistent() {
         s.assert_store_consistent();
     }
     assert!(killed_mid_run >= 3, "only {killed_mid_run} kills landed mid-run; the test lost its point");
-    let run = s.run();
-    assert!(run.contains("env2: 2 stages"), "{run}");
+    let run = s.ok(&["run", "--only", "grid", s.pipeline().to_str().unwrap()]);
+    assert!(run.contains("env2: 3 stages"), "{run}");
     s.assert_store_consistent();
     let tmp_left = std::fs::read_dir(s.store().join("tmp")).unwrap().count();
     assert_eq!(tmp_left, 0, "the next run cleans what the killed ones left");
@@ -195,8 +201,8 @@ fn concurrent_runs_take_turns_and_agree() {
         assert!(child.wait().unwrap().success());
     }
     s.assert_store_consistent();
-    assert_eq!(s.open_store().keys().unwrap().len(), 2, "one scene and one grid, however many runs raced");
-    assert!(s.run().contains("0 ran, 2 cached"));
+    assert_eq!(s.open_store().keys().unwrap().len(), 3, "one scene, grid and field, however many runs raced");
+    assert!(s.run().contains("0 ran, 3 cached"));
 }
 
 #[test]
@@ -206,21 +212,21 @@ fn gc_keeps_what_the_latest_run_references() {
     let old_grid = s.latest_key("grid");
     s.set_resolution("0.02");
     s.run();
-    assert_eq!(s.open_store().keys().unwrap().len(), 3);
+    assert_eq!(s.open_store().keys().unwrap().len(), 5);
 
     let dry = s.ok(&["gc", "--dry-run"]);
-    assert!(dry.contains(&format!("would remove {}", &old_grid[..12])) && dry.contains("would remove 1 artifacts"), "{dry}");
-    assert_eq!(s.open_store().keys().unwrap().len(), 3);
+    assert!(dry.contains(&format!("would remove {}", &old_grid[..12])) && dry.contains("would remove 2 artifacts"), "{dry}");
+    assert_eq!(s.open_store().keys().unwrap().len(), 5);
 
     let gc = s.ok(&["gc"]);
-    assert!(gc.contains("removed 1 artifacts"), "{gc}");
+    assert!(gc.contains("removed 2 artifacts"), "{gc}");
     let keys = s.open_store().keys().unwrap();
     assert_eq!(keys, {
-        let mut k = vec![s.latest_key("scene"), s.latest_key("grid")];
+        let mut k = vec![s.latest_key("scene"), s.latest_key("grid"), s.latest_key("field")];
         k.sort();
         k
     });
-    assert!(s.run().contains("0 ran, 2 cached"));
+    assert!(s.run().contains("0 ran, 3 cached"));
     // The removed grid is recomputed, with the reason, when asked for again.
     s.set_resolution("0.01");
     assert!(s.status().contains("parameter resolution_m changed 0.02 → 0.01"));
@@ -230,31 +236,38 @@ fn gc_keeps_what_the_latest_run_references() {
 fn only_runs_a_stage_and_what_it_needs_and_dry_run_writes_nothing() {
     let s = Sandbox::new();
     let dry = s.ok(&["run", "--dry-run", s.pipeline().to_str().unwrap()]);
-    assert!(dry.contains("scene      would run") && dry.contains("grid       would run"), "{dry}");
+    assert!(dry.contains("scene      would run") && dry.contains("field      would run"), "{dry}");
     assert!(s.open_store().keys().unwrap().is_empty() && s.open_store().latest_run("env2").unwrap().is_none());
 
     let only = s.ok(&["run", "--only", "scene", s.pipeline().to_str().unwrap()]);
-    assert_eq!((outcome(&only, "scene"), outcome(&only, "grid")), ("ran", "skipped"));
+    assert_eq!((outcome(&only, "scene"), outcome(&only, "grid"), outcome(&only, "field")), ("ran", "skipped", "skipped"));
     assert!(s.status().contains("grid       stale  ") && s.status().contains("never run"));
 
     let forced = s.ok(&["run", "--only", "grid", "--force", s.pipeline().to_str().unwrap()]);
-    assert_eq!((outcome(&forced, "scene"), outcome(&forced, "grid")), ("cached", "ran"));
+    assert_eq!((outcome(&forced, "scene"), outcome(&forced, "grid"), outcome(&forced, "field")), ("cached", "ran", "skipped"));
 
     let bad = s.wespr(&["run", "--only", "feild", s.pipeline().to_str().unwrap()]);
     let stderr = String::from_utf8_lossy(&bad.stderr);
-    assert!(!bad.status.success() && stderr.contains("--only feild: no such stage; this pipeline has scene, grid"), "{stderr}");
+    assert!(!bad.status.success() && stderr.contains("--only feild: no such stage; this pipeline has scene, grid, field"), "{stderr}");
 }
 
 #[test]
-fn the_grid_does_not_depend_on_the_thread_count() {
-    let one = Sandbox::new();
-    one.set_resolution("0.005");
-    one.ok(&["run", "--jobs", "1", one.pipeline().to_str().unwrap()]);
-    let two = Sandbox::new();
-    two.set_resolution("0.005");
-    two.ok(&["run", "--jobs", "2", two.pipeline().to_str().unwrap()]);
-    assert_eq!(one.grid(), two.grid());
-    assert_eq!(one.latest_key("grid"), two.latest_key("grid"), "keys are content addresses, not run ids");
+fn grid_and_field_do_not_depend_on_the_thread_count() {
+    let run = |jobs: &str| {
+        let s = Sandbox::new();
+        s.set_resolution("0.02");
+        s.ok(&["run", "--jobs", jobs, s.pipeline().to_str().unwrap()]);
+        let field_file = s.open_store().file(&s.latest_key("field"), WindField::FILE_NAME);
+        let mut field = WindField::read(&field_file).unwrap().0;
+        field.info.wall_s = 0.0;
+        (s.grid(), field, s.latest_key("field"))
+    };
+    let (grid1, field1, key1) = run("1");
+    let (grid2, field2, key2) = run("2");
+    assert_eq!(grid1, grid2);
+    assert!(field1.speed.iter().any(|&v| v > 1.0), "the fans blow");
+    assert_eq!(field1, field2, "bit-identical fields for 1 and 2 threads");
+    assert_eq!(key1, key2, "keys are content addresses, not run ids");
 }
 
 #[test]
@@ -263,7 +276,7 @@ fn dag_and_inspect_describe_the_pipeline_and_its_artifacts() {
     let p = s.pipeline();
     assert_eq!(
         s.ok(&["dag", p.to_str().unwrap(), "--format", "mermaid"]),
-        "flowchart LR\n  scene[\"scene v1.0.0\"]\n  grid[\"grid v1.0.0\"]\n  scene --> grid\n"
+        "flowchart LR\n  scene[\"scene v1.0.0\"]\n  grid[\"grid v1.0.0\"]\n  field[\"field v1.0.0\"]\n  scene --> grid\n  scene --> field\n  grid --> field\n"
     );
     assert!(s.ok(&["dag", p.to_str().unwrap(), "--format", "dot"]).contains("\"scene\" -> \"grid\";"));
     s.run();
@@ -289,6 +302,6 @@ fn the_committed_pipelines_load_and_run() {
     for env in ["env1", "env2", "env3"] {
         let pipeline = Path::new(ROOT).join("pipelines").join(format!("{env}.toml"));
         let run = s.ok(&["run", pipeline.to_str().unwrap()]);
-        assert!(run.contains(&format!("{env}: 2 stages")), "{run}");
+        assert!(run.contains(&format!("{env}: 3 stages")), "{run}");
     }
 }

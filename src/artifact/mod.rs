@@ -1,6 +1,8 @@
 //! Artifacts: the files stages exchange. Each carries, inside the file itself, its schema
 //! name and version and its lineage, so a file copied out of the store still says what it is.
 
+pub mod cells;
+pub mod field;
 pub mod grid;
 pub mod mcap;
 pub mod parquet;

@@ -1,5 +1,6 @@
 //! The command line: parsing, dispatch, and the one-line error every failure ends with.
 
+mod bench;
 mod gc;
 mod inspect;
 mod run;
@@ -62,6 +63,8 @@ enum Command {
         /// latest artifact of a stage (e.g. env2:grid).
         artifact: String,
     },
+    /// Measure performance (MLUPS of the wind solver).
+    Bench(bench::BenchArgs),
     /// Remove artifacts that no pipeline's latest run references, and leftovers of crashed runs.
     Gc {
         /// List what would be removed, remove nothing.
@@ -108,6 +111,7 @@ fn dispatch(cli: Cli) -> Result<()> {
         }
         Command::Inspect { artifact } => inspect::inspect(&cli.store, &artifact),
         Command::Gc { dry_run } => gc::gc(&cli.store, dry_run),
+        Command::Bench(args) => bench::bench(&args),
     }
 }
 

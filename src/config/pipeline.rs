@@ -8,6 +8,7 @@ use toml::Spanned;
 use super::scene::SceneDoc;
 use super::source::{ConfigError, SourceFile};
 use crate::scene::Scene;
+use crate::stages::field::FieldParams;
 use crate::stages::grid::GridParams;
 
 #[derive(Debug, Deserialize)]
@@ -17,6 +18,8 @@ struct PipelineDoc {
     scene: Spanned<SceneSourceDoc>,
     #[serde(default)]
     grid: Option<Spanned<GridParams>>,
+    #[serde(default)]
+    field: Option<Spanned<FieldParams>>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -36,6 +39,7 @@ pub struct Pipeline {
     /// Where the scene was written (a scene file, or this pipeline file when inline).
     pub scene_source: PathBuf,
     pub grid: GridParams,
+    pub field: FieldParams,
 }
 
 impl Pipeline {
@@ -70,6 +74,11 @@ impl Pipeline {
             Some(span) => src.error(Some(span), format!("[grid] {m}")),
             None => src.error(None, format!("the default [grid] {m}; add a [grid] table with a resolution_m that fits")),
         })?;
-        Ok(Pipeline { name, path: path.to_owned(), scene, scene_source, grid })
+        let (field, field_span) = match &doc.field {
+            Some(f) => (f.get_ref().clone(), Some(f.span())),
+            None => (FieldParams::default(), None),
+        };
+        field.validate(grid.resolution_m).map_err(|m| src.error(field_span, format!("[field] {m}")))?;
+        Ok(Pipeline { name, path: path.to_owned(), scene, scene_source, grid, field })
     }
 }

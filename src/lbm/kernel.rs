@@ -27,13 +27,6 @@ struct Link {
     add: f32,
 }
 
-/// An open ghost node and the interior node whose velocity it takes (None: not fluid, u = 0).
-#[derive(Debug, Clone, Copy)]
-struct OpenNode {
-    ghost: u32,
-    neighbour: Option<u32>,
-}
-
 pub struct Lattice {
     nx: usize,
     ny: usize,
@@ -46,7 +39,6 @@ pub struct Lattice {
     relax: Vec<f32>,
     links: Vec<Link>,
     inlets: Vec<(u32, [f32; 9])>,
-    open: Vec<OpenNode>,
     omega_plus: f32,
     omega_minus: f32,
     force: [f32; 2],
@@ -66,7 +58,7 @@ impl Lattice {
         let height = ny + 2;
         let mut f = vec![0.0f32; 9 * width * height];
         let relax = domain.nodes.iter().map(|n| if *n == Node::Fluid { 1.0 } else { 0.0 }).collect();
-        let (mut links, mut inlets, mut open) = (Vec::new(), Vec::new(), Vec::new());
+        let (mut links, mut inlets) = (Vec::new(), Vec::new());
         let inside = |pi: isize, pj: isize| pi >= 0 && pj >= 0 && (pi as usize) < width && (pj as usize) < height;
         for pj in 0..height {
             for pi in 0..width {
@@ -92,11 +84,8 @@ impl Lattice {
                         }
                         inlets.push(((pj * 9 * width + pi) as u32, feq));
                     }
-                    Node::Open => {
-                        let (ni, nj) = (pi.clamp(1, nx), pj.clamp(1, ny));
-                        let neighbour = (domain.node(ni, nj) == Node::Fluid).then_some((nj * 9 * width + ni) as u32);
-                        open.push(OpenNode { ghost: (pj * 9 * width + pi) as u32, neighbour });
-                    }
+                    // Every ghost is first set open by the sweep; other kinds overwrite it.
+                    Node::Open => {}
                     Node::Periodic => {
                         let wrap = |p: usize, n: usize| {
                             if p == 0 {
@@ -124,7 +113,6 @@ impl Lattice {
             relax,
             links,
             inlets,
-            open,
             omega_plus: params.omega_plus as f32,
             omega_minus: params.omega_minus as f32,
             force: domain.force,
@@ -145,18 +133,39 @@ impl Lattice {
         2 * 9 * 4 + 4
     }
 
-    /// One time step.
+    /// One time step: the sweep (which also sets the west and east ghosts of each row open),
+    /// the south and north ghost rows, then bounce-back and periodic links, then inlets. Every
+    /// ghost gets the open condition first; the later passes overwrite walls, periodic edges
+    /// and inlets, so no pass branches on the node kind.
     pub fn step(&mut self) {
-        let (width, nx) = (self.width, self.nx);
+        let (width, nx, ny) = (self.width, self.nx, self.ny);
         let src = &self.f;
         let relax = &self.relax;
         let rates = Rates { omega_plus: self.omega_plus, omega_minus: self.omega_minus, force: self.force };
         let isa = self.isa;
-        self.next.par_chunks_mut(9 * width).enumerate().skip(1).take(self.ny).for_each(|(j, row)| {
-            let args = RowArgs { src, row, relax: &relax[j * width + 1..][..nx], width, j, nx, rates };
-            isa.collide_row(args);
+        // Contiguous bands of rows, two per thread: few enough that scheduling costs nothing,
+        // enough to balance. Band boundaries do not affect the result.
+        let band = ny.div_ceil(2 * rayon::current_num_threads()).max(1);
+        let interior = &mut self.next[9 * width..9 * width * (ny + 1)];
+        interior.par_chunks_mut(9 * width * band).enumerate().for_each(|(b, rows)| {
+            for (r, row) in rows.chunks_exact_mut(9 * width).enumerate() {
+                let j = 1 + b * band + r;
+                let relax_row = &relax[j * width + 1..][..nx];
+                isa.collide_row(RowArgs { src, row, relax: relax_row, width, j, nx, rates });
+                set_open(row, width, 0, gather(row, width, 1), relax_row[0]);
+                set_open(row, width, nx + 1, gather(row, width, nx), relax_row[nx - 1]);
+            }
         });
         let dst = &mut self.next;
+        for (ghost_row, inner_row) in [(0, 1), (ny + 1, ny)] {
+            let (lo, hi) = dst.split_at_mut(9 * width * ghost_row.max(inner_row));
+            let (ghost, inner) =
+                if ghost_row < inner_row { (&mut lo[..9 * width], &hi[..9 * width]) } else { (&mut hi[..9 * width], &lo[9 * width * inner_row..]) };
+            for pi in 0..width {
+                let n = pi.clamp(1, nx);
+                set_open(ghost, width, pi, gather(inner, width, n), relax[inner_row * width + n]);
+            }
+        }
         for link in &self.links {
             dst[link.to as usize] = dst[link.from as usize] + link.add;
         }
@@ -165,20 +174,26 @@ impl Lattice {
                 dst[*base as usize + q * width] = *v;
             }
         }
-        for node in &self.open {
-            let (ux, uy) = match node.neighbour {
-                Some(n) => {
-                    let fs: [f32; 9] = std::array::from_fn(|q| dst[n as usize + q * width]);
-                    let (_, ux, uy) = moments(&fs);
-                    (ux, uy)
-                }
-                None => (0.0, 0.0),
-            };
-            for q in 0..9 {
-                dst[node.ghost as usize + q * width] = shifted_equilibrium(q, 1.0, ux, uy);
-            }
-        }
         std::mem::swap(&mut self.f, &mut self.next);
+    }
+
+    /// Density and velocity of interior row `j` (0-based), into `rho`, `ux`, `uy` (length nx).
+    pub fn row_moments(&self, j: usize, rho: &mut [f32], ux: &mut [f32], uy: &mut [f32]) {
+        let (width, nx) = (self.width, self.nx);
+        let base = (j + 1) * 9 * width + 1;
+        let run = |q: usize| &self.f[base + q * width..][..nx];
+        let (h0, h1, h2, h3, h4, h5, h6, h7, h8) = (run(0), run(1), run(2), run(3), run(4), run(5), run(6), run(7), run(8));
+        let (rho, ux, uy) = (&mut rho[..nx], &mut ux[..nx], &mut uy[..nx]);
+        let [fx, fy] = self.force;
+        for k in 0..nx {
+            let r = 1.0 + (h0[k] + h1[k] + h2[k] + h3[k] + h4[k] + h5[k] + h6[k] + h7[k] + h8[k]);
+            let inv = 1.0 / r;
+            rho[k] = r;
+            // Post-collision populations hold the step's whole force impulse; the physical
+            // velocity sits half an impulse back.
+            ux[k] = (h1[k] - h3[k] + h5[k] - h6[k] - h7[k] + h8[k] - 0.5 * fx) * inv;
+            uy[k] = (h2[k] - h4[k] + h5[k] + h6[k] - h7[k] - h8[k] - 0.5 * fy) * inv;
+        }
     }
 
     /// Density and velocity of interior node (i, j).
@@ -186,9 +201,23 @@ impl Lattice {
         let base = (j + 1) * 9 * self.width + i + 1;
         let fs: [f32; 9] = std::array::from_fn(|q| self.f[base + q * self.width]);
         let (rho, ux, uy) = moments(&fs);
-        // Stored populations are post-collision, which already hold the step's full force
-        // impulse; the physical velocity sits half an impulse back.
         (rho, ux - 0.5 * self.force[0] / rho, uy - 0.5 * self.force[1] / rho)
+    }
+}
+
+/// The nine populations of node `i` of a padded row.
+#[inline(always)]
+fn gather(row: &[f32], width: usize, i: usize) -> [f32; 9] {
+    std::array::from_fn(|q| row[q * width + i])
+}
+
+/// Ghost node `gi` of a padded row to equilibrium at ρ = 1 with the velocity of populations
+/// `h` (times `fluid`: 1 when they belong to a fluid node, 0 otherwise).
+#[inline(always)]
+fn set_open(ghost: &mut [f32], width: usize, gi: usize, h: [f32; 9], fluid: f32) {
+    let (_, ux, uy) = moments(&h);
+    for q in 0..9 {
+        ghost[q * width + gi] = shifted_equilibrium(q, 1.0, ux * fluid, uy * fluid);
     }
 }
 
@@ -221,16 +250,20 @@ enum Isa {
 }
 
 impl Isa {
+    /// The widest level the CPU has, capped by `WESPR_LBM_ISA` (generic, avx2, avx512) for
+    /// benchmarking one against another.
     fn detect() -> Isa {
+        let cap = std::env::var("WESPR_LBM_ISA").unwrap_or_default();
         #[cfg(target_arch = "x86_64")]
         {
-            if std::arch::is_x86_feature_detected!("avx512f") {
+            if (cap.is_empty() || cap == "avx512") && std::arch::is_x86_feature_detected!("avx512f") {
                 return Isa::Avx512;
             }
-            if std::arch::is_x86_feature_detected!("avx2") {
+            if (cap.is_empty() || cap == "avx512" || cap == "avx2") && std::arch::is_x86_feature_detected!("avx2") {
                 return Isa::Avx2;
             }
         }
+        let _ = cap;
         Isa::Generic
     }
 
@@ -267,10 +300,30 @@ fn collide_row(RowArgs { src, row, relax, width, j, nx, rates }: RowArgs) {
         let start = ((j as isize - cy as isize) as usize * 9 + q) * width + (1 - cx) as usize;
         &src[start..start + nx]
     };
-    let [s0, s1, s2, s3, s4, s5, s6, s7, s8] = std::array::from_fn(pull);
-    let mut runs = row.chunks_exact_mut(width).map(|r| &mut r[1..1 + nx]);
-    let mut next = || runs.next().expect("a row holds nine runs");
-    let (d0, d1, d2, d3, d4, d5, d6, d7, d8) = (next(), next(), next(), next(), next(), next(), next(), next(), next());
+    // Every run re-sliced to exactly `nx`, so the loop below carries no bounds checks and
+    // vectorises at whatever width the enclosing target feature allows.
+    let (s0, s1, s2, s3, s4, s5, s6, s7, s8) = (pull(0), pull(1), pull(2), pull(3), pull(4), pull(5), pull(6), pull(7), pull(8));
+    let (s0, s1, s2, s3, s4, s5, s6, s7, s8) = (&s0[..nx], &s1[..nx], &s2[..nx], &s3[..nx], &s4[..nx], &s5[..nx], &s6[..nx], &s7[..nx], &s8[..nx]);
+    let relax = &relax[..nx];
+    let (d0, rest) = row.split_at_mut(width);
+    let (d1, rest) = rest.split_at_mut(width);
+    let (d2, rest) = rest.split_at_mut(width);
+    let (d3, rest) = rest.split_at_mut(width);
+    let (d4, rest) = rest.split_at_mut(width);
+    let (d5, rest) = rest.split_at_mut(width);
+    let (d6, rest) = rest.split_at_mut(width);
+    let (d7, d8) = rest.split_at_mut(width);
+    let (d0, d1, d2, d3, d4, d5, d6, d7, d8) = (
+        &mut d0[1..1 + nx],
+        &mut d1[1..1 + nx],
+        &mut d2[1..1 + nx],
+        &mut d3[1..1 + nx],
+        &mut d4[1..1 + nx],
+        &mut d5[1..1 + nx],
+        &mut d6[1..1 + nx],
+        &mut d7[1..1 + nx],
+        &mut d8[1..1 + nx],
+    );
     let Rates { omega_plus, omega_minus, force: [fx, fy] } = rates;
     const W0: f32 = 4.0 / 9.0;
     const W1: f32 = 1.0 / 9.0;
@@ -287,19 +340,34 @@ fn collide_row(RowArgs { src, row, relax, width, j, nx, rates }: RowArgs) {
         let (wp, wm) = (omega_plus * relax[k], omega_minus * relax[k]);
 
         d0[k] = f0 - wp * (f0 - W0 * (drho - rho * usq));
-        // One opposite pair (a along c, b against): even part relaxes at ω⁺, odd at ω⁻.
-        let pair = |a: f32, b: f32, w: f32, cu: f32, fc: f32| {
-            let even_eq = w * (drho + rho * (4.5 * cu * cu - usq));
-            let odd_eq = w * rho * 3.0 * cu;
-            let even = wp * (0.5 * (a + b) - even_eq);
-            let odd = wm * (0.5 * (a - b) - odd_eq);
-            // Odd-part force term, 3 w c·F; relaxation-weighted so TRT stays exact for channels.
-            let source = (1.0 - 0.5 * wm) * 3.0 * w * fc * relax[k];
-            (a - even - odd + source, b - even + odd - source)
-        };
-        (d1[k], d3[k]) = pair(f1, f3, W1, ux, fx);
-        (d2[k], d4[k]) = pair(f2, f4, W1, uy, fy);
-        (d5[k], d7[k]) = pair(f5, f7, W2, ux + uy, fx + fy);
-        (d6[k], d8[k]) = pair(f6, f8, W2, uy - ux, fy - fx);
+        let p = PairState { drho, rho, usq, wp, wm, source_scale: (1.0 - 0.5 * wm) * 3.0 * relax[k] };
+        (d1[k], d3[k]) = relax_pair(&p, f1, f3, W1, ux, fx);
+        (d2[k], d4[k]) = relax_pair(&p, f2, f4, W1, uy, fy);
+        (d5[k], d7[k]) = relax_pair(&p, f5, f7, W2, ux + uy, fx + fy);
+        (d6[k], d8[k]) = relax_pair(&p, f6, f8, W2, uy - ux, fy - fx);
     }
+}
+
+/// What relaxing one opposite pair needs from its node.
+struct PairState {
+    drho: f32,
+    rho: f32,
+    usq: f32,
+    wp: f32,
+    wm: f32,
+    /// (1 − ω⁻/2)·3 for fluid, 0 elsewhere.
+    source_scale: f32,
+}
+
+/// One opposite pair (`a` along c, `b` against it), weight `w`, with `cu` = c·u and `fc` = c·F:
+/// the even part relaxes at ω⁺, the odd at ω⁻, and the odd part takes the force (weighted so
+/// the forcing is second order).
+#[inline(always)]
+fn relax_pair(p: &PairState, a: f32, b: f32, w: f32, cu: f32, fc: f32) -> (f32, f32) {
+    let even_eq = w * (p.drho + p.rho * (4.5 * cu * cu - p.usq));
+    let odd_eq = w * p.rho * 3.0 * cu;
+    let even = p.wp * (0.5 * (a + b) - even_eq);
+    let odd = p.wm * (0.5 * (a - b) - odd_eq);
+    let source = p.source_scale * w * fc;
+    (a - even - odd + source, b - even + odd - source)
 }

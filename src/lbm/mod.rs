@@ -2,7 +2,9 @@
 //! description ([`Domain`]), units and stability limits, the CPU kernel, and the driver that
 //! averages to a statistically steady field.
 
+pub mod bench;
 pub mod domain;
+pub mod from_scene;
 pub mod kernel;
 pub mod lattice;
 pub mod solver;

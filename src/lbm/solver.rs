@@ -32,13 +32,13 @@ impl Default for Control {
 
 impl Control {
     pub fn validate(&self) -> Result<(), String> {
-        if self.window_steps == 0 || self.sample_every == 0 || self.window_steps % self.sample_every != 0 {
+        if self.window_steps == 0 || self.sample_every == 0 || !self.window_steps.is_multiple_of(self.sample_every) {
             return Err(format!("window_steps ({}) must be a positive multiple of sample_every ({})", self.window_steps, self.sample_every));
         }
         if self.max_steps < 2 * self.window_steps {
             return Err(format!("max_steps ({}) must allow two windows of {} steps", self.max_steps, self.window_steps));
         }
-        if !(self.tolerance > 0.0) {
+        if self.tolerance.is_nan() || self.tolerance <= 0.0 {
             return Err(format!("tolerance = {} must be positive", self.tolerance));
         }
         Ok(())
@@ -91,7 +91,7 @@ pub fn solve(domain: &Domain, params: &LatticeParams, control: &Control, on_step
         step += control.sample_every;
         sample(&lattice, &fluid, &mut sums, step)?;
         on_step(control.sample_every);
-        if step % control.window_steps != 0 {
+        if !step.is_multiple_of(control.window_steps) {
             continue;
         }
         let window = finish_window(&sums, samples_per_window, &fluid);
@@ -112,25 +112,27 @@ fn sample(lattice: &Lattice, fluid: &[bool], sums: &mut [Sums], step: u64) -> Re
     let bad: Vec<Option<(usize, usize, f32)>> = sums
         .par_chunks_mut(nx)
         .enumerate()
-        .map(|(j, row)| {
-            let mut first_bad = None;
-            for (i, s) in row.iter_mut().enumerate() {
-                if !fluid[j * nx + i] {
-                    continue;
+        .map_init(
+            || (vec![0.0f32; nx], vec![0.0f32; nx], vec![0.0f32; nx]),
+            |(rho, ux, uy), (j, row)| {
+                lattice.row_moments(j, rho, ux, uy);
+                let mut first_bad = None;
+                for (i, s) in row.iter_mut().enumerate().filter(|(i, _)| fluid[j * nx + i]) {
+                    let speed2 = ux[i] * ux[i] + uy[i] * uy[i];
+                    // NaN fails every comparison, so test for "not within the limit".
+                    let within = speed2 <= DIVERGENCE_SPEED * DIVERGENCE_SPEED;
+                    if !within && first_bad.is_none() {
+                        first_bad = Some((i, j, speed2.sqrt()));
+                    }
+                    let (x, y) = (ux[i] as f64, uy[i] as f64);
+                    s.0[0] += x;
+                    s.0[1] += y;
+                    s.0[2] += x * x + y * y;
+                    s.0[3] += rho[i] as f64;
                 }
-                let (rho, ux, uy) = lattice.macroscopic(i, j);
-                let speed2 = ux * ux + uy * uy;
-                if !(speed2 <= DIVERGENCE_SPEED * DIVERGENCE_SPEED) && first_bad.is_none() {
-                    first_bad = Some((i, j, speed2.sqrt()));
-                }
-                let (ux, uy) = (ux as f64, uy as f64);
-                s.0[0] += ux;
-                s.0[1] += uy;
-                s.0[2] += ux * ux + uy * uy;
-                s.0[3] += rho as f64;
-            }
-            first_bad
-        })
+                first_bad
+            },
+        )
         .collect();
     match bad.into_iter().flatten().next() {
         Some((i, j, speed)) => Err(SolveError::Diverged { step, i, j, speed }),

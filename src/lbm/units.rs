@@ -43,16 +43,16 @@ pub struct LatticeParams {
 impl LatticeParams {
     /// ν from Re = u_lb·L/ν, τ = 3ν + ½.
     pub fn new(collision: Collision, u_lb: f64, re: f64, reference_length_cells: f64, magic: f64) -> Result<LatticeParams, String> {
-        if !(u_lb > 0.0 && u_lb <= MAX_LATTICE_SPEED) {
+        if u_lb.is_nan() || u_lb <= 0.0 || u_lb > MAX_LATTICE_SPEED {
             return Err(format!("u_lb = {u_lb} must be in (0, {MAX_LATTICE_SPEED}] (lattice Mach ≤ 0.17); lower it"));
         }
-        if !(re > 0.0 && re.is_finite()) {
+        if !re.is_finite() || re <= 0.0 {
             return Err(format!("re = {re} must be a positive number"));
         }
-        if !(reference_length_cells >= 1.0) {
+        if reference_length_cells.is_nan() || reference_length_cells < 1.0 {
             return Err(format!("the reference length is {reference_length_cells} cells; it must span at least one cell"));
         }
-        if !(magic > 0.0 && magic.is_finite()) {
+        if !magic.is_finite() || magic <= 0.0 {
             return Err(format!("trt_magic = {magic} must be positive (3/16 = 0.1875 puts bounce-back walls exactly halfway)"));
         }
         let nu = u_lb * reference_length_cells / re;

@@ -1,5 +1,6 @@
 //! The pipeline's stages, one file each; every stage adapts pure numerics to artifacts.
 
+pub mod field;
 pub mod grid;
 pub mod scene;
 
@@ -8,5 +9,9 @@ use crate::dag::Stage;
 
 /// The stages of `pipeline`, with their parameters.
 pub fn for_pipeline(pipeline: &Pipeline) -> Vec<Box<dyn Stage>> {
-    vec![Box::new(scene::SceneStage { scene: pipeline.scene.clone() }), Box::new(grid::GridStage { params: pipeline.grid.clone() })]
+    vec![
+        Box::new(scene::SceneStage { scene: pipeline.scene.clone() }),
+        Box::new(grid::GridStage { params: pipeline.grid.clone() }),
+        Box::new(field::FieldStage { params: pipeline.field.clone() }),
+    ]
 }

@@ -1,0 +1,67 @@
+//! The cell columns every gridded artifact starts with: i, j, x, y (cell centre, m), solid;
+//! row-major from the south row.
+
+use std::path::Path;
+use std::sync::Arc;
+
+use anyhow::{Result, bail};
+use arrow::array::{Array, BooleanArray, Float64Array, RecordBatch, UInt32Array};
+use nalgebra::Point2;
+
+use super::ArtifactMeta;
+use super::parquet::column;
+use crate::grid::centre_offset;
+
+/// Where the cells lie, as stored in attrs.
+pub struct CellLayout {
+    pub nx: usize,
+    pub ny: usize,
+    pub resolution: f64,
+    pub origin: Point2<f64>,
+}
+
+impl CellLayout {
+    pub fn columns(&self, solid: &[bool]) -> Vec<(&'static str, Arc<dyn Array>)> {
+        let cells = self.nx * self.ny;
+        let (i, j): (Vec<u32>, Vec<u32>) = (0..cells).map(|k| ((k % self.nx) as u32, (k / self.nx) as u32)).unzip();
+        let x = Float64Array::from_iter_values(i.iter().map(|&i| self.origin.x + centre_offset(i as usize, self.resolution)));
+        let y = Float64Array::from_iter_values(j.iter().map(|&j| self.origin.y + centre_offset(j as usize, self.resolution)));
+        vec![
+            ("i", Arc::new(UInt32Array::from(i))),
+            ("j", Arc::new(UInt32Array::from(j))),
+            ("x", Arc::new(x)),
+            ("y", Arc::new(y)),
+            ("solid", Arc::new(BooleanArray::from(solid.to_vec()))),
+        ]
+    }
+
+    pub fn attrs(&self) -> serde_json::Map<String, serde_json::Value> {
+        let mut m = serde_json::Map::new();
+        m.insert("nx".into(), self.nx.into());
+        m.insert("ny".into(), self.ny.into());
+        m.insert("resolution_m".into(), self.resolution.into());
+        m.insert("origin_m".into(), serde_json::json!([self.origin.x, self.origin.y]));
+        m
+    }
+
+    /// Reads the layout from attrs and checks the table has exactly its cells, in order;
+    /// returns the layout and the solid column.
+    pub fn read(table: &RecordBatch, meta: &ArtifactMeta, path: &Path) -> Result<(CellLayout, Vec<bool>)> {
+        let nx: usize = meta.attr("nx", path)?;
+        let ny: usize = meta.attr("ny", path)?;
+        let origin: [f64; 2] = meta.attr("origin_m", path)?;
+        if table.num_rows() != nx * ny {
+            bail!("{}: {} rows, but attrs say {nx} × {ny} = {} cells", path.display(), table.num_rows(), nx * ny);
+        }
+        let (i, j) = (column::<UInt32Array>(table, "i", path)?, column::<UInt32Array>(table, "j", path)?);
+        if let Some(k) = (0..nx * ny).find(|&k| i.value(k) as usize != k % nx || j.value(k) as usize != k / nx) {
+            bail!("{}: row {k} is cell ({}, {}), rows must be row-major from the south row", path.display(), i.value(k), j.value(k));
+        }
+        let solid = column::<BooleanArray>(table, "solid", path)?;
+        if solid.null_count() > 0 {
+            bail!("{}: column \"solid\" has {} nulls", path.display(), solid.null_count());
+        }
+        let layout = CellLayout { nx, ny, resolution: meta.attr("resolution_m", path)?, origin: Point2::new(origin[0], origin[1]) };
+        Ok((layout, solid.values().iter().collect()))
+    }
+}

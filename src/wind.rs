@@ -1,0 +1,42 @@
+//! The wind field on the grid, in physical units: what the `field` stage produces and the
+//! planner and simulator read.
+
+use nalgebra::Point2;
+use serde::{Deserialize, Serialize};
+
+use crate::lbm::LatticeParams;
+
+/// Row-major from the south row, like [`crate::grid::OccupancyGrid`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct WindField {
+    pub nx: usize,
+    pub ny: usize,
+    pub resolution: f64,
+    pub origin: Point2<f64>,
+    pub solid: Vec<bool>,
+    /// Time-averaged velocity over the last window, m/s.
+    pub ux: Vec<f32>,
+    pub uy: Vec<f32>,
+    /// |mean velocity|, m/s.
+    pub speed: Vec<f32>,
+    /// RMS of the velocity fluctuation about the mean, m/s: where the flow is unsteady.
+    pub rms: Vec<f32>,
+    /// Mean lattice density (≈ 1; its spread shows compressibility error).
+    pub density: Vec<f32>,
+    pub info: FieldInfo,
+}
+
+/// How the field was computed.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FieldInfo {
+    /// Backend that ran the solver ("cpu").
+    pub solver: String,
+    pub lattice: LatticeParams,
+    /// Physical speed of one lattice velocity unit.
+    pub metres_per_second_per_lattice: f64,
+    pub steps: u64,
+    /// Relative L2 change of the window mean at the last window.
+    pub residual: f64,
+    pub converged: bool,
+    pub wall_s: f64,
+}
