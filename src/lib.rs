@@ -4,6 +4,7 @@ pub mod artifact;
 pub mod cli;
 pub mod config;
 pub mod dag;
+pub mod export;
 pub mod geometry;
 pub mod grid;
 pub mod lbm;

@@ -1,8 +1,10 @@
 //! Interop: the artifacts wespr writes open in the tools users have — pyarrow, polars and DuckDB
-//! for the Parquet tables, the `mcap` Python reader for MCAP — with the wespr metadata intact.
+//! for the Parquet tables, the `mcap` Python reader for MCAP, meshio for the VTK export of the
+//! wind field — with the wespr metadata intact.
 //!
-//! Runs the real binary on pipelines/env2.toml into a temporary store, writes an MCAP artifact
-//! with the library, and hands all three files to tests/interop/read_artifacts.py.
+//! Runs the real binary on pipelines/env2.toml into a temporary store, exports its field with
+//! `wespr export field env2:field --vtk`, writes an MCAP artifact with the library, and hands
+//! the files to tests/interop/read_artifacts.py.
 //!
 //! Python: `$WESPR_PYTHON` if set, else `<crate>/.venv/bin/python`, which needs the packages of
 //! tests/interop/requirements.txt:
@@ -23,8 +25,9 @@ use wespr::artifact::mcap::McapArtifactWriter;
 use wespr::artifact::{Artifact, ArtifactMeta, Lineage};
 use wespr::grid::OccupancyGrid;
 use wespr::scene::Scene;
+use wespr::wind::WindField;
 
-const MODULES: &str = "pyarrow, polars, duckdb, mcap";
+const MODULES: &str = "pyarrow, polars, duckdb, mcap, meshio, numpy";
 const POSE_MESSAGES: u64 = 100;
 const EVENT_MESSAGES: u64 = 3;
 
@@ -183,7 +186,7 @@ fn write_mcap(path: &Path) -> Value {
 }
 
 #[test]
-fn artifacts_open_in_pyarrow_polars_duckdb_and_mcap() {
+fn artifacts_open_in_pyarrow_polars_duckdb_mcap_and_meshio() {
     let Some(python) = python_or_skip() else { return };
 
     let tmp = tempfile::tempdir().unwrap();
@@ -193,6 +196,7 @@ fn artifacts_open_in_pyarrow_polars_duckdb_and_mcap() {
 
     let grid_path = latest_artifact(&store, "env2", "grid", OccupancyGrid::FILE_NAME);
     let scene_path = latest_artifact(&store, "env2", "scene", Scene::FILE_NAME);
+    let field_path = latest_artifact(&store, "env2", "field", WindField::FILE_NAME);
     let entry = grid_path.parent().unwrap();
     let inspect = run_wespr(&store, &["inspect", "env2:grid"]);
     assert!(inspect.contains(entry.to_str().unwrap()), "`wespr inspect env2:grid` does not name {}:\n{inspect}", entry.display());
@@ -201,6 +205,12 @@ fn artifacts_open_in_pyarrow_polars_duckdb_and_mcap() {
     let (grid, _) = OccupancyGrid::read(&grid_path).expect("wespr reads its grid");
     let (scene, _) = Scene::read(&scene_path).expect("wespr reads its scene");
     assert!(grid.solid_count() > 0 && grid.solid_count() < grid.nx * grid.ny, "env2's grid should be partly solid");
+    let (field, _) = WindField::read(&field_path).expect("wespr reads its field");
+    assert!(field.speed.iter().any(|&s| s > 0.0), "env2's field should not be still air");
+
+    let vtk_path = tmp.path().join("field.vtk");
+    run_wespr(&store, &["export", "field", "env2:field", "--vtk", vtk_path.to_str().unwrap()]);
+    assert!(vtk_path.is_file(), "`wespr export field env2:field` wrote no {}", vtk_path.display());
 
     let mcap_path = tmp.path().join("flight.mcap");
     let mcap_expect = write_mcap(&mcap_path);
@@ -208,6 +218,7 @@ fn artifacts_open_in_pyarrow_polars_duckdb_and_mcap() {
 
     let expect = json!({
         "grid": {"nx": grid.nx, "ny": grid.ny, "solid_cells": grid.solid_count()},
+        "field": {"nx": field.nx, "ny": field.ny, "solid_cells": field.solid.iter().filter(|&&s| s).count()},
         "scene": {
             "name": scene.name,
             "kinds": {"start": 1, "goal": 1, "obstacle": scene.obstacles.len(), "fan": scene.fans.len()}
@@ -226,6 +237,10 @@ fn artifacts_open_in_pyarrow_polars_duckdb_and_mcap() {
         .arg(&scene_path)
         .arg("--mcap")
         .arg(&mcap_path)
+        .arg("--field")
+        .arg(&field_path)
+        .arg("--vtk")
+        .arg(&vtk_path)
         .arg("--expect")
         .arg(format!("@{}", expect_path.display()))
         .output()

@@ -9,12 +9,30 @@ use arrow::datatypes::{DataType, Float64Type};
 
 use super::open_store;
 use crate::artifact::{self, ArtifactMeta};
-use crate::store::{EntryState, Store};
+use crate::store::{EntryState, Manifest, Store};
 
 pub fn inspect(store_path: &Path, target: &str) -> Result<()> {
+    match resolve(store_path, target)? {
+        Resolved::File(path) => describe_file(&path),
+        Resolved::Entry { store, key } => describe_entry(&store, &key),
+    }
+}
+
+/// What an ARTIFACT argument of `inspect` or `export` names.
+pub(super) enum Resolved {
+    /// A file given by its path: in the store or copied out of it.
+    File(PathBuf),
+    /// A store entry: by key, unique key prefix, entry directory, or PIPELINE:STAGE.
+    Entry { store: Store, key: String },
+}
+
+/// Resolves `target`, in this order: an existing file; PIPELINE:STAGE through the pipeline's
+/// latest run record; an entry directory; a store key or unique prefix. The store is opened
+/// (and created) only when `target` is not a file.
+pub(super) fn resolve(store_path: &Path, target: &str) -> Result<Resolved> {
     let as_path = Path::new(target);
     if as_path.is_file() {
-        return describe_file(as_path);
+        return Ok(Resolved::File(as_path.to_owned()));
     }
     let store = open_store(store_path)?;
     let key = match target.split_once(':') {
@@ -27,19 +45,22 @@ pub fn inspect(store_path: &Path, target: &str) -> Result<()> {
         None if as_path.is_dir() => as_path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default(),
         None => store.resolve_prefix(target).with_context(|| format!("{target:?} is not a file, a PIPELINE:STAGE, or a store key"))?,
     };
-    describe_entry(&store, &key)
+    Ok(Resolved::Entry { store, key })
+}
+
+/// The entry's manifest, after rehashing its files; an error for a missing or corrupt entry.
+pub(super) fn verified_manifest(store: &Store, key: &str) -> Result<Manifest> {
+    match store.verify(key) {
+        EntryState::Valid(m) => Ok(m),
+        EntryState::Corrupt(why) => bail!("entry {key} is corrupt: {why}; `wespr run` will recompute it"),
+        EntryState::Missing => bail!("no entry {key} in {}", store.root().display()),
+    }
 }
 
 fn describe_entry(store: &Store, key: &str) -> Result<()> {
     println!("entry     {}", store.entry_dir(key).display());
-    let manifest = match store.verify(key) {
-        EntryState::Valid(m) => {
-            println!("content   verified (blake3 {})", m.content_hash());
-            m
-        }
-        EntryState::Corrupt(why) => bail!("entry {key} is corrupt: {why}; `wespr run` will recompute it"),
-        EntryState::Missing => bail!("no entry {key} in {}", store.root().display()),
-    };
+    let manifest = verified_manifest(store, key)?;
+    println!("content   verified (blake3 {})", manifest.content_hash());
     for f in &manifest.files {
         println!();
         describe_file(&store.file(key, &f.name))?;

@@ -1,9 +1,12 @@
 //! The command line: parsing, dispatch, and the one-line error every failure ends with.
 
 mod bench;
+mod calibrate;
+mod export;
 mod gc;
 mod inspect;
 mod run;
+mod validate;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -63,8 +66,21 @@ enum Command {
         /// latest artifact of a stage (e.g. env2:grid).
         artifact: String,
     },
+    /// Write an artifact in another tool's format: a wind field as VTK for ParaView or meshio.
+    Export(export::ExportArgs),
+    /// Check the wind solver against analytic solutions and published benchmarks.
+    Validate(validate::ValidateArgs),
     /// Measure performance (MLUPS of the wind solver).
     Bench(bench::BenchArgs),
+    /// Fit a fan's inlet speed to anemometer readings along its jet and report the RMS error.
+    ///
+    /// The fan blows east from the middle of a wall into a 2 m wide domain, open on its other three
+    /// sides and reaching 0.5 m past the farthest probe; u_lb, the reference length and the
+    /// collision model are the [field] defaults. The lattice flow does not depend on the inlet
+    /// speed, so each simulation yields the best inlet speed in closed form; --fit-width and
+    /// --fit-re add one simulation per outlet width and Reynolds number of a small grid and keep
+    /// the one with the lowest RMS error.
+    CalibrateFan(calibrate::CalibrateArgs),
     /// Remove artifacts that no pipeline's latest run references, and leftovers of crashed runs.
     Gc {
         /// List what would be removed, remove nothing.
@@ -110,8 +126,11 @@ fn dispatch(cli: Cli) -> Result<()> {
             Ok(())
         }
         Command::Inspect { artifact } => inspect::inspect(&cli.store, &artifact),
+        Command::Export(args) => export::export(&cli.store, &args, cli.quiet),
         Command::Gc { dry_run } => gc::gc(&cli.store, dry_run),
         Command::Bench(args) => bench::bench(&args),
+        Command::CalibrateFan(args) => calibrate::calibrate_fan(&args),
+        Command::Validate(args) => validate::validate(&args),
     }
 }
 

@@ -1,14 +1,24 @@
-//! The CPU kernel: two lattices, a fused pull-stream-and-collide sweep, then sparse boundary
-//! passes over precomputed node lists.
+//! The CPU kernel: one lattice streamed in place by the AA pattern, a fused
+//! stream-and-collide sweep per step, then sparse boundary passes over precomputed lists.
+//!
+//! AA pattern (Bailey et al. 2009): even steps are local — each node reads its nine
+//! populations and writes the post-collision ones back into its own slots, direction-swapped;
+//! odd steps read the swapped values from the neighbours and write the results into the
+//! neighbours' slots. Each odd-step node reads and writes only its own nine slots, so the
+//! update is in place and rows never race. One lattice instead of two halves the memory, and
+//! the arena's working set then fits in the cores' L2 caches.
+//!
+//! After an even number of steps (the "canonical" state every reader sees) slot `A[q][x]`
+//! holds the pre-collision population `f_q(x)` of every fluid node.
 //!
 //! Populations are stored shifted by their rest weight (`f − w`, zero at rest): the flow lives
 //! in small deviations, which f32 then resolves to ~1e-7 of themselves rather than of 1/9.
 //!
 //! Layout: padded rows, each row holding its nine populations as nine contiguous runs
-//! (`f[(row·9 + q)·width + column]`), so a row is one contiguous chunk (threads take rows) and
-//! the inner loop reads nine unit-stride runs and writes nine — what the vectoriser wants.
-//! Non-fluid nodes are swept too, with relaxation masked to zero (pure streaming, no branch),
-//! and the boundary passes then overwrite exactly the populations fluid nodes will pull.
+//! (`f[(row·9 + q)·width + column]`): the inner loop reads nine unit-stride runs and writes
+//! nine, which is what the vectoriser wants. Non-fluid nodes are swept too, with relaxation
+//! masked to zero (pure streaming, no branch); the boundary passes then set exactly the slots
+//! fluid nodes read next.
 
 use rayon::prelude::*;
 
@@ -19,73 +29,98 @@ use super::units::LatticeParams;
 /// Bytes moved per lattice update: nine f32 loads and nine f32 stores.
 pub const BYTES_PER_UPDATE: usize = 9 * 4 * 2;
 
-/// `dst[to] = dst[from] + add` after each sweep: bounce-back and periodic copies.
+/// A bounce-back link between solid node s and fluid node x = s + c_q. `wall` is slot
+/// `A[opp q][s]`, `fluid` is `A[q][x]`. After an even step the fluid's post-collision
+/// population is bounced into the wall slot (`wall = fluid + add`); after an odd step the
+/// bounced value streams back (`fluid = wall + add`). `add` carries a moving wall's momentum.
 #[derive(Debug, Clone, Copy)]
-struct Link {
-    to: u32,
-    from: u32,
+struct Bounce {
+    wall: u32,
+    fluid: u32,
     add: f32,
+}
+
+/// An open ghost node: equilibrium at ρ = 1 with its interior neighbour's velocity.
+#[derive(Debug, Clone, Copy)]
+struct OpenGhost {
+    ghost: (usize, usize),
+    neighbour: (usize, usize),
+    /// 1 when the neighbour is fluid, 0 otherwise (then u = 0).
+    fluid: f32,
+    /// Bit q set when ghost + c_q is a fluid node.
+    feeds: u16,
 }
 
 pub struct Lattice {
     nx: usize,
     ny: usize,
     width: usize,
-    /// Current populations (post-collision, post-boundary).
     f: Vec<f32>,
-    /// Scratch for the next step.
-    next: Vec<f32>,
     /// Per padded node: 1 where fluid relaxes, 0 elsewhere.
     relax: Vec<f32>,
-    links: Vec<Link>,
-    inlets: Vec<(u32, [f32; 9])>,
+    steps: u64,
+    bounce: Vec<Bounce>,
+    open: Vec<OpenGhost>,
+    /// Slot copies (to, from) after even and after odd steps: periodic edges.
+    copies: [Vec<(u32, u32)>; 2],
+    /// Slot values after even and after odd steps: inlets.
+    sets: [Vec<(u32, f32)>; 2],
     omega_plus: f32,
     omega_minus: f32,
     force: [f32; 2],
     isa: Isa,
 }
 
-/// Population index of direction q at padded node (pi, pj).
+/// Slot of direction q at padded node (pi, pj).
 #[inline(always)]
 fn pop(width: usize, pi: usize, pj: usize, q: usize) -> usize {
     (pj * 9 + q) * width + pi
 }
 
 impl Lattice {
-    /// A lattice at rest (ρ = 1, u = 0) with inlets at their equilibrium.
+    /// A lattice at rest (ρ = 1, u = 0).
     pub fn new(domain: &Domain, params: &LatticeParams) -> Lattice {
         let (nx, ny, width) = (domain.nx, domain.ny, domain.padded_width());
         let height = ny + 2;
-        let mut f = vec![0.0f32; 9 * width * height];
         let relax = domain.nodes.iter().map(|n| if *n == Node::Fluid { 1.0 } else { 0.0 }).collect();
-        let (mut links, mut inlets) = (Vec::new(), Vec::new());
-        let inside = |pi: isize, pj: isize| pi >= 0 && pj >= 0 && (pi as usize) < width && (pj as usize) < height;
+        let fluid_at = |pi: isize, pj: isize| {
+            pi >= 0 && pj >= 0 && (pi as usize) < width && (pj as usize) < height && domain.node(pi as usize, pj as usize) == Node::Fluid
+        };
+        // Directions q along which node (pi, pj) feeds a fluid node.
+        let feeds = |pi: usize, pj: usize| (1..9).filter(move |&q| fluid_at(pi as isize + C[q].0 as isize, pj as isize + C[q].1 as isize));
+        let (mut bounce, mut open) = (Vec::new(), Vec::new());
+        let (mut copies, mut sets) = ([Vec::new(), Vec::new()], [Vec::new(), Vec::new()]);
         for pj in 0..height {
             for pi in 0..width {
                 match domain.node(pi, pj) {
                     Node::Fluid => {}
                     Node::Solid { ux, uy } => {
-                        for q in 1..9 {
-                            let (xi, xj) = (pi as isize + C[q].0 as isize, pj as isize + C[q].1 as isize);
-                            if inside(xi, xj) && domain.node(xi as usize, xj as usize) == Node::Fluid {
-                                let cu = C[q].0 as f32 * ux + C[q].1 as f32 * uy;
-                                links.push(Link {
-                                    to: pop(width, pi, pj, q) as u32,
-                                    from: pop(width, xi as usize, xj as usize, OPPOSITE[q]) as u32,
-                                    add: 6.0 * W[q] * cu,
-                                });
-                            }
+                        for q in feeds(pi, pj) {
+                            let (xi, xj) = ((pi as isize + C[q].0 as isize) as usize, (pj as isize + C[q].1 as isize) as usize);
+                            let cu = C[q].0 as f32 * ux + C[q].1 as f32 * uy;
+                            bounce.push(Bounce {
+                                wall: pop(width, pi, pj, OPPOSITE[q]) as u32,
+                                fluid: pop(width, xi, xj, q) as u32,
+                                add: 6.0 * W[q] * cu,
+                            });
                         }
                     }
                     Node::Inlet { ux, uy } => {
-                        let feq = std::array::from_fn(|q| shifted_equilibrium(q, 1.0, ux, uy));
-                        for (q, v) in feq.iter().enumerate() {
-                            f[pop(width, pi, pj, q)] = *v;
+                        let feq: [f32; 9] = std::array::from_fn(|q| shifted_equilibrium(q, 1.0, ux, uy));
+                        // Read by the neighbours' odd step: f_q stored swapped, in A[opp q].
+                        sets[0].extend((0..9).map(|q| (pop(width, pi, pj, OPPOSITE[q]) as u32, feq[q])));
+                        // Read by the neighbours' even step: f_q in the neighbour's own slot.
+                        for q in feeds(pi, pj) {
+                            let (xi, xj) = ((pi as isize + C[q].0 as isize) as usize, (pj as isize + C[q].1 as isize) as usize);
+                            sets[1].push((pop(width, xi, xj, q) as u32, feq[q]));
                         }
-                        inlets.push(((pj * 9 * width + pi) as u32, feq));
                     }
-                    // Every ghost is first set open by the sweep; other kinds overwrite it.
-                    Node::Open => {}
+                    Node::Open => {
+                        let neighbour = (pi.clamp(1, nx), pj.clamp(1, ny));
+                        let fluid = if domain.node(neighbour.0, neighbour.1) == Node::Fluid { 1.0 } else { 0.0 };
+                        let feeds = feeds(pi, pj).fold(0u16, |bits, q| bits | (1 << q));
+                        open.push(OpenGhost { ghost: (pi, pj), neighbour, fluid, feeds });
+                    }
                     Node::Periodic => {
                         let wrap = |p: usize, n: usize| {
                             if p == 0 {
@@ -97,8 +132,11 @@ impl Lattice {
                             }
                         };
                         let (si, sj) = (wrap(pi, nx), wrap(pj, ny));
-                        for q in 0..9 {
-                            links.push(Link { to: pop(width, pi, pj, q) as u32, from: pop(width, si, sj, q) as u32, add: 0.0 });
+                        copies[0].extend((0..9).map(|q| (pop(width, pi, pj, q) as u32, pop(width, si, sj, q) as u32)));
+                        for q in feeds(pi, pj) {
+                            let to = pop(width, (pi as isize + C[q].0 as isize) as usize, (pj as isize + C[q].1 as isize) as usize, q);
+                            let from = pop(width, (si as isize + C[q].0 as isize) as usize, (sj as isize + C[q].1 as isize) as usize, q);
+                            copies[1].push((to as u32, from as u32));
                         }
                     }
                 }
@@ -108,11 +146,13 @@ impl Lattice {
             nx,
             ny,
             width,
-            next: f.clone(),
-            f,
+            f: vec![0.0; 9 * width * height],
             relax,
-            links,
-            inlets,
+            steps: 0,
+            bounce,
+            open,
+            copies,
+            sets,
             omega_plus: params.omega_plus as f32,
             omega_minus: params.omega_minus as f32,
             force: domain.force,
@@ -128,57 +168,92 @@ impl Lattice {
         self.ny
     }
 
-    /// Bytes held for populations and flags.
+    /// Bytes held per node: one lattice of nine f32 and the f32 relaxation flag.
     pub fn bytes_per_node(&self) -> usize {
-        2 * 9 * 4 + 4
+        9 * 4 + 4
     }
 
-    /// One time step: the sweep (which also sets the west and east ghosts of each row open),
-    /// the south and north ghost rows, then bounce-back and periodic links, then inlets. Every
-    /// ghost gets the open condition first; the later passes overwrite walls, periodic edges
-    /// and inlets, so no pass branches on the node kind.
+    /// Steps taken; readers need it even (the canonical state).
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// One time step: the sweep, then the open edges, bounce-back links, periodic copies and
+    /// inlets of this step's parity.
     pub fn step(&mut self) {
+        let odd = !self.steps.is_multiple_of(2);
         let (width, nx, ny) = (self.width, self.nx, self.ny);
-        let src = &self.f;
         let relax = &self.relax;
         let rates = Rates { omega_plus: self.omega_plus, omega_minus: self.omega_minus, force: self.force };
         let isa = self.isa;
         // Contiguous bands of rows, two per thread: few enough that scheduling costs nothing,
         // enough to balance. Band boundaries do not affect the result.
         let band = ny.div_ceil(2 * rayon::current_num_threads()).max(1);
-        let interior = &mut self.next[9 * width..9 * width * (ny + 1)];
-        interior.par_chunks_mut(9 * width * band).enumerate().for_each(|(b, rows)| {
-            for (r, row) in rows.chunks_exact_mut(9 * width).enumerate() {
-                let j = 1 + b * band + r;
-                let relax_row = &relax[j * width + 1..][..nx];
-                isa.collide_row(RowArgs { src, row, relax: relax_row, width, j, nx, rates });
-                set_open(row, width, 0, gather(row, width, 1), relax_row[0]);
-                set_open(row, width, nx + 1, gather(row, width, nx), relax_row[nx - 1]);
+        let bands: Vec<(usize, usize)> = (0..ny.div_ceil(band)).map(|b| (1 + b * band, (1 + (b + 1) * band).min(ny + 1))).collect();
+        let base = SharedSlots(self.f.as_mut_ptr(), self.f.len());
+        bands.par_iter().for_each(|&(first, end)| {
+            for pj in first..end {
+                // SAFETY: an even step touches only row pj's own slots; an odd step touches, per
+                // run r, row pj + c_r.y at columns 1 + c_r.x ..= nx + c_r.x. The pair (row − c_r.y,
+                // r) identifies pj, so no two rows share a slot, and all lie inside the buffer
+                // (the ghost ring absorbs the ±1 offsets).
+                let runs = unsafe { base.runs(width, nx, pj, odd) };
+                let relax_row = &relax[pj * width + 1..][..nx];
+                isa.collide(runs, relax_row, rates, odd);
             }
         });
-        let dst = &mut self.next;
-        for (ghost_row, inner_row) in [(0, 1), (ny + 1, ny)] {
-            let (lo, hi) = dst.split_at_mut(9 * width * ghost_row.max(inner_row));
-            let (ghost, inner) =
-                if ghost_row < inner_row { (&mut lo[..9 * width], &hi[..9 * width]) } else { (&mut hi[..9 * width], &lo[9 * width * inner_row..]) };
-            for pi in 0..width {
-                let n = pi.clamp(1, nx);
-                set_open(ghost, width, pi, gather(inner, width, n), relax[inner_row * width + n]);
+        self.boundaries(odd);
+        self.steps += 1;
+    }
+
+    fn boundaries(&mut self, odd: bool) {
+        let width = self.width;
+        let f = &mut self.f;
+        let [fx, fy] = self.force;
+        for g in &self.open {
+            let (ni, nj) = g.neighbour;
+            // The neighbour's post-collision populations: swapped in its own slots after an
+            // even step, streamed into the slots ahead of it after an odd one.
+            let h: [f32; 9] = std::array::from_fn(|p| {
+                if odd {
+                    f[pop(width, (ni as isize + C[p].0 as isize) as usize, (nj as isize + C[p].1 as isize) as usize, p)]
+                } else {
+                    f[pop(width, ni, nj, OPPOSITE[p])]
+                }
+            });
+            let (rho, ux, uy) = moments(&h);
+            // Post-collision momentum holds the step's whole force impulse: take half back.
+            let (ux, uy) = ((ux - 0.5 * fx / rho) * g.fluid, (uy - 0.5 * fy / rho) * g.fluid);
+            let (gi, gj) = g.ghost;
+            for q in 0..9 {
+                let feq = shifted_equilibrium(q, 1.0, ux, uy);
+                if !odd {
+                    f[pop(width, gi, gj, OPPOSITE[q])] = feq;
+                } else if g.feeds & (1 << q) != 0 {
+                    f[pop(width, (gi as isize + C[q].0 as isize) as usize, (gj as isize + C[q].1 as isize) as usize, q)] = feq;
+                }
             }
         }
-        for link in &self.links {
-            dst[link.to as usize] = dst[link.from as usize] + link.add;
-        }
-        for (base, feq) in &self.inlets {
-            for (q, v) in feq.iter().enumerate() {
-                dst[*base as usize + q * width] = *v;
+        for b in &self.bounce {
+            let (wall, fluid) = (b.wall as usize, b.fluid as usize);
+            if odd {
+                f[fluid] = f[wall] + b.add;
+            } else {
+                f[wall] = f[fluid] + b.add;
             }
         }
-        std::mem::swap(&mut self.f, &mut self.next);
+        let parity = odd as usize;
+        for &(to, from) in &self.copies[parity] {
+            f[to as usize] = f[from as usize];
+        }
+        for &(slot, value) in &self.sets[parity] {
+            f[slot as usize] = value;
+        }
     }
 
     /// Density and velocity of interior row `j` (0-based), into `rho`, `ux`, `uy` (length nx).
     pub fn row_moments(&self, j: usize, rho: &mut [f32], ux: &mut [f32], uy: &mut [f32]) {
+        assert!(self.steps.is_multiple_of(2), "moments are read in the canonical state (an even step count)");
         let (width, nx) = (self.width, self.nx);
         let base = (j + 1) * 9 * width + 1;
         let run = |q: usize| &self.f[base + q * width..][..nx];
@@ -189,35 +264,64 @@ impl Lattice {
             let r = 1.0 + (h0[k] + h1[k] + h2[k] + h3[k] + h4[k] + h5[k] + h6[k] + h7[k] + h8[k]);
             let inv = 1.0 / r;
             rho[k] = r;
-            // Post-collision populations hold the step's whole force impulse; the physical
-            // velocity sits half an impulse back.
-            ux[k] = (h1[k] - h3[k] + h5[k] - h6[k] - h7[k] + h8[k] - 0.5 * fx) * inv;
-            uy[k] = (h2[k] - h4[k] + h5[k] + h6[k] - h7[k] - h8[k] - 0.5 * fy) * inv;
+            // Pre-collision populations: the physical velocity adds half the force impulse.
+            ux[k] = (h1[k] - h3[k] + h5[k] - h6[k] - h7[k] + h8[k] + 0.5 * fx) * inv;
+            uy[k] = (h2[k] - h4[k] + h5[k] + h6[k] - h7[k] - h8[k] + 0.5 * fy) * inv;
         }
     }
 
     /// Density and velocity of interior node (i, j).
     pub fn macroscopic(&self, i: usize, j: usize) -> (f32, f32, f32) {
+        assert!(self.steps.is_multiple_of(2), "moments are read in the canonical state (an even step count)");
         let base = (j + 1) * 9 * self.width + i + 1;
-        let fs: [f32; 9] = std::array::from_fn(|q| self.f[base + q * self.width]);
-        let (rho, ux, uy) = moments(&fs);
-        (rho, ux - 0.5 * self.force[0] / rho, uy - 0.5 * self.force[1] / rho)
+        let h: [f32; 9] = std::array::from_fn(|q| self.f[base + q * self.width]);
+        let (rho, ux, uy) = moments(&h);
+        (rho, ux + 0.5 * self.force[0] / rho, uy + 0.5 * self.force[1] / rho)
+    }
+
+    /// Force (lattice units) the fluid exerts on the solid nodes for which `is_body(pi, pj)`
+    /// holds, by momentum exchange over their bounce-back links: the population that went into
+    /// the wall and the one that came back, both along the link. Canonical state only.
+    pub fn force_on(&self, is_body: &dyn Fn(usize, usize) -> bool) -> [f64; 2] {
+        assert!(self.steps.is_multiple_of(2), "forces are read in the canonical state (an even step count)");
+        let mut force = [0.0f64; 2];
+        for b in &self.bounce {
+            let wall = b.wall as usize;
+            let (row, pi) = (wall / self.width, wall % self.width);
+            let (pj, into_wall) = (row / 9, row % 9);
+            if !is_body(pi, pj) {
+                continue;
+            }
+            // Full populations are stored minus the weight: add it back on both legs.
+            let exchanged = (self.f[wall] + self.f[b.fluid as usize] + 2.0 * W[into_wall]) as f64;
+            force[0] += C[into_wall].0 as f64 * exchanged;
+            force[1] += C[into_wall].1 as f64 * exchanged;
+        }
+        force
     }
 }
 
-/// The nine populations of node `i` of a padded row.
-#[inline(always)]
-fn gather(row: &[f32], width: usize, i: usize) -> [f32; 9] {
-    std::array::from_fn(|q| row[q * width + i])
-}
+/// The lattice buffer shared by the row tasks of one sweep, which touch disjoint slots.
+#[derive(Clone, Copy)]
+struct SharedSlots(*mut f32, usize);
 
-/// Ghost node `gi` of a padded row to equilibrium at ρ = 1 with the velocity of populations
-/// `h` (times `fluid`: 1 when they belong to a fluid node, 0 otherwise).
-#[inline(always)]
-fn set_open(ghost: &mut [f32], width: usize, gi: usize, h: [f32; 9], fluid: f32) {
-    let (_, ux, uy) = moments(&h);
-    for q in 0..9 {
-        ghost[q * width + gi] = shifted_equilibrium(q, 1.0, ux * fluid, uy * fluid);
+// SAFETY: only used inside `Lattice::step`, whose rows touch disjoint slots (see there).
+unsafe impl Send for SharedSlots {}
+unsafe impl Sync for SharedSlots {}
+
+impl SharedSlots {
+    /// The nine runs row `pj` reads and writes in this step's parity.
+    ///
+    /// # Safety
+    /// No other live reference may touch these slots; `Lattice::step` guarantees it.
+    unsafe fn runs<'a>(self, width: usize, nx: usize, pj: usize, odd: bool) -> [&'a mut [f32]; 9] {
+        std::array::from_fn(|r| {
+            let (row, column) = if odd { (pj as isize + C[r].1 as isize, 1 + C[r].0 as isize) } else { (pj as isize, 1) };
+            let start = (row as usize * 9 + r) * width + column as usize;
+            assert!(start + nx <= self.1);
+            // SAFETY: in bounds (asserted) and exclusive for this row (the caller's contract).
+            unsafe { std::slice::from_raw_parts_mut(self.0.add(start), nx) }
+        })
     }
 }
 
@@ -226,16 +330,6 @@ struct Rates {
     omega_plus: f32,
     omega_minus: f32,
     force: [f32; 2],
-}
-
-struct RowArgs<'a> {
-    src: &'a [f32],
-    row: &'a mut [f32],
-    relax: &'a [f32],
-    width: usize,
-    j: usize,
-    nx: usize,
-    rates: Rates,
 }
 
 /// Instruction-set level for the row sweep, picked once at start-up. Every level runs the same
@@ -267,69 +361,57 @@ impl Isa {
         Isa::Generic
     }
 
-    fn collide_row(self, args: RowArgs) {
-        match self {
-            Isa::Generic => collide_row(args),
+    fn collide(self, runs: [&mut [f32]; 9], relax: &[f32], rates: Rates, odd: bool) {
+        match (self, odd) {
+            (Isa::Generic, false) => collide_row::<false>(runs, relax, rates),
+            (Isa::Generic, true) => collide_row::<true>(runs, relax, rates),
             // SAFETY: `detect` chose these levels only where the CPU reports the features.
             #[cfg(target_arch = "x86_64")]
-            Isa::Avx2 => unsafe { collide_row_avx2(args) },
+            (Isa::Avx2, false) => unsafe { collide_row_avx2::<false>(runs, relax, rates) },
             #[cfg(target_arch = "x86_64")]
-            Isa::Avx512 => unsafe { collide_row_avx512(args) },
+            (Isa::Avx2, true) => unsafe { collide_row_avx2::<true>(runs, relax, rates) },
+            #[cfg(target_arch = "x86_64")]
+            (Isa::Avx512, false) => unsafe { collide_row_avx512::<false>(runs, relax, rates) },
+            #[cfg(target_arch = "x86_64")]
+            (Isa::Avx512, true) => unsafe { collide_row_avx512::<true>(runs, relax, rates) },
         }
     }
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn collide_row_avx2(args: RowArgs) {
-    collide_row(args)
+fn collide_row_avx2<const ODD: bool>(runs: [&mut [f32]; 9], relax: &[f32], rates: Rates) {
+    collide_row::<ODD>(runs, relax, rates)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-fn collide_row_avx512(args: RowArgs) {
-    collide_row(args)
+fn collide_row_avx512<const ODD: bool>(runs: [&mut [f32]; 9], relax: &[f32], rates: Rates) {
+    collide_row::<ODD>(runs, relax, rates)
 }
 
-/// Pulls row `j`'s populations from `src`, relaxes them (TRT; BGK when the two rates agree),
-/// adds the body force, and writes them into `row`.
+/// Relaxes one row in place (TRT; BGK when the two rates agree) with the body force. Even:
+/// direction q is read from run q and its result written to run opp(q). Odd: read from run
+/// opp(q), written to run q.
 #[inline(always)]
-fn collide_row(RowArgs { src, row, relax, width, j, nx, rates }: RowArgs) {
-    let pull = |q: usize| {
-        let (cx, cy) = C[q];
-        let start = ((j as isize - cy as isize) as usize * 9 + q) * width + (1 - cx) as usize;
-        &src[start..start + nx]
-    };
-    // Every run re-sliced to exactly `nx`, so the loop below carries no bounds checks and
-    // vectorises at whatever width the enclosing target feature allows.
-    let (s0, s1, s2, s3, s4, s5, s6, s7, s8) = (pull(0), pull(1), pull(2), pull(3), pull(4), pull(5), pull(6), pull(7), pull(8));
-    let (s0, s1, s2, s3, s4, s5, s6, s7, s8) = (&s0[..nx], &s1[..nx], &s2[..nx], &s3[..nx], &s4[..nx], &s5[..nx], &s6[..nx], &s7[..nx], &s8[..nx]);
-    let relax = &relax[..nx];
-    let (d0, rest) = row.split_at_mut(width);
-    let (d1, rest) = rest.split_at_mut(width);
-    let (d2, rest) = rest.split_at_mut(width);
-    let (d3, rest) = rest.split_at_mut(width);
-    let (d4, rest) = rest.split_at_mut(width);
-    let (d5, rest) = rest.split_at_mut(width);
-    let (d6, rest) = rest.split_at_mut(width);
-    let (d7, d8) = rest.split_at_mut(width);
-    let (d0, d1, d2, d3, d4, d5, d6, d7, d8) = (
-        &mut d0[1..1 + nx],
-        &mut d1[1..1 + nx],
-        &mut d2[1..1 + nx],
-        &mut d3[1..1 + nx],
-        &mut d4[1..1 + nx],
-        &mut d5[1..1 + nx],
-        &mut d6[1..1 + nx],
-        &mut d7[1..1 + nx],
-        &mut d8[1..1 + nx],
-    );
+fn collide_row<const ODD: bool>(runs: [&mut [f32]; 9], relax: &[f32], rates: Rates) {
+    let n = relax.len();
+    let [r0, r1, r2, r3, r4, r5, r6, r7, r8] = runs;
+    // Re-sliced to exactly n, so the loop carries no bounds checks and vectorises at whatever
+    // width the enclosing target feature allows.
+    let (r0, r1, r2, r3, r4, r5, r6, r7, r8) =
+        (&mut r0[..n], &mut r1[..n], &mut r2[..n], &mut r3[..n], &mut r4[..n], &mut r5[..n], &mut r6[..n], &mut r7[..n], &mut r8[..n]);
     let Rates { omega_plus, omega_minus, force: [fx, fy] } = rates;
     const W0: f32 = 4.0 / 9.0;
     const W1: f32 = 1.0 / 9.0;
     const W2: f32 = 1.0 / 36.0;
-    for k in 0..nx {
-        let (f0, f1, f2, f3, f4, f5, f6, f7, f8) = (s0[k], s1[k], s2[k], s3[k], s4[k], s5[k], s6[k], s7[k], s8[k]);
+    for k in 0..n {
+        // Opposite pairs swap runs between the parities; the rest population never moves.
+        let (f0, f1, f2, f3, f4, f5, f6, f7, f8) = if ODD {
+            (r0[k], r3[k], r4[k], r1[k], r2[k], r7[k], r8[k], r5[k], r6[k])
+        } else {
+            (r0[k], r1[k], r2[k], r3[k], r4[k], r5[k], r6[k], r7[k], r8[k])
+        };
         let drho = f0 + f1 + f2 + f3 + f4 + f5 + f6 + f7 + f8;
         let rho = 1.0 + drho;
         let inv = 1.0 / rho;
@@ -338,13 +420,18 @@ fn collide_row(RowArgs { src, row, relax, width, j, nx, rates }: RowArgs) {
         let uy = (f2 - f4 + f5 + f6 - f7 - f8 + 0.5 * fy) * inv;
         let usq = 1.5 * (ux * ux + uy * uy);
         let (wp, wm) = (omega_plus * relax[k], omega_minus * relax[k]);
-
-        d0[k] = f0 - wp * (f0 - W0 * (drho - rho * usq));
         let p = PairState { drho, rho, usq, wp, wm, source_scale: (1.0 - 0.5 * wm) * 3.0 * relax[k] };
-        (d1[k], d3[k]) = relax_pair(&p, f1, f3, W1, ux, fx);
-        (d2[k], d4[k]) = relax_pair(&p, f2, f4, W1, uy, fy);
-        (d5[k], d7[k]) = relax_pair(&p, f5, f7, W2, ux + uy, fx + fy);
-        (d6[k], d8[k]) = relax_pair(&p, f6, f8, W2, uy - ux, fy - fx);
+        let g0 = f0 - wp * (f0 - W0 * (drho - rho * usq));
+        let (g1, g3) = relax_pair(&p, f1, f3, W1, ux, fx);
+        let (g2, g4) = relax_pair(&p, f2, f4, W1, uy, fy);
+        let (g5, g7) = relax_pair(&p, f5, f7, W2, ux + uy, fx + fy);
+        let (g6, g8) = relax_pair(&p, f6, f8, W2, uy - ux, fy - fx);
+        r0[k] = g0;
+        if ODD {
+            (r1[k], r2[k], r3[k], r4[k], r5[k], r6[k], r7[k], r8[k]) = (g1, g2, g3, g4, g5, g6, g7, g8);
+        } else {
+            (r3[k], r4[k], r1[k], r2[k], r7[k], r8[k], r5[k], r6[k]) = (g1, g2, g3, g4, g5, g6, g7, g8);
+        }
     }
 }
 

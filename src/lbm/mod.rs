@@ -3,13 +3,15 @@
 //! averages to a statistically steady field.
 
 pub mod bench;
+pub mod calibration;
 pub mod domain;
 pub mod from_scene;
 pub mod kernel;
 pub mod lattice;
 pub mod solver;
 pub mod units;
+pub mod validation;
 
 pub use domain::{Domain, Edge, Node};
-pub use solver::{Control, Solution, SolveError, solve};
+pub use solver::{Control, Solution, SolveError, solve, solve_observed};
 pub use units::{Collision, LatticeParams};

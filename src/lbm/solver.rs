@@ -35,6 +35,10 @@ impl Control {
         if self.window_steps == 0 || self.sample_every == 0 || !self.window_steps.is_multiple_of(self.sample_every) {
             return Err(format!("window_steps ({}) must be a positive multiple of sample_every ({})", self.window_steps, self.sample_every));
         }
+        // The in-place lattice is readable after even step counts only.
+        if !self.sample_every.is_multiple_of(2) {
+            return Err(format!("sample_every ({}) must be even", self.sample_every));
+        }
         if self.max_steps < 2 * self.window_steps {
             return Err(format!("max_steps ({}) must allow two windows of {} steps", self.max_steps, self.window_steps));
         }
@@ -76,6 +80,17 @@ pub enum SolveError {
 struct Sums([f64; 4]);
 
 pub fn solve(domain: &Domain, params: &LatticeParams, control: &Control, on_step: &(dyn Fn(u64) + Sync)) -> Result<Solution, SolveError> {
+    solve_observed(domain, params, control, on_step, &mut |_, _| ())
+}
+
+/// [`solve`], calling `observe(lattice, step)` after every step (forces, probes).
+pub fn solve_observed(
+    domain: &Domain,
+    params: &LatticeParams,
+    control: &Control,
+    on_step: &(dyn Fn(u64) + Sync),
+    observe: &mut dyn FnMut(&Lattice, u64),
+) -> Result<Solution, SolveError> {
     control.validate().map_err(SolveError::Control)?;
     let (nx, ny) = (domain.nx, domain.ny);
     let fluid: Vec<bool> = (0..ny).flat_map(|j| (0..nx).map(move |i| (i, j))).map(|(i, j)| domain.interior(i, j) == Node::Fluid).collect();
@@ -87,8 +102,9 @@ pub fn solve(domain: &Domain, params: &LatticeParams, control: &Control, on_step
     loop {
         for _ in 0..control.sample_every {
             lattice.step();
+            step += 1;
+            observe(&lattice, step);
         }
-        step += control.sample_every;
         sample(&lattice, &fluid, &mut sums, step)?;
         on_step(control.sample_every);
         if !step.is_multiple_of(control.window_steps) {

@@ -1,15 +1,20 @@
 #!/usr/bin/env python3
-"""Opens wespr artifacts with the tools users have: pyarrow, polars, DuckDB and the `mcap` reader.
+"""Opens wespr artifacts with the tools users have: pyarrow, polars, DuckDB, the `mcap` reader and meshio.
 
 Run by tests/interop.rs; can also be run by hand:
 
-    read_artifacts.py --grid G.parquet --scene S.parquet --mcap F.mcap --expect '{...}'
+    read_artifacts.py --grid G.parquet --scene S.parquet --mcap F.mcap \
+        --field FIELD.parquet --vtk FIELD.vtk --expect '{...}'
+
+`--vtk` is `wespr export field FIELD.parquet --vtk FIELD.vtk`: meshio must read it back as the
+field's cell centres with the Parquet values, to float32 precision (binary VTK is bit-exact).
 
 `--expect` is a JSON object (or `@FILE` holding one), every part optional:
 
     {
       "grid":  {"nx": 300, "ny": 180, "solid_cells": 1234},
       "scene": {"kinds": {"start": 1, "goal": 1, "obstacle": 3, "fan": 1}},
+      "field": {"nx": 300, "ny": 180, "solid_cells": 8000},
       "mcap":  {"schema": "wespr.flight", "schema_major": 1,
                 "topics": {"/pose": {"count": 100, "schema_name": "foxglove.PoseInFrame",
                                      "first": {...}, "last": {...},
@@ -33,6 +38,8 @@ from pathlib import Path
 try:
     import duckdb
     import mcap
+    import meshio
+    import numpy as np
     import polars as pl
     import pyarrow as pa
     import pyarrow.parquet as pq
@@ -195,6 +202,82 @@ def check_scene(path: Path, expect: dict) -> str:
     return "scene " + ", ".join(f"{n} {k}" for k, n in sorted(kinds.items()))
 
 
+# --- field and its VTK export ------------------------------------------------------------------
+
+
+def check_field(path: Path, vtk: Path | None, expect: dict) -> str:
+    where = f"field {path.name} (pyarrow)"
+    table = pq.read_table(path)
+    meta = check_wespr_meta(parquet_wespr_meta(path, table, where), where, "wespr.field")
+    attrs = meta["wespr.attrs"]
+    nx, ny, res, origin = attrs.get("nx"), attrs.get("ny"), attrs.get("resolution_m"), attrs.get("origin_m")
+    if not check(isinstance(nx, int) and isinstance(ny, int) and isinstance(res, (int, float)) and isinstance(origin, list),
+                 f"{where}: attrs nx, ny, resolution_m, origin_m missing or mistyped: {attrs}"):
+        return "field ?"
+    n = nx * ny
+    check(table.num_rows == n, f"{where}: {table.num_rows} rows, attrs say {nx}*{ny} = {n}")
+    for key in ("nx", "ny"):
+        if key in expect:
+            check(attrs.get(key) == expect[key], f"{where}: attrs {key} = {attrs.get(key)}, expected {expect[key]}")
+    want = {"x": pa.float64(), "y": pa.float64(), "solid": pa.bool_()} | {c: pa.float32() for c in ("ux", "uy", "speed", "rms", "density")}
+    for name, typ in want.items():
+        if not check(name in table.schema.names, f"{where}: column {name!r} is missing (columns: {table.schema.names})"):
+            return "field ?"
+        check(table.schema.field(name).type == typ, f"{where}: column {name!r} has type {table.schema.field(name).type}, expected {typ}")
+    col = {name: table.column(name).to_numpy() for name in want}
+    solid = int(col["solid"].sum())
+    if "solid_cells" in expect:
+        check(solid == expect["solid_cells"], f"{where}: {solid} solid cells, expected {expect['solid_cells']}")
+    summary = f"field {nx}x{ny} ({solid} solid, max speed {float(col['speed'].max()):.2f} m/s)"
+    if vtk is None:
+        return summary
+
+    where = f"vtk {vtk.name} (meshio)"
+    mesh = meshio.read(vtk)
+    pts = mesh.points
+    if not check(pts.shape == (n, 3), f"{where}: points have shape {pts.shape}, expected ({n}, 3) for {nx}x{ny} cells"):
+        return summary
+    # Points are cell centres, x fastest then y: the table's rows, in order.
+    tol = 1e-9 * max(1.0, abs(res) * max(nx, ny))
+    for label, k in (("first", 0), ("last", n - 1)):
+        want_xyz = (col["x"][k], col["y"][k], 0.0)
+        check(bool(np.allclose(pts[k], want_xyz, rtol=0, atol=tol)), f"{where}: {label} point is {pts[k].tolist()}, expected {list(want_xyz)}")
+    check(bool(np.allclose(pts[0], [origin[0] + res / 2, origin[1] + res / 2, 0], rtol=0, atol=tol)),
+          f"{where}: first point {pts[0].tolist()} is not the centre of cell (0, 0) of a grid at {origin}, {res} m")
+    bad = np.flatnonzero(~np.isclose(pts[:, 0], col["x"], rtol=0, atol=tol) | ~np.isclose(pts[:, 1], col["y"], rtol=0, atol=tol))
+    check(bad.size == 0, f"{where}: {bad.size} points are not at their cell centre (first: point {bad[:1].tolist()})")
+    cells = sum(len(c.data) for c in mesh.cells)
+    check(cells == (nx - 1) * (ny - 1), f"{where}: {cells} cells, expected (nx-1)*(ny-1) = {(nx - 1) * (ny - 1)}")
+
+    data = mesh.point_data
+    missing = sorted({"velocity", "speed", "rms", "density", "solid"} - set(data))
+    if not check(not missing, f"{where}: point data {missing} missing (has {sorted(data)})"):
+        return summary
+
+    def same(name: str, got: np.ndarray, want_values: np.ndarray) -> None:
+        if not check(got.shape == want_values.shape, f"{where}: {name} has shape {got.shape}, expected {want_values.shape}"):
+            return
+        # float32 both sides: equal to float32 precision means equal (NaN-free fields).
+        diff = np.flatnonzero(got.astype(np.float32) != want_values.astype(np.float32))
+        check(diff.size == 0, f"{where}: {name} differs from the Parquet column at {diff.size} points "
+                              f"(first: point {diff[:1].tolist()}, {got[diff[:1]].tolist()} vs {want_values[diff[:1]].tolist()})")
+
+    def float32(a: np.ndarray) -> bool:  # binary VTK is big-endian: '>f4' is float32 too
+        return a.dtype.kind == "f" and a.dtype.itemsize == 4
+
+    velocity = data["velocity"]
+    check(float32(velocity), f"{where}: velocity is {velocity.dtype}, expected float32")
+    if check(velocity.shape == (n, 3), f"{where}: velocity has shape {velocity.shape}, expected ({n}, 3)"):
+        same("velocity x", velocity[:, 0], col["ux"])
+        same("velocity y", velocity[:, 1], col["uy"])
+        check(not velocity[:, 2].any(), f"{where}: velocity z is not 0 everywhere")
+    for name in ("speed", "rms", "density"):
+        check(float32(data[name]), f"{where}: {name} is {data[name].dtype}, expected float32")
+        same(name, data[name].reshape(-1), col[name])
+    same("solid", data["solid"].reshape(-1), col["solid"].astype(np.int32))
+    return summary + f"; vtk {pts.shape[0]} points match"
+
+
 # --- mcap -------------------------------------------------------------------------------------
 
 
@@ -301,6 +384,8 @@ def main() -> int:
     ap.add_argument("--grid", type=Path, help="a wespr.grid Parquet file")
     ap.add_argument("--scene", type=Path, help="a wespr.scene Parquet file")
     ap.add_argument("--mcap", type=Path, help="a wespr MCAP file")
+    ap.add_argument("--field", type=Path, help="a wespr.field Parquet file")
+    ap.add_argument("--vtk", type=Path, help="the field's `wespr export field --vtk` file (needs --field)")
     ap.add_argument("--expect", default="{}", help="expected values: a JSON object, or @FILE")
     args = ap.parse_args()
     text = Path(args.expect[1:]).read_text() if args.expect.startswith("@") else args.expect
@@ -309,8 +394,10 @@ def main() -> int:
     except json.JSONDecodeError as e:
         print(f"interop FAILED: --expect is not valid JSON ({e})", file=sys.stderr)
         return 2
-    if not (args.grid or args.scene or args.mcap):
-        ap.error("give at least one of --grid, --scene, --mcap")
+    if not (args.grid or args.scene or args.mcap or args.field):
+        ap.error("give at least one of --grid, --scene, --mcap, --field")
+    if args.vtk and not args.field:
+        ap.error("--vtk is checked against the field it was exported from: give --field too")
 
     done = []
     for path, fn, key in ((args.grid, check_grid, "grid"), (args.scene, check_scene, "scene"), (args.mcap, check_mcap, "mcap")):
@@ -323,12 +410,22 @@ def main() -> int:
             done.append(fn(path, expect.get(key, {})))
         except Exception as e:  # a reader refusing the file is the failure this test exists for
             fail(f"{key} {path}: {type(e).__name__}: {e}")
+    if args.field is not None:
+        if not args.field.is_file():
+            fail(f"field: {args.field} does not exist")
+        elif args.vtk is not None and not args.vtk.is_file():
+            fail(f"vtk: {args.vtk} does not exist")
+        else:
+            try:
+                done.append(check_field(args.field, args.vtk, expect.get("field", {})))
+            except Exception as e:
+                fail(f"field {args.field} / vtk {args.vtk}: {type(e).__name__}: {e}")
 
     if failures:
         for f in failures:
             print(f"interop FAILED: {f}", file=sys.stderr)
         return 1
-    versions = f"pyarrow {pa.__version__}, polars {pl.__version__}, duckdb {duckdb.__version__}, mcap {mcap.__version__}"
+    versions = f"pyarrow {pa.__version__}, polars {pl.__version__}, duckdb {duckdb.__version__}, mcap {mcap.__version__}, meshio {meshio.__version__}"
     print(f"interop ok: {'; '.join(done)} [{versions}]")
     return 0
 

@@ -1,0 +1,151 @@
+//! `wespr export`: an artifact written in another tool's format (so far: a wind field as VTK).
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Result, bail};
+use clap::{Args, Subcommand};
+
+use super::inspect::{Resolved, resolve, verified_manifest};
+use super::short;
+use crate::artifact::{self, Artifact};
+use crate::wind::WindField;
+
+#[derive(Debug, Args)]
+pub struct ExportArgs {
+    #[command(subcommand)]
+    what: ExportCommand,
+}
+
+#[derive(Debug, Subcommand)]
+enum ExportCommand {
+    /// Write a wind field (wespr.field) as legacy VTK, for ParaView, VisIt or meshio.
+    #[command(long_about = FIELD_ABOUT, after_help = FIELD_EXAMPLES)]
+    Field(FieldArgs),
+}
+
+const FIELD_ABOUT: &str = "Write a wind field (a wespr.field artifact, the output of the field stage) as a legacy \
+    VTK file, for ParaView, VisIt or meshio.\n\n\
+    The file is a STRUCTURED_POINTS dataset with one point per cell centre: DIMENSIONS nx ny 1, \
+    ORIGIN the centre of cell (0, 0), SPACING the grid resolution, all in metres. Point data: \
+    velocity (vector ux, uy, 0; m/s), speed and rms (m/s), density (lattice units) and solid \
+    (int, 1 in obstacles). Values are binary big-endian float32, bit for bit those of the artifact. \
+    The file is replaced atomically; missing parent directories are created.";
+
+const FIELD_EXAMPLES: &str = "Examples:\n  \
+    wespr export field env2:field --vtk field.vtk      latest field of the env2 pipeline\n  \
+    wespr export field 00891ec6 --vtk out/field.vtk    by store key prefix\n  \
+    wespr export field field.parquet --vtk field.vtk   a file copied out of the store\n\n\
+    In ParaView: open field.vtk, colour by speed; Glyph or Stream Tracer on velocity.\n\
+    In Python: meshio.read(\"field.vtk\").point_data[\"speed\"]";
+
+#[derive(Debug, Args)]
+struct FieldArgs {
+    /// The field: a field.parquet file, a store key (or unique prefix), or PIPELINE:STAGE for the
+    /// latest artifact of a stage (e.g. env2:field).
+    #[arg(value_name = "ARTIFACT")]
+    artifact: String,
+    /// The legacy VTK file to write (e.g. field.vtk).
+    #[arg(long, value_name = "OUT.vtk")]
+    vtk: PathBuf,
+}
+
+pub fn export(store_path: &Path, args: &ExportArgs, quiet: bool) -> Result<()> {
+    match &args.what {
+        ExportCommand::Field(a) => {
+            let field = export_field_vtk(store_path, &a.artifact, &a.vtk)?;
+            if !quiet {
+                let bytes = std::fs::metadata(&a.vtk).map(|m| m.len()).unwrap_or_default();
+                println!("wrote {} ({} × {} points, {:.1} MB) from {}", a.vtk.display(), field.nx, field.ny, bytes as f64 / 1e6, a.artifact);
+            }
+            Ok(())
+        }
+    }
+}
+
+/// Reads the wespr.field that `target` names and writes it as VTK to `out`.
+fn export_field_vtk(store_path: &Path, target: &str, out: &Path) -> Result<WindField> {
+    let source = field_file(store_path, target)?;
+    let (field, _) = WindField::read(&source)?;
+    crate::export::write_vtk_file(&field, out)?;
+    Ok(field)
+}
+
+/// The wespr.field file `target` names, or an error saying what it names instead.
+fn field_file(store_path: &Path, target: &str) -> Result<PathBuf> {
+    let (files, what) = match resolve(store_path, target)? {
+        Resolved::File(path) => (vec![path], target.to_owned()),
+        Resolved::Entry { store, key } => {
+            let manifest = verified_manifest(&store, &key)?;
+            let files = manifest.files.iter().map(|f| store.file(&key, &f.name)).collect();
+            (files, format!("{target} (stage {}, entry {})", manifest.stage, short(&key)))
+        }
+    };
+    let mut schemas = Vec::new();
+    for path in files {
+        let meta = artifact::read_meta(&path)?;
+        if meta.schema == WindField::SCHEMA {
+            return Ok(path);
+        }
+        schemas.push(meta.schema);
+    }
+    bail!(
+        "{what} is a {} artifact, not a wind field: `wespr export field` needs a {} artifact, the output of the field stage \
+         (e.g. PIPELINE:field)",
+        schemas.join(" and "),
+        WindField::SCHEMA
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use nalgebra::Point2;
+
+    use super::*;
+    use crate::artifact::Lineage;
+    use crate::export::vtk::tests::field;
+    use crate::grid::OccupancyGrid;
+    use crate::store::Store;
+
+    fn grid() -> OccupancyGrid {
+        OccupancyGrid { nx: 3, ny: 2, resolution: 0.5, origin: Point2::new(1.0, 2.0), h_min: 0.1, solid: vec![false; 6] }
+    }
+
+    #[test]
+    fn a_field_file_exports_and_an_unwritable_path_is_named() {
+        let dir = tempfile::tempdir().unwrap();
+        let source = dir.path().join("field.parquet");
+        field().write(&source, &Lineage::standalone("test")).unwrap();
+        let store = dir.path().join("store");
+        let out = dir.path().join("field.vtk");
+        export_field_vtk(&store, source.to_str().unwrap(), &out).unwrap();
+        let mut expected = Vec::new();
+        crate::export::write_vtk(&field(), &mut expected).unwrap();
+        assert_eq!(std::fs::read(&out).unwrap(), expected);
+        assert!(!store.exists(), "a file argument must not create a store");
+
+        // A regular file where a directory should be: unwritable even for root.
+        let blocked = dir.path().join("field.parquet/out.vtk");
+        let err = format!("{:#}", export_field_vtk(&store, source.to_str().unwrap(), &blocked).unwrap_err());
+        assert!(err.contains(&format!("cannot write the VTK file {}", blocked.display())), "{err}");
+    }
+
+    #[test]
+    fn a_grid_is_refused_with_its_schema_named() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("grid.parquet");
+        grid().write(&path, &Lineage::standalone("test")).unwrap();
+        let out = dir.path().join("field.vtk");
+        let err = format!("{:#}", export_field_vtk(&dir.path().join("store"), path.to_str().unwrap(), &out).unwrap_err());
+        assert!(err.contains("is a wespr.grid artifact") && err.contains("needs a wespr.field artifact"), "{err}");
+        assert!(!out.exists());
+
+        // The same through the store, by key prefix.
+        let store = Store::open(&dir.path().join("store")).unwrap();
+        let key = "ab12cd34ef56ab12cd34ef56";
+        let pending = store.begin(key, "grid").unwrap();
+        grid().write(&pending.dir().join(OccupancyGrid::FILE_NAME), &Lineage::standalone("test")).unwrap();
+        store.commit(pending).unwrap();
+        let err = format!("{:#}", export_field_vtk(store.root(), "ab12", &out).unwrap_err());
+        assert!(err.contains("ab12 (stage grid, entry ab12cd34ef56) is a wespr.grid artifact"), "{err}");
+    }
+}

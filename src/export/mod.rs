@@ -1,0 +1,7 @@
+//! Exports: wespr artifacts written in other tools' formats, for looking at them there
+//! (ParaView, VisIt, meshio). An export is a view, not an artifact: it carries no lineage and
+//! nothing in wespr reads it back.
+
+pub mod vtk;
+
+pub use vtk::{write_vtk, write_vtk_file};
