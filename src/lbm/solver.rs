@@ -179,3 +179,45 @@ fn relative_change(old_x: &[f32], old_y: &[f32], new_x: &[f32], new_y: &[f32]) -
     }
     if norm == 0.0 { if diff == 0.0 { 0.0 } else { f64::INFINITY } } else { (diff / norm).sqrt() }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::lbm::{Collision, Edge};
+
+    fn cavity(n: usize) -> Domain {
+        Domain::new(n, n, [Edge::STILL_WALL, Edge::STILL_WALL, Edge::STILL_WALL, Edge::Wall { ux: 0.1, uy: 0.0 }])
+    }
+
+    #[test]
+    fn a_diverging_run_stops_with_the_step_and_the_cell() {
+        // Bypass the stability check: BGK with τ a hair above ½ and a fast lid blows up.
+        let mut params = LatticeParams::new(Collision::Bgk, 0.1, 10.0, 32.0, 0.1875).unwrap();
+        params.omega_plus = 1.9995;
+        params.omega_minus = 1.9995;
+        let control = Control { max_steps: 20_000, window_steps: 1_000, sample_every: 10, tolerance: 1e-9 };
+        match solve(&cavity(32), &params, &control, &|_| ()) {
+            Err(e @ SolveError::Diverged { step, i, j, .. }) => {
+                assert!(step > 0 && step < 20_000 && i < 32 && j < 32);
+                assert!(e.to_string().contains(&format!("diverged at step {step}")), "{e}");
+            }
+            other => panic!("expected divergence, got {:?}", other.map(|s| s.steps)),
+        }
+    }
+
+    #[test]
+    fn a_steady_flow_converges_before_max_steps_and_says_so() {
+        let params = LatticeParams::new(Collision::Trt, 0.1, 50.0, 32.0, 0.1875).unwrap();
+        let control = Control { max_steps: 100_000, window_steps: 1_000, sample_every: 10, tolerance: 1e-4 };
+        let s = solve(&cavity(32), &params, &control, &|_| ()).unwrap();
+        assert!(s.converged && s.residual < 1e-4 && s.steps < 100_000, "{} steps, residual {}", s.steps, s.residual);
+        // Steady: nothing fluctuates about the window mean.
+        assert!(s.rms.iter().all(|&r| r < 1e-3), "max rms {}", s.rms.iter().fold(0.0f32, |a, &b| a.max(b)));
+    }
+
+    #[test]
+    fn odd_sampling_is_refused() {
+        let err = Control { sample_every: 5, window_steps: 1_000, ..Control::default() }.validate().unwrap_err();
+        assert!(err.contains("must be even"), "{err}");
+    }
+}
