@@ -63,7 +63,10 @@ pub fn parse_probes(text: &str, source: &str) -> Result<Vec<Probe>, String> {
     for (n, line) in lines {
         let fields: Vec<&str> = line.split(',').map(str::trim).collect();
         let [distance, speed] = fields[..] else {
-            return Err(format!("{source}:{n}: {} columns in {line:?}; each row is `distance_m,speed_mps`, e.g. `1.5,2.7`", fields.len()));
+            return Err(format!(
+                "{source}:{n}: {line:?} has {} comma-separated columns, not 2; each row is `distance_m,speed_mps`, e.g. `1.5,2.7`",
+                fields.len()
+            ));
         };
         let number = |text: &str, what: &str| {
             text.parse::<f64>()
@@ -376,6 +379,17 @@ mod tests {
     }
 
     #[test]
+    fn a_diverging_candidate_is_reported_and_the_others_still_fit() {
+        let mut setup = small_setup(measured_probes(FanSetting::High).into_iter().filter(|p| p.distance_m <= 1.0).collect());
+        setup.reynolds = vec![25.0, 250.0];
+        let fit = calibrate(&setup, &|_| ()).unwrap();
+        assert_eq!(fit.re, 25.0);
+        assert!(fit.candidates[0].fit.is_ok());
+        let err = fit.candidates[1].fit.as_ref().unwrap_err();
+        assert!(err.contains("diverged"), "{err}");
+    }
+
+    #[test]
     fn the_fit_and_its_rms_error_follow_the_formulas() {
         // s* = (1·2 + 2·5) / (1 + 4) = 2.4; residuals 0.4, −0.2 → rms = sqrt(0.1).
         let s = fit_speed(&[1.0, 2.0], &[2.0, 5.0]).unwrap();
@@ -428,8 +442,11 @@ mod tests {
             ("", "t.csv: no readings; write the header `distance_m,speed_mps`"),
             ("distance,speed\n0.5,5.5\n", "t.csv:1: the header is \"distance,speed\"; the first line must be `distance_m,speed_mps`"),
             ("distance_m,speed_mps\n", "t.csv: the header has no rows under it"),
-            ("distance_m,speed_mps\n0.5,5.5\n1.0;3.8\n", "t.csv:3: 1 columns in \"1.0;3.8\"; each row is `distance_m,speed_mps`"),
-            ("distance_m,speed_mps\n0.5,5.5,1\n", "t.csv:2: 3 columns"),
+            (
+                "distance_m,speed_mps\n0.5,5.5\n1.0;3.8\n",
+                "t.csv:3: \"1.0;3.8\" has 1 comma-separated columns, not 2; each row is `distance_m,speed_mps`",
+            ),
+            ("distance_m,speed_mps\n0.5,5.5,1\n", "t.csv:2: \"0.5,5.5,1\" has 3 comma-separated columns"),
             ("distance_m,speed_mps\n\n0.5,fast\n", "t.csv:3: speed_mps \"fast\" is not a number; write it like `1.5`"),
             ("distance_m,speed_mps\nNaN,1\n", "t.csv:2: distance_m \"NaN\" is not a number"),
             ("distance_m,speed_mps\n0,1\n", "t.csv:2: distance_m = 0; a probe must be downstream"),

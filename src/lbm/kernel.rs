@@ -40,13 +40,17 @@ struct Bounce {
     add: f32,
 }
 
-/// An open ghost node: equilibrium at ρ = 1 with its interior neighbour's velocity.
+/// An open ghost node: the edge of a still room. Equilibrium at ρ = 1 with the outward part
+/// of its interior neighbour's velocity: flow leaves freely, and what enters, enters at rest.
+/// (Copying the full velocity lets an inflow edge feed itself: a jet's entrainment then drags
+/// the whole domain along at more than the jet speed.)
 #[derive(Debug, Clone, Copy)]
 struct OpenGhost {
     ghost: (usize, usize),
     neighbour: (usize, usize),
-    /// 1 when the neighbour is fluid, 0 otherwise (then u = 0).
-    fluid: f32,
+    /// Outward unit normal of the edge (diagonal at corners), times 1 when the neighbour is
+    /// fluid and 0 otherwise (then u = 0).
+    normal: [f32; 2],
     /// Bit q set when ghost + c_q is a fluid node.
     feeds: u16,
 }
@@ -119,7 +123,10 @@ impl Lattice {
                         let neighbour = (pi.clamp(1, nx), pj.clamp(1, ny));
                         let fluid = if domain.node(neighbour.0, neighbour.1) == Node::Fluid { 1.0 } else { 0.0 };
                         let feeds = feeds(pi, pj).fold(0u16, |bits, q| bits | (1 << q));
-                        open.push(OpenGhost { ghost: (pi, pj), neighbour, fluid, feeds });
+                        let (nx_, ny_) = (pi as f32 - neighbour.0 as f32, pj as f32 - neighbour.1 as f32);
+                        let length = nx_.hypot(ny_);
+                        let normal = [fluid * nx_ / length, fluid * ny_ / length];
+                        open.push(OpenGhost { ghost: (pi, pj), neighbour, normal, feeds });
                     }
                     Node::Periodic => {
                         let wrap = |p: usize, n: usize| {
@@ -223,7 +230,10 @@ impl Lattice {
             });
             let (rho, ux, uy) = moments(&h);
             // Post-collision momentum holds the step's whole force impulse: take half back.
-            let (ux, uy) = ((ux - 0.5 * fx / rho) * g.fluid, (uy - 0.5 * fy / rho) * g.fluid);
+            let (ux, uy) = (ux - 0.5 * fx / rho, uy - 0.5 * fy / rho);
+            let [nx_, ny_] = g.normal;
+            let outward = (ux * nx_ + uy * ny_).max(0.0);
+            let (ux, uy) = (outward * nx_, outward * ny_);
             let (gi, gj) = g.ghost;
             for q in 0..9 {
                 let feq = shifted_equilibrium(q, 1.0, ux, uy);

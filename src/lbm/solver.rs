@@ -216,6 +216,30 @@ mod tests {
     }
 
     #[test]
+    fn open_edges_let_a_jet_out_without_dragging_the_room_along() {
+        // A jet from a west inlet into a room open on every side. Copying the neighbour's full
+        // velocity at open edges let the inflow edges feed themselves and the whole domain
+        // drifted faster than the jet; the still-room edge keeps the far field still.
+        let (nx, ny, u_in) = (120, 60, 0.05f32);
+        let mut domain = Domain::new(nx, ny, [Edge::Open; 4]);
+        for pj in 26..=35 {
+            domain.set(0, pj, Node::Inlet { ux: u_in, uy: 0.0 });
+        }
+        let params = LatticeParams::new(Collision::Trt, u_in as f64, 30.0, 10.0, 0.1875).unwrap();
+        let control = Control { max_steps: 6_000, window_steps: 1_000, sample_every: 10, tolerance: 1e-9 };
+        let s = solve(&domain, &params, &control, &|_| ()).unwrap();
+        let speed = |i: usize, j: usize| s.mean_ux[j * nx + i].hypot(s.mean_uy[j * nx + i]);
+        // Beside the jet halfway along (entrainment near the inlet and the spread jet near the
+        // far edge are real and left out) the room stays nearly still...
+        let beside = [(nx / 2, 2), (nx / 2, ny - 3)].map(|(i, j)| speed(i, j));
+        assert!(beside.iter().all(|&v| v < 0.1 * u_in), "the room moves beside the jet: {beside:?}");
+        // ...and the jet slows down as it spreads, instead of the domain streaming with it.
+        let (near, far) = (speed(nx / 5, ny / 2), speed(4 * nx / 5, ny / 2));
+        eprintln!("axis speed {near} at x = nx/5, {far} at 4nx/5 (inlet {u_in})");
+        assert!(near > 0.5 * u_in && far < 0.8 * near, "axis speed {near} → {far}");
+    }
+
+    #[test]
     fn odd_sampling_is_refused() {
         let err = Control { sample_every: 5, window_steps: 1_000, ..Control::default() }.validate().unwrap_err();
         assert!(err.contains("must be even"), "{err}");
