@@ -30,15 +30,11 @@ fn pool(threads: usize) -> rayon::ThreadPool {
 pub fn stepping(label: &str, domain: &Domain, params: &LatticeParams, threads: usize, steps: u64, reps: usize) -> Measurement {
     let seconds = pool(threads).install(|| {
         let mut lattice = Lattice::new(domain, params);
-        for _ in 0..20 {
-            lattice.step();
-        }
+        lattice.advance(20);
         (0..reps)
             .map(|_| {
                 let t = Instant::now();
-                for _ in 0..steps {
-                    lattice.step();
-                }
+                lattice.advance(steps);
                 t.elapsed().as_secs_f64()
             })
             .fold(f64::INFINITY, f64::min)

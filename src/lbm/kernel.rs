@@ -20,7 +20,7 @@
 //! masked to zero (pure streaming, no branch); the boundary passes then set exactly the slots
 //! fluid nodes read next.
 
-use rayon::prelude::*;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 use super::domain::{Domain, Node};
 use super::lattice::{C, OPPOSITE, W, moments, shifted_equilibrium};
@@ -185,47 +185,82 @@ impl Lattice {
         self.steps
     }
 
-    /// One time step: the sweep, then the open edges, bounce-back links, periodic copies and
-    /// inlets of this step's parity.
+    /// One time step.
     pub fn step(&mut self) {
-        let odd = !self.steps.is_multiple_of(2);
-        let (width, nx, ny) = (self.width, self.nx, self.ny);
-        let relax = &self.relax;
-        let rates = Rates { omega_plus: self.omega_plus, omega_minus: self.omega_minus, force: self.force };
-        let isa = self.isa;
-        // Contiguous bands of rows, two per thread: few enough that scheduling costs nothing,
-        // enough to balance. Band boundaries do not affect the result.
-        let band = ny.div_ceil(2 * rayon::current_num_threads()).max(1);
-        let bands: Vec<(usize, usize)> = (0..ny.div_ceil(band)).map(|b| (1 + b * band, (1 + (b + 1) * band).min(ny + 1))).collect();
-        let base = SharedSlots(self.f.as_mut_ptr(), self.f.len());
-        bands.par_iter().for_each(|&(first, end)| {
-            for pj in first..end {
-                // SAFETY: an even step touches only row pj's own slots; an odd step touches, per
-                // run r, row pj + c_r.y at columns 1 + c_r.x ..= nx + c_r.x. The pair (row − c_r.y,
-                // r) identifies pj, so no two rows share a slot, and all lie inside the buffer
-                // (the ghost ring absorbs the ±1 offsets).
-                let runs = unsafe { base.runs(width, nx, pj, odd) };
-                let relax_row = &relax[pj * width + 1..][..nx];
-                isa.collide(runs, relax_row, rates, odd);
-            }
-        });
-        self.boundaries(odd);
-        self.steps += 1;
+        self.advance(1);
     }
 
-    fn boundaries(&mut self, odd: bool) {
+    /// `n` time steps, each the sweep and then the boundary passes of its parity (open edges,
+    /// bounce-back links, periodic copies, inlets). With several threads the steps run in one
+    /// parallel region — each thread owns a band of rows and a share of every boundary list,
+    /// with a spin barrier after the sweep and after the boundaries — because a small lattice
+    /// steps in ~100 µs, and waking a thread pool twice per step would cost more than that.
+    pub fn advance(&mut self, n: u64) {
+        let threads = rayon::current_num_threads().clamp(1, self.ny);
+        let first_step = self.steps;
+        let base = SharedSlots(self.f.as_mut_ptr(), self.f.len());
+        let this = &*self;
+        if threads == 1 {
+            for s in 0..n {
+                let odd = (first_step + s) % 2 == 1;
+                this.sweep(base, 1..this.ny + 1, odd);
+                this.boundaries(base, 0, 1, odd);
+            }
+        } else {
+            let barrier = SpinBarrier::new(threads);
+            let band = this.ny.div_ceil(threads);
+            std::thread::scope(|scope| {
+                let worker = |t: usize| {
+                    let rows = 1 + t * band..(1 + (t + 1) * band).min(this.ny + 1);
+                    for s in 0..n {
+                        let odd = (first_step + s) % 2 == 1;
+                        this.sweep(base, rows.clone(), odd);
+                        barrier.wait();
+                        this.boundaries(base, t, threads, odd);
+                        barrier.wait();
+                    }
+                };
+                for t in 1..threads {
+                    scope.spawn(move || worker(t));
+                }
+                worker(0);
+            });
+        }
+        self.steps += n;
+    }
+
+    /// Collides and streams padded rows `rows`.
+    fn sweep(&self, base: SharedSlots, rows: std::ops::Range<usize>, odd: bool) {
+        let (width, nx) = (self.width, self.nx);
+        let rates = Rates { omega_plus: self.omega_plus, omega_minus: self.omega_minus, force: self.force };
+        for pj in rows {
+            // SAFETY: an even step touches only row pj's own slots; an odd step touches, per
+            // run r, row pj + c_r.y at columns 1 + c_r.x ..= nx + c_r.x. The pair (row − c_r.y,
+            // r) identifies pj, so no two rows share a slot, and all lie inside the buffer (the
+            // ghost ring absorbs the ±1 offsets). Boundary passes run only between sweeps.
+            let runs = unsafe { base.runs(width, nx, pj, odd) };
+            self.isa.collide(runs, &self.relax[pj * width + 1..][..nx], rates, odd);
+        }
+    }
+
+    /// Share `t` of `threads` of every boundary list. Each entry of every list writes its own
+    /// slot, and no entry reads a slot another writes (ghost, wall and fed-fluid slots are
+    /// disjoint by node kind), so the shares and the lists need no order among themselves.
+    fn boundaries(&self, f: SharedSlots, t: usize, threads: usize, odd: bool) {
         let width = self.width;
-        let f = &mut self.f;
         let [fx, fy] = self.force;
-        for g in &self.open {
+        let share = |len: usize| len * t / threads..len * (t + 1) / threads;
+        // SAFETY (all lists): slots are in bounds by construction in `new`; the disjointness
+        // above means no slot is written by one thread while another touches it.
+        for g in &self.open[share(self.open.len())] {
             let (ni, nj) = g.neighbour;
             // The neighbour's post-collision populations: swapped in its own slots after an
             // even step, streamed into the slots ahead of it after an odd one.
-            let h: [f32; 9] = std::array::from_fn(|p| {
+            let h: [f32; 9] = std::array::from_fn(|p| unsafe {
                 if odd {
-                    f[pop(width, (ni as isize + C[p].0 as isize) as usize, (nj as isize + C[p].1 as isize) as usize, p)]
+                    f.get(pop(width, (ni as isize + C[p].0 as isize) as usize, (nj as isize + C[p].1 as isize) as usize, p))
                 } else {
-                    f[pop(width, ni, nj, OPPOSITE[p])]
+                    f.get(pop(width, ni, nj, OPPOSITE[p]))
                 }
             });
             let (rho, ux, uy) = moments(&h);
@@ -238,26 +273,30 @@ impl Lattice {
             for q in 0..9 {
                 let feq = shifted_equilibrium(q, 1.0, ux, uy);
                 if !odd {
-                    f[pop(width, gi, gj, OPPOSITE[q])] = feq;
+                    unsafe { f.set(pop(width, gi, gj, OPPOSITE[q]), feq) };
                 } else if g.feeds & (1 << q) != 0 {
-                    f[pop(width, (gi as isize + C[q].0 as isize) as usize, (gj as isize + C[q].1 as isize) as usize, q)] = feq;
+                    unsafe { f.set(pop(width, (gi as isize + C[q].0 as isize) as usize, (gj as isize + C[q].1 as isize) as usize, q), feq) };
                 }
             }
         }
-        for b in &self.bounce {
+        for b in &self.bounce[share(self.bounce.len())] {
             let (wall, fluid) = (b.wall as usize, b.fluid as usize);
-            if odd {
-                f[fluid] = f[wall] + b.add;
-            } else {
-                f[wall] = f[fluid] + b.add;
+            unsafe {
+                if odd {
+                    f.set(fluid, f.get(wall) + b.add);
+                } else {
+                    f.set(wall, f.get(fluid) + b.add);
+                }
             }
         }
         let parity = odd as usize;
-        for &(to, from) in &self.copies[parity] {
-            f[to as usize] = f[from as usize];
+        let copies = &self.copies[parity];
+        for &(to, from) in &copies[share(copies.len())] {
+            unsafe { f.set(to as usize, f.get(from as usize)) };
         }
-        for &(slot, value) in &self.sets[parity] {
-            f[slot as usize] = value;
+        let sets = &self.sets[parity];
+        for &(slot, value) in &sets[share(sets.len())] {
+            unsafe { f.set(slot as usize, value) };
         }
     }
 
@@ -315,11 +354,28 @@ impl Lattice {
 #[derive(Clone, Copy)]
 struct SharedSlots(*mut f32, usize);
 
-// SAFETY: only used inside `Lattice::step`, whose rows touch disjoint slots (see there).
+// SAFETY: only used inside `Lattice::advance`, whose threads touch disjoint slots between
+// barriers (see `sweep` and `boundaries`).
 unsafe impl Send for SharedSlots {}
 unsafe impl Sync for SharedSlots {}
 
 impl SharedSlots {
+    /// # Safety
+    /// `k` in bounds, and no other thread writing slot `k` now.
+    #[inline(always)]
+    unsafe fn get(self, k: usize) -> f32 {
+        debug_assert!(k < self.1);
+        unsafe { *self.0.add(k) }
+    }
+
+    /// # Safety
+    /// `k` in bounds, and no other thread reading or writing slot `k` now.
+    #[inline(always)]
+    unsafe fn set(self, k: usize, value: f32) {
+        debug_assert!(k < self.1);
+        unsafe { *self.0.add(k) = value }
+    }
+
     /// The nine runs row `pj` reads and writes in this step's parity.
     ///
     /// # Safety
@@ -467,4 +523,52 @@ fn relax_pair(p: &PairState, a: f32, b: f32, w: f32, cu: f32, fc: f32) -> (f32, 
     let odd = p.wm * (0.5 * (a - b) - odd_eq);
     let source = p.source_scale * w * fc;
     (a - even - odd + source, b - even + odd - source)
+}
+
+/// A barrier that spins first: a balanced wait here lasts microseconds, far below a futex
+/// wake-up. A waiter still waiting after a few thousand spins (more threads than free cores,
+/// say under a parallel test run) sleeps on a condition variable instead of burning the core
+/// the late thread needs.
+struct SpinBarrier {
+    threads: usize,
+    arrived: AtomicUsize,
+    generation: AtomicUsize,
+    sleep: std::sync::Mutex<()>,
+    wake: std::sync::Condvar,
+}
+
+impl SpinBarrier {
+    const SPINS: u32 = 4096;
+
+    fn new(threads: usize) -> SpinBarrier {
+        SpinBarrier {
+            threads,
+            arrived: AtomicUsize::new(0),
+            generation: AtomicUsize::new(0),
+            sleep: std::sync::Mutex::new(()),
+            wake: std::sync::Condvar::new(),
+        }
+    }
+
+    fn wait(&self) {
+        let generation = self.generation.load(Ordering::Acquire);
+        if self.arrived.fetch_add(1, Ordering::AcqRel) + 1 == self.threads {
+            self.arrived.store(0, Ordering::Relaxed);
+            // Under the lock, so a waiter between its check and its sleep cannot miss it.
+            let _guard = self.sleep.lock().unwrap_or_else(|e| e.into_inner());
+            self.generation.fetch_add(1, Ordering::Release);
+            self.wake.notify_all();
+            return;
+        }
+        for _ in 0..Self::SPINS {
+            if self.generation.load(Ordering::Acquire) != generation {
+                return;
+            }
+            std::hint::spin_loop();
+        }
+        let mut guard = self.sleep.lock().unwrap_or_else(|e| e.into_inner());
+        while self.generation.load(Ordering::Acquire) == generation {
+            guard = self.wake.wait(guard).unwrap_or_else(|e| e.into_inner());
+        }
+    }
 }

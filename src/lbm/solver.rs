@@ -26,7 +26,7 @@ pub struct Control {
 
 impl Default for Control {
     fn default() -> Self {
-        Control { max_steps: 10_000, window_steps: 1_000, sample_every: 10, tolerance: 1e-3 }
+        Control { max_steps: 10_000, window_steps: 1_000, sample_every: 20, tolerance: 1e-3 }
     }
 }
 
@@ -75,15 +75,32 @@ pub enum SolveError {
     Control(String),
 }
 
-/// Per-cell sums over one window: ux, uy, |u|², ρ.
-#[derive(Clone, Copy, Default)]
-struct Sums([f64; 4]);
+/// Per-cell sums over one window, one contiguous array each (the sampling loop vectorises).
+struct Sums {
+    ux: Vec<f64>,
+    uy: Vec<f64>,
+    /// |u|²
+    u2: Vec<f64>,
+    rho: Vec<f64>,
+}
+
+impl Sums {
+    fn new(cells: usize) -> Sums {
+        Sums { ux: vec![0.0; cells], uy: vec![0.0; cells], u2: vec![0.0; cells], rho: vec![0.0; cells] }
+    }
+
+    fn clear(&mut self) {
+        for v in [&mut self.ux, &mut self.uy, &mut self.u2, &mut self.rho] {
+            v.fill(0.0);
+        }
+    }
+}
 
 pub fn solve(domain: &Domain, params: &LatticeParams, control: &Control, on_step: &(dyn Fn(u64) + Sync)) -> Result<Solution, SolveError> {
     solve_observed(domain, params, control, on_step, &mut |_, _| ())
 }
 
-/// [`solve`], calling `observe(lattice, step)` after every step (forces, probes).
+/// [`solve`], calling `observe(lattice, step)` after every sample (forces, probes).
 pub fn solve_observed(
     domain: &Domain,
     params: &LatticeParams,
@@ -95,23 +112,21 @@ pub fn solve_observed(
     let (nx, ny) = (domain.nx, domain.ny);
     let fluid: Vec<bool> = (0..ny).flat_map(|j| (0..nx).map(move |i| (i, j))).map(|(i, j)| domain.interior(i, j) == Node::Fluid).collect();
     let mut lattice = Lattice::new(domain, params);
-    let mut sums = vec![Sums::default(); nx * ny];
+    let mut sums = Sums::new(nx * ny);
     let mut previous: Option<(Vec<f32>, Vec<f32>)> = None;
     let samples_per_window = (control.window_steps / control.sample_every) as f64;
     let mut step = 0u64;
     loop {
-        for _ in 0..control.sample_every {
-            lattice.step();
-            step += 1;
-            observe(&lattice, step);
-        }
+        lattice.advance(control.sample_every);
+        step += control.sample_every;
+        observe(&lattice, step);
         sample(&lattice, &fluid, &mut sums, step)?;
         on_step(control.sample_every);
         if !step.is_multiple_of(control.window_steps) {
             continue;
         }
         let window = finish_window(&sums, samples_per_window, &fluid);
-        sums.fill(Sums::default());
+        sums.clear();
         let residual = previous.as_ref().map_or(f64::INFINITY, |(ux, uy)| relative_change(ux, uy, &window.mean_ux, &window.mean_uy));
         let converged = residual < control.tolerance;
         previous = Some((window.mean_ux.clone(), window.mean_uy.clone()));
@@ -122,45 +137,51 @@ pub fn solve_observed(
 }
 
 /// Adds the current state to the window sums; fails on NaN or a lattice speed above the limit.
-fn sample(lattice: &Lattice, fluid: &[bool], sums: &mut [Sums], step: u64) -> Result<(), SolveError> {
+fn sample(lattice: &Lattice, fluid: &[bool], sums: &mut Sums, step: u64) -> Result<(), SolveError> {
     let nx = lattice.nx();
-    // First bad cell per row, gathered in row order so the report is the same for any thread count.
-    let bad: Vec<Option<(usize, usize, f32)>> = sums
-        .par_chunks_mut(nx)
+    let limit2 = DIVERGENCE_SPEED * DIVERGENCE_SPEED;
+    let rows = sums.ux.par_chunks_mut(nx).zip(sums.uy.par_chunks_mut(nx)).zip(sums.u2.par_chunks_mut(nx)).zip(sums.rho.par_chunks_mut(nx));
+    // Non-fluid cells are summed too (branch-free) and masked when the window closes.
+    let bad_rows: Vec<bool> = rows
         .enumerate()
         .map_init(
             || (vec![0.0f32; nx], vec![0.0f32; nx], vec![0.0f32; nx]),
-            |(rho, ux, uy), (j, row)| {
+            |(rho, ux, uy), (j, (((sx, sy), s2), sr))| {
                 lattice.row_moments(j, rho, ux, uy);
-                let mut first_bad = None;
-                for (i, s) in row.iter_mut().enumerate().filter(|(i, _)| fluid[j * nx + i]) {
-                    let speed2 = ux[i] * ux[i] + uy[i] * uy[i];
-                    // NaN fails every comparison, so test for "not within the limit".
-                    let within = speed2 <= DIVERGENCE_SPEED * DIVERGENCE_SPEED;
-                    if !within && first_bad.is_none() {
-                        first_bad = Some((i, j, speed2.sqrt()));
-                    }
+                let fluid_row = &fluid[j * nx..][..nx];
+                let mut bad = false;
+                for i in 0..nx {
                     let (x, y) = (ux[i] as f64, uy[i] as f64);
-                    s.0[0] += x;
-                    s.0[1] += y;
-                    s.0[2] += x * x + y * y;
-                    s.0[3] += rho[i] as f64;
+                    sx[i] += x;
+                    sy[i] += y;
+                    s2[i] += x * x + y * y;
+                    sr[i] += rho[i] as f64;
+                    bad |= fluid_row[i] & beyond(ux[i], uy[i], limit2);
                 }
-                first_bad
+                bad
             },
         )
         .collect();
-    match bad.into_iter().flatten().next() {
-        Some((i, j, speed)) => Err(SolveError::Diverged { step, i, j, speed }),
-        None => Ok(()),
-    }
+    // Rare path: name the first bad cell, in row order whatever the thread count.
+    let Some(j) = bad_rows.iter().position(|&b| b) else { return Ok(()) };
+    let (mut rho, mut ux, mut uy) = (vec![0.0f32; nx], vec![0.0f32; nx], vec![0.0f32; nx]);
+    lattice.row_moments(j, &mut rho, &mut ux, &mut uy);
+    let i = (0..nx).find(|&i| fluid[j * nx + i] && beyond(ux[i], uy[i], limit2)).expect("the row has a bad cell");
+    Err(SolveError::Diverged { step, i, j, speed: ux[i].hypot(uy[i]) })
 }
 
-fn finish_window(sums: &[Sums], samples: f64, fluid: &[bool]) -> Solution {
-    let n = sums.len();
+/// |u|² above the limit, or NaN (which no comparison admits).
+#[inline(always)]
+fn beyond(ux: f32, uy: f32, limit2: f32) -> bool {
+    let speed2 = ux * ux + uy * uy;
+    speed2.is_nan() || speed2 > limit2
+}
+
+fn finish_window(sums: &Sums, samples: f64, fluid: &[bool]) -> Solution {
+    let n = sums.ux.len();
     let (mut mean_ux, mut mean_uy, mut rms, mut mean_rho) = (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![1.0; n]);
     for k in (0..n).filter(|&k| fluid[k]) {
-        let [sx, sy, s2, sr] = sums[k].0.map(|v| v / samples);
+        let [sx, sy, s2, sr] = [sums.ux[k], sums.uy[k], sums.u2[k], sums.rho[k]].map(|v| v / samples);
         mean_ux[k] = sx as f32;
         mean_uy[k] = sy as f32;
         rms[k] = (s2 - sx * sx - sy * sy).max(0.0).sqrt() as f32;

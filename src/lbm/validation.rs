@@ -212,23 +212,18 @@ pub fn cylinder(re: f64, diameter: usize, max_steps: u64) -> Result<CaseResult, 
     let control = Control { max_steps, window_steps: window, sample_every: 10, tolerance: 1e-6 };
     let mut forces: Vec<[f64; 2]> = Vec::new();
     let is_body = |pi: usize, pj: usize| pi >= 1 && pj >= 1 && pi <= nx && pj <= ny && in_body(pi - 1, pj - 1);
-    // Forces are read in the lattice's canonical state, every second step.
-    let solution = solve_observed(&domain, &params, &control, &|_| (), &mut |lattice: &Lattice, step| {
-        if step.is_multiple_of(2) {
-            forces.push(lattice.force_on(&is_body));
-        }
-    })?;
+    let solution = solve_observed(&domain, &params, &control, &|_| (), &mut |lattice: &Lattice, _| forces.push(lattice.force_on(&is_body)))?;
     let scale = 2.0 / (u_mean * u_mean * d);
-    // The last window (window / 2 samples) is the statistically settled part.
-    let tail = &forces[forces.len().saturating_sub(window as usize / 2)..];
+    // The last window is the statistically settled part.
+    let tail = &forces[forces.len().saturating_sub((window / control.sample_every) as usize)..];
     let cd: Vec<f64> = tail.iter().map(|f| f[0] * scale).collect();
     let cl: Vec<f64> = tail.iter().map(|f| f[1] * scale).collect();
     let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
     let max = |v: &[f64]| v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
     let cl_mean = mean(&cl);
     let ups: Vec<usize> = (1..cl.len()).filter(|&k| cl[k - 1] < cl_mean && cl[k] >= cl_mean).collect();
-    // Samples are two steps apart.
-    let strouhal = (ups.len() >= 2).then(|| (ups.len() - 1) as f64 / (2 * (ups[ups.len() - 1] - ups[0])) as f64 * d / u_mean);
+    let sample_steps = control.sample_every as usize;
+    let strouhal = (ups.len() >= 2).then(|| (ups.len() - 1) as f64 / (sample_steps * (ups[ups.len() - 1] - ups[0])) as f64 * d / u_mean);
     let steady = re <= 40.0;
     let reference = |lo: f64, hi: f64, applies: bool| applies.then_some((lo, hi));
     let mut checks = vec![
