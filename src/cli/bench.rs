@@ -37,7 +37,7 @@ pub fn bench(args: &BenchArgs) -> Result<()> {
     let all = std::thread::available_parallelism().map_or(1, |n| n.get());
     let bandwidth = copy_bandwidth(all);
     println!("machine: {all} threads, copy bandwidth {:.1} GB/s (read + write, 256 MiB buffers)", bandwidth / 1e9);
-    println!("kernel:  {UPDATE_BYTES} bytes moved per lattice update (two f32 lattices, 9 populations)");
+    println!("kernel:  {UPDATE_BYTES} bytes moved per lattice update (9 f32 loads + 9 stores, one in-place AA lattice, 40 B/node held)");
     println!();
     println!("{:<34} {:>10} {:>7} {:>7} {:>9} {:>9} {:>10}", "case", "cells", "threads", "steps", "seconds", "MLUPS", "bandwidth");
     let show = |m: &Measurement| {
