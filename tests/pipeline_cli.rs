@@ -38,7 +38,7 @@ impl Sandbox {
     fn set_resolution(&self, resolution: &str) {
         // A short field run keeps these tests about the runner, not the solver.
         let text = format!(
-            "name = \"env2\"\n[scene]\nfile = \"scene.toml\"\n[grid]\nresolution_m = {resolution}\n[field]\nmax_steps = 200\nwindow_steps = 100\n"
+            "name = \"env2\"\n[scene]\nfile = \"scene.toml\"\n[grid]\nresolution_m = {resolution}\n[field]\nre = 100\nmax_steps = 200\nwindow_steps = 100\n"
         );
         std::fs::write(self.pipeline(), text).unwrap();
     }

@@ -379,14 +379,14 @@ mod tests {
     }
 
     #[test]
-    fn a_diverging_candidate_is_reported_and_the_others_still_fit() {
+    fn an_unresolvable_candidate_is_dropped_and_the_others_still_fit() {
         let mut setup = small_setup(measured_probes(FanSetting::High).into_iter().filter(|p| p.distance_m <= 1.0).collect());
+        // Re 250 over the coarse grid's L is far above the per-cell limit.
         setup.reynolds = vec![25.0, 250.0];
         let fit = calibrate(&setup, &|_| ()).unwrap();
         assert_eq!(fit.re, 25.0);
+        assert_eq!(fit.candidates.len(), 1);
         assert!(fit.candidates[0].fit.is_ok());
-        let err = fit.candidates[1].fit.as_ref().unwrap_err();
-        assert!(err.contains("diverged"), "{err}");
     }
 
     #[test]
@@ -413,13 +413,13 @@ mod tests {
         let setup = CalibrationSetup::new(measured_probes(FanSetting::High), 0.02, 0.3, field, true, true);
         let candidates = setup.candidates();
         let widths: Vec<usize> = candidates.iter().map(|c| (c.0 / 0.02).round() as usize).collect();
-        // 0.075 m is 3.75 cells, snapped to 4, and 0.45 m (22.5) to 23; every width with every Re (L = 20 cells keeps
-        // τ ≥ 0.505 up to Re 500).
-        assert_eq!(widths, [4, 8, 11, 15, 23].iter().flat_map(|&n| [n; 8]).collect::<Vec<_>>());
+        // 0.075 m is 3.75 cells, snapped to 4, and 0.45 m (22.5) to 23; every width with the six Re up to 125
+        // (L = 20 cells: Re 250 and 500 exceed 10 per cell).
+        assert_eq!(widths, [4, 8, 11, 15, 23].iter().flat_map(|&n| [n; 6]).collect::<Vec<_>>());
         let coarse = CalibrationSetup::new(measured_probes(FanSetting::High), 0.05, 0.3, FieldParams::default(), false, true);
-        // L = 8 cells: Re 500 (τ ≈ 0.5048) falls below TRT's 0.505 and is dropped.
+        // L = 8 cells: Re above 80 exceeds 10 per cell and is dropped.
         let res: Vec<f64> = coarse.candidates().iter().map(|c| c.1).collect();
-        assert_eq!(res, vec![3.90625, 7.8125, 15.625, 31.25, 62.5, 125.0, 250.0]);
+        assert_eq!(res, vec![3.90625, 7.8125, 15.625, 31.25, 62.5]);
     }
 
     #[test]

@@ -68,7 +68,7 @@ pub struct Solution {
 pub enum SolveError {
     #[error(
         "the flow diverged at step {step}: |u| = {speed} (lattice) at cell ({i}, {j}), above {DIVERGENCE_SPEED}; \
-         lower u_lb or Re, refine the grid, or use collision = \"trt\""
+         refine the grid, lower Re or u_lb, or (with BGK) use collision = \"trt\""
     )]
     Diverged { step: u64, i: usize, j: usize, speed: f32 },
     #[error("{0}")]

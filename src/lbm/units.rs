@@ -12,6 +12,12 @@ pub enum Collision {
 /// Largest lattice speed accepted: Mach = u·√3 ≈ 0.17, where compressibility errors stay ~1 %.
 pub const MAX_LATTICE_SPEED: f64 = 0.1;
 
+/// Largest Re per cell of the reference length (the grid Reynolds number u_lb/ν = Re/L). Above
+/// it the shear layers at fan outlets and obstacle corners are under-resolved: env2 at 2 cm
+/// (Re/L = 12.5, τ = 0.524) diverges at the south fan's outlet after ~500 steps, ramped or not,
+/// while 1 cm (6.25) runs.
+pub const MAX_CELL_REYNOLDS: f64 = 10.0;
+
 impl Collision {
     /// Smallest relaxation time the model runs reliably at lattice speeds up to 0.1 (BGK
     /// loses stability first; TRT's free odd rate keeps it stable much closer to ½).
@@ -55,6 +61,14 @@ impl LatticeParams {
         if !magic.is_finite() || magic <= 0.0 {
             return Err(format!("trt_magic = {magic} must be positive (3/16 = 0.1875 puts bounce-back walls exactly halfway)"));
         }
+        let cell_re = re / reference_length_cells;
+        if cell_re > MAX_CELL_REYNOLDS {
+            return Err(format!(
+                "Re {re} over L = {reference_length_cells:.1} cells is {cell_re:.1} per cell, above {MAX_CELL_REYNOLDS}: the flow is \
+                 under-resolved and diverges; refine the grid to at least {:.0} cells across L, or lower Re",
+                (re / MAX_CELL_REYNOLDS).ceil()
+            ));
+        }
         let nu = u_lb * reference_length_cells / re;
         let tau = 3.0 * nu + 0.5;
         if tau < collision.min_tau() {
@@ -92,6 +106,7 @@ mod tests {
         let err = LatticeParams::new(Collision::Bgk, 0.1, 250.0, 40.0, 0.1875).unwrap_err();
         assert!(err.contains("below 0.55") && err.contains("collision = \"trt\""), "{err}");
         assert!(LatticeParams::new(Collision::Trt, 0.2, 100.0, 40.0, 0.1875).unwrap_err().contains("lower it"));
-        assert!(LatticeParams::new(Collision::Trt, 0.1, 5000.0, 20.0, 0.1875).unwrap_err().contains("refine the grid"));
+        let err = LatticeParams::new(Collision::Trt, 0.1, 250.0, 20.0, 0.1875).unwrap_err();
+        assert!(err.contains("12.5 per cell") && err.contains("at least 25 cells across L"), "{err}");
     }
 }
