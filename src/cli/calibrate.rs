@@ -32,7 +32,8 @@ pub struct CalibrateArgs {
     /// diverges is reported and skipped). Low Re stands in for the real jet's turbulent mixing.
     #[arg(long)]
     fit_re: bool,
-    /// Lattice cell edge, metres (the pipelines' grids are 0.01 m; at 0.02 m Re 250 diverges).
+    /// Lattice cell edge, metres (the pipelines' grids are 0.01 m; at 0.02 m Re 250 is refused as
+    /// under-resolved, more than 10 per cell of the 0.4 m reference length).
     #[arg(long, value_name = "R", default_value_t = 0.01)]
     resolution_m: f64,
     /// Lattice steps per simulation at most (each stops early once its mean field converges).
