@@ -6,8 +6,9 @@ use anyhow::{Context, Result};
 
 use crate::config::Pipeline;
 use crate::grid::{cells_along, rasterise};
-use crate::lbm::bench::{Measurement, UPDATE_BYTES, copy_bandwidth, solver, stepping};
+use crate::lbm::bench::{Measurement, copy_bandwidth, solver, stepping};
 use crate::lbm::from_scene::wind_problem;
+use crate::lbm::kernel::{BYTES_PER_NODE, BYTES_PER_UPDATE};
 
 #[derive(Debug, clap::Args)]
 pub struct BenchArgs {
@@ -37,11 +38,13 @@ pub fn bench(args: &BenchArgs) -> Result<()> {
     let all = std::thread::available_parallelism().map_or(1, |n| n.get());
     let bandwidth = copy_bandwidth(all);
     println!("machine: {all} threads, copy bandwidth {:.1} GB/s (read + write, 256 MiB buffers)", bandwidth / 1e9);
-    println!("kernel:  {UPDATE_BYTES} bytes moved per lattice update (9 f32 loads + 9 stores, one in-place AA lattice, 40 B/node held)");
+    println!(
+        "kernel:  {BYTES_PER_UPDATE} bytes moved per lattice update (9 f32 loads + 9 stores), {BYTES_PER_NODE} B held per node (one in-place AA lattice)"
+    );
     println!();
     println!("{:<34} {:>10} {:>7} {:>7} {:>9} {:>9} {:>10}", "case", "cells", "threads", "steps", "seconds", "MLUPS", "bandwidth");
     let show = |m: &Measurement| {
-        let fraction = m.mlups() * 1e6 * UPDATE_BYTES as f64 / bandwidth;
+        let fraction = m.mlups() * 1e6 * BYTES_PER_UPDATE as f64 / bandwidth;
         println!("{:<34} {:>10} {:>7} {:>7} {:>9.3} {:>9.0} {:>9.0}%", m.label, m.cells, m.threads, m.steps, m.seconds, m.mlups(), 100.0 * fraction);
     };
     let mut resolutions = vec![(pipeline.grid.resolution_m, "arena", args.steps)];

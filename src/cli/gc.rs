@@ -5,10 +5,11 @@ use std::path::Path;
 
 use anyhow::Result;
 
-use super::{open_store, short};
+use super::short;
+use crate::store::Store;
 
 pub fn gc(store_path: &Path, dry_run: bool) -> Result<()> {
-    let store = open_store(store_path)?;
+    let store = Store::open(store_path)?;
     let _lock = store.lock()?;
     let keep: BTreeSet<String> = store.all_latest_runs()?.into_iter().flat_map(|r| r.stages).map(|s| s.key).collect();
     let (mut removed, mut bytes) = (0usize, 0u64);

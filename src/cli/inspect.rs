@@ -7,7 +7,6 @@ use arrow::array::{Array, AsArray, RecordBatch};
 use arrow::compute::cast;
 use arrow::datatypes::{DataType, Float64Type};
 
-use super::open_store;
 use crate::artifact::{self, ArtifactMeta};
 use crate::store::{EntryState, Manifest, Store};
 
@@ -34,7 +33,7 @@ pub(super) fn resolve(store_path: &Path, target: &str) -> Result<Resolved> {
     if as_path.is_file() {
         return Ok(Resolved::File(as_path.to_owned()));
     }
-    let store = open_store(store_path)?;
+    let store = Store::open(store_path)?;
     let key = match target.split_once(':') {
         Some((pipeline, stage)) => {
             let run = store

@@ -17,7 +17,6 @@ use clap::{Parser, Subcommand, ValueEnum};
 use crate::config::{ConfigError, Pipeline};
 use crate::dag::Dag;
 use crate::stages;
-use crate::store::Store;
 
 #[derive(Debug, Parser)]
 #[command(
@@ -97,6 +96,13 @@ enum DagFormat {
 }
 
 pub fn main() -> ExitCode {
+    // Like other command-line tools, end quietly when the reader of stdout goes away
+    // (`wespr validate | head`) instead of panicking on the failed write.
+    #[cfg(unix)]
+    // SAFETY: called before any thread starts; SIG_DFL is a valid disposition for SIGPIPE.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let cli = Cli::parse();
     crate::logging::init(cli.verbose, cli.quiet);
     match dispatch(cli) {
@@ -139,10 +145,6 @@ fn load(path: &std::path::Path) -> Result<(Pipeline, Dag)> {
     let pipeline = Pipeline::load(path)?;
     let dag = Dag::new(stages::for_pipeline(&pipeline)).with_context(|| format!("{}: bad stage graph", path.display()))?;
     Ok((pipeline, dag))
-}
-
-fn open_store(path: &std::path::Path) -> Result<Store> {
-    Store::open(path)
 }
 
 fn short(key: &str) -> &str {

@@ -4,9 +4,10 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 
-use super::{load, open_store, short};
+use super::{load, short};
 use crate::dag::freshness::Plan;
 use crate::dag::runner::{Action, RunOptions, actions};
+use crate::store::Store;
 use crate::store::runs::Outcome;
 
 #[derive(Debug, clap::Args)]
@@ -33,7 +34,7 @@ pub fn run(store_path: &Path, args: &RunArgs, quiet: bool) -> Result<()> {
     // The global pool serves the threads inside stages; sizing it is what keeps --jobs honest.
     let _ = rayon::ThreadPoolBuilder::new().num_threads(jobs).build_global();
     let opts = RunOptions { force: args.force, only: args.only.clone(), jobs };
-    let store = open_store(store_path)?;
+    let store = Store::open(store_path)?;
     let _lock = if args.dry_run { None } else { Some(store.lock()?) };
     if !args.dry_run {
         let leftovers = store.clean_tmp()?;
@@ -85,7 +86,7 @@ pub fn run(store_path: &Path, args: &RunArgs, quiet: bool) -> Result<()> {
 
 pub fn status(store_path: &Path, pipeline_path: &Path) -> Result<()> {
     let (pipeline, dag) = load(pipeline_path)?;
-    let store = open_store(store_path)?;
+    let store = Store::open(store_path)?;
     let latest = store.latest_run(&pipeline.name)?;
     let plan = Plan::new(&dag, &store, latest.as_ref());
     println!("{} ({}), store {}", pipeline.name, pipeline_path.display(), store.root().display());

@@ -76,8 +76,11 @@ pub fn validate(args: &ValidateArgs) -> Result<()> {
                 Some((lo, hi)) => format!("{lo:.4} – {hi:.4}"),
                 None => "–".into(),
             };
-            println!("{label:<30} {:<32} {:>12.5} {reference:>22}  {}", c.quantity, c.measured, c.source);
+            let measured = if c.measured != 0.0 && c.measured.abs() < 1e-3 { format!("{:.2e}", c.measured) } else { format!("{:.5}", c.measured) };
+            println!("{label:<30} {:<32} {measured:>12} {reference:>22}  {}", c.quantity, c.source);
         }
+        let s = &result.solution;
+        println!("{label:<30} {:<32} {:>12}  {}", "steps", s.steps, if s.converged { "converged" } else { "ran to its step limit" });
         println!("{label:<30} {:<32} {:>12.1}", "wall time (s)", t.elapsed().as_secs_f64());
         if let Some(dir) = &args.out {
             let path = dir.join(format!("{}.parquet", result.name));

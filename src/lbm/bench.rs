@@ -3,7 +3,7 @@
 
 use std::time::Instant;
 
-use super::kernel::{BYTES_PER_UPDATE, Lattice};
+use super::kernel::Lattice;
 use super::{Control, Domain, LatticeParams, solve};
 
 /// One measured configuration.
@@ -79,5 +79,3 @@ pub fn copy_bandwidth(threads: usize) -> f64 {
     std::hint::black_box(&dst);
     2.0 * (LEN * 4) as f64 / seconds
 }
-
-pub const UPDATE_BYTES: usize = BYTES_PER_UPDATE;

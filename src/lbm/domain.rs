@@ -107,11 +107,6 @@ impl Domain {
     pub fn interior(&self, i: usize, j: usize) -> Node {
         self.node(i + 1, j + 1)
     }
-
-    /// Interior nodes that are `Node::Fluid`.
-    pub fn fluid_count(&self) -> usize {
-        (0..self.ny).flat_map(|j| (0..self.nx).map(move |i| (i, j))).filter(|&(i, j)| self.interior(i, j) == Node::Fluid).count()
-    }
 }
 
 #[cfg(test)]
@@ -125,6 +120,7 @@ mod tests {
         assert_eq!(d.node(2, 0), Node::Solid { ux: 0.0, uy: 0.0 });
         assert_eq!(d.node(2, 4), Node::Solid { ux: 0.1, uy: 0.0 });
         assert_eq!(d.node(5, 4), Node::Solid { ux: 0.0, uy: 0.0 });
-        assert_eq!(d.fluid_count(), 12);
+        let fluid = (0..3).flat_map(|j| (0..4).map(move |i| (i, j))).filter(|&(i, j)| d.interior(i, j) == Node::Fluid).count();
+        assert_eq!(fluid, 12);
     }
 }

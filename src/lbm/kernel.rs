@@ -29,6 +29,9 @@ use super::units::LatticeParams;
 /// Bytes moved per lattice update: nine f32 loads and nine f32 stores.
 pub const BYTES_PER_UPDATE: usize = 9 * 4 * 2;
 
+/// Bytes held per node: one lattice of nine f32 and the f32 relaxation flag.
+pub const BYTES_PER_NODE: usize = 9 * 4 + 4;
+
 /// A bounce-back link between solid node s and fluid node x = s + c_q. `wall` is slot
 /// `A[opp q][s]`, `fluid` is `A[q][x]`. After an even step the fluid's post-collision
 /// population is bounced into the wall slot (`wall = fluid + add`); after an odd step the
@@ -173,16 +176,6 @@ impl Lattice {
 
     pub fn ny(&self) -> usize {
         self.ny
-    }
-
-    /// Bytes held per node: one lattice of nine f32 and the f32 relaxation flag.
-    pub fn bytes_per_node(&self) -> usize {
-        9 * 4 + 4
-    }
-
-    /// Steps taken; readers need it even (the canonical state).
-    pub fn steps(&self) -> u64 {
-        self.steps
     }
 
     /// One time step.

@@ -160,7 +160,6 @@ pub fn cavity(re: f64, n: usize, max_steps: u64) -> Result<CaseResult, SolveErro
         let ghia_u_min = GHIA_U.iter().map(pick).fold(f64::INFINITY, f64::min);
         checks.push(Check { quantity: "min u on x = ½ / U_lid".into(), measured: u_min, reference: Some((ghia_u_min, ghia_u_min)), source: GHIA });
     }
-    checks.push(Check { quantity: "steps to convergence".into(), measured: solution.steps as f64, reference: None, source: "" });
     Ok(CaseResult { name: format!("cavity-re{re}"), checks, domain, params, solution, reference_speed: u_lid })
 }
 
@@ -240,7 +239,6 @@ pub fn cylinder(re: f64, diameter: usize, max_steps: u64) -> Result<CaseResult, 
             source: SCHAEFER_TUREK,
         },
     ];
-    checks.push(Check { quantity: "steps".into(), measured: solution.steps as f64, reference: None, source: "" });
     if let Some(st) = strouhal.filter(|_| !steady) {
         checks.push(Check {
             quantity: "Strouhal f·D/U_mean".into(),

@@ -90,7 +90,7 @@ impl Stage for FieldStage {
     fn run(&self, ctx: &StageContext) -> Result<()> {
         let scene: Scene = ctx.input("scene")?;
         let grid: OccupancyGrid = ctx.input("grid")?;
-        ctx.write(&compute_field(&scene, &grid, &self.params, &|bar_len, done| ctx.progress(bar_len, done))?)
+        ctx.write(&compute_field(&scene, &grid, &self.params, &|len, label| ctx.progress(len, label))?)
     }
 }
 
