@@ -121,6 +121,13 @@ impl Polygon {
         }
     }
 
+    /// Distance from `p` to the boundary, negative inside: the clearance a point has from
+    /// this footprint.
+    pub fn signed_distance(&self, p: Point2<f64>) -> f64 {
+        let d = self.edges().map(|(a, b)| segment_distance(a, b, p)).fold(f64::INFINITY, f64::min);
+        if self.contains(p) { -d } else { d }
+    }
+
     /// First pair of non-adjacent edges that intersect, if any (O(n²); footprints are small).
     fn first_crossing(&self) -> Option<(usize, usize)> {
         let n = self.vertices.len();
@@ -135,6 +142,19 @@ impl Polygon {
         }
         None
     }
+}
+
+/// Distance from `p` to the closed segment `ab`.
+pub fn segment_distance(a: Point2<f64>, b: Point2<f64>, p: Point2<f64>) -> f64 {
+    (closest_on_segment(a, b, p) - p).norm()
+}
+
+/// The point of the closed segment `ab` nearest to `p`.
+pub fn closest_on_segment(a: Point2<f64>, b: Point2<f64>, p: Point2<f64>) -> Point2<f64> {
+    let ab = b - a;
+    let len2 = ab.norm_squared();
+    let s = if len2 > 0.0 { ((p - a).dot(&ab) / len2).clamp(0.0, 1.0) } else { 0.0 };
+    a + ab * s
 }
 
 fn orientation(a: Point2<f64>, b: Point2<f64>, c: Point2<f64>) -> f64 {
@@ -189,6 +209,14 @@ mod tests {
         // A quarter turn swaps the extents.
         let (lo, hi) = Polygon::rotated_rectangle(p(0.0, 0.0), Vector2::new(1.0, 0.4), std::f64::consts::FRAC_PI_2).unwrap().bounds();
         assert!((hi.x - lo.x - 0.4).abs() < 1e-12 && (hi.y - lo.y - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn signed_distance_is_negative_inside() {
+        let square = Polygon::new(vec![p(0.0, 0.0), p(1.0, 0.0), p(1.0, 1.0), p(0.0, 1.0)]).unwrap();
+        assert!((square.signed_distance(p(0.5, 0.25)) + 0.25).abs() < 1e-12);
+        assert!((square.signed_distance(p(2.0, 0.5)) - 1.0).abs() < 1e-12);
+        assert!((square.signed_distance(p(4.0, 5.0)) - 5.0).abs() < 1e-12);
     }
 
     #[test]

@@ -19,6 +19,10 @@ pub struct OccupancyGrid {
 }
 
 impl OccupancyGrid {
+    pub fn frame(&self) -> GridFrame {
+        GridFrame { nx: self.nx, ny: self.ny, resolution: self.resolution, origin: self.origin }
+    }
+
     pub fn cell_centre(&self, i: usize, j: usize) -> Point2<f64> {
         self.origin + Vector2::new(centre_offset(i, self.resolution), centre_offset(j, self.resolution))
     }
@@ -29,6 +33,45 @@ impl OccupancyGrid {
 
     pub fn solid_count(&self) -> usize {
         self.solid.iter().filter(|&&s| s).count()
+    }
+}
+
+/// Where a row-major grid's cells lie: cell (i, j) covers `origin + [i, i+1) × [j, j+1) · resolution`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GridFrame {
+    pub nx: usize,
+    pub ny: usize,
+    pub resolution: f64,
+    pub origin: Point2<f64>,
+}
+
+impl GridFrame {
+    pub fn cells(&self) -> usize {
+        self.nx * self.ny
+    }
+
+    pub fn centre(&self, i: usize, j: usize) -> Point2<f64> {
+        self.origin + Vector2::new(centre_offset(i, self.resolution), centre_offset(j, self.resolution))
+    }
+
+    /// The cell containing `p`, if any.
+    pub fn cell_of(&self, p: Point2<f64>) -> Option<(usize, usize)> {
+        let (fx, fy) = ((p.x - self.origin.x) / self.resolution, (p.y - self.origin.y) / self.resolution);
+        (fx >= 0.0 && fy >= 0.0 && fx < self.nx as f64 && fy < self.ny as f64).then_some((fx as usize, fy as usize))
+    }
+
+    /// Bilinear interpolation of per-cell values given at the cell centres; outside the outermost
+    /// centres the nearest edge value holds.
+    pub fn bilinear(&self, values: &[f32], p: Point2<f64>) -> f64 {
+        let fx = ((p.x - self.origin.x) / self.resolution - 0.5).clamp(0.0, (self.nx - 1) as f64);
+        let fy = ((p.y - self.origin.y) / self.resolution - 0.5).clamp(0.0, (self.ny - 1) as f64);
+        let (i0, j0) = ((fx as usize).min(self.nx.saturating_sub(2)), (fy as usize).min(self.ny.saturating_sub(2)));
+        let (i1, j1) = ((i0 + 1).min(self.nx - 1), (j0 + 1).min(self.ny - 1));
+        let (tx, ty) = (fx - i0 as f64, fy - j0 as f64);
+        let v = |i: usize, j: usize| values[j * self.nx + i] as f64;
+        let south = v(i0, j0) * (1.0 - tx) + v(i1, j0) * tx;
+        let north = v(i0, j1) * (1.0 - tx) + v(i1, j1) * tx;
+        south * (1.0 - ty) + north * ty
     }
 }
 

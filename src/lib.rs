@@ -9,6 +9,7 @@ pub mod geometry;
 pub mod grid;
 pub mod lbm;
 pub mod logging;
+pub mod plan;
 pub mod scene;
 pub mod stages;
 pub mod store;

@@ -111,6 +111,21 @@ impl Scene {
         self.obstacles.iter().filter(|o| o.height > self.h_min)
     }
 
+    /// Exact clearance of `p` (negative inside an obstacle or outside the arena) and what it is
+    /// measured to: the nearest blocking obstacle's name, or the arena edge's side.
+    pub fn clearance(&self, p: Point2<f64>) -> (f64, &str) {
+        let edges = [(p.x, Side::West), (self.arena.x - p.x, Side::East), (p.y, Side::South), (self.arena.y - p.y, Side::North)];
+        let (edge_distance, side) = edges.into_iter().fold((f64::INFINITY, Side::West), |a, b| if b.0 < a.0 { b } else { a });
+        let mut nearest = (edge_distance, side.name());
+        for obstacle in self.blocking_obstacles() {
+            let d = obstacle.footprint.signed_distance(p);
+            if d < nearest.0 {
+                nearest = (d, obstacle.name.as_str());
+            }
+        }
+        nearest
+    }
+
     pub fn in_arena(&self, p: Point2<f64>) -> bool {
         (0.0..=self.arena.x).contains(&p.x) && (0.0..=self.arena.y).contains(&p.y)
     }

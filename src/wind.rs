@@ -4,6 +4,7 @@
 use nalgebra::Point2;
 use serde::{Deserialize, Serialize};
 
+use crate::grid::GridFrame;
 use crate::lbm::LatticeParams;
 
 /// Row-major from the south row, like [`crate::grid::OccupancyGrid`].
@@ -24,6 +25,18 @@ pub struct WindField {
     /// Mean lattice density (≈ 1; its spread shows compressibility error).
     pub density: Vec<f32>,
     pub info: FieldInfo,
+}
+
+impl WindField {
+    pub fn frame(&self) -> GridFrame {
+        GridFrame { nx: self.nx, ny: self.ny, resolution: self.resolution, origin: self.origin }
+    }
+
+    /// Mean wind at `p`, bilinear between cell centres (walls hold zero velocity).
+    pub fn wind_at(&self, p: nalgebra::Point2<f64>) -> nalgebra::Vector2<f64> {
+        let frame = self.frame();
+        nalgebra::Vector2::new(frame.bilinear(&self.ux, p), frame.bilinear(&self.uy, p))
+    }
 }
 
 /// How the field was computed.

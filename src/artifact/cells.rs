@@ -10,17 +10,10 @@ use nalgebra::Point2;
 
 use super::ArtifactMeta;
 use super::parquet::column;
-use crate::grid::centre_offset;
+use crate::grid::{GridFrame, centre_offset};
 
-/// Where the cells lie, as stored in attrs.
-pub struct CellLayout {
-    pub nx: usize,
-    pub ny: usize,
-    pub resolution: f64,
-    pub origin: Point2<f64>,
-}
-
-impl CellLayout {
+/// How a [`GridFrame`] is stored: the cell columns plus nx, ny, resolution, origin in attrs.
+impl GridFrame {
     pub fn columns(&self, solid: &[bool]) -> Vec<(&'static str, Arc<dyn Array>)> {
         let cells = self.nx * self.ny;
         let (i, j): (Vec<u32>, Vec<u32>) = (0..cells).map(|k| ((k % self.nx) as u32, (k / self.nx) as u32)).unzip();
@@ -46,7 +39,7 @@ impl CellLayout {
 
     /// Reads the layout from attrs and checks the table has exactly its cells, in order;
     /// returns the layout and the solid column.
-    pub fn read(table: &RecordBatch, meta: &ArtifactMeta, path: &Path) -> Result<(CellLayout, Vec<bool>)> {
+    pub fn read(table: &RecordBatch, meta: &ArtifactMeta, path: &Path) -> Result<(GridFrame, Vec<bool>)> {
         let nx: usize = meta.attr("nx", path)?;
         let ny: usize = meta.attr("ny", path)?;
         let origin: [f64; 2] = meta.attr("origin_m", path)?;
@@ -61,7 +54,7 @@ impl CellLayout {
         if solid.null_count() > 0 {
             bail!("{}: column \"solid\" has {} nulls", path.display(), solid.null_count());
         }
-        let layout = CellLayout { nx, ny, resolution: meta.attr("resolution_m", path)?, origin: Point2::new(origin[0], origin[1]) };
+        let layout = GridFrame { nx, ny, resolution: meta.attr("resolution_m", path)?, origin: Point2::new(origin[0], origin[1]) };
         Ok((layout, solid.values().iter().collect()))
     }
 }

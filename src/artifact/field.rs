@@ -8,9 +8,9 @@ use arrow::array::{Array, Float32Array};
 use semver::Version;
 use serde_json::json;
 
-use super::cells::CellLayout;
 use super::parquet::{batch, column};
 use super::{Artifact, ArtifactMeta, Lineage};
+use crate::grid::GridFrame;
 use crate::wind::WindField;
 
 const VALUE_COLUMNS: [&str; 5] = ["ux", "uy", "speed", "rms", "density"];
@@ -21,7 +21,7 @@ impl Artifact for WindField {
     const FILE_NAME: &'static str = "field.parquet";
 
     fn write(&self, path: &Path, lineage: &Lineage) -> Result<()> {
-        let layout = CellLayout { nx: self.nx, ny: self.ny, resolution: self.resolution, origin: self.origin };
+        let layout = self.frame();
         let mut columns = layout.columns(&self.solid);
         for (name, values) in VALUE_COLUMNS.iter().zip([&self.ux, &self.uy, &self.speed, &self.rms, &self.density]) {
             columns.push((name, Arc::new(Float32Array::from(values.clone()))));
@@ -36,7 +36,7 @@ impl Artifact for WindField {
     fn read(path: &Path) -> Result<(Self, ArtifactMeta)> {
         let (table, meta) = super::parquet::read(path)?;
         meta.expect_schema(Self::SCHEMA, &Self::VERSION, path)?;
-        let (layout, solid) = CellLayout::read(&table, &meta, path)?;
+        let (layout, solid) = GridFrame::read(&table, &meta, path)?;
         let mut values = Vec::new();
         for name in VALUE_COLUMNS {
             let col = column::<Float32Array>(&table, name, path)?;

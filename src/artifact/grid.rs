@@ -5,16 +5,9 @@ use std::path::Path;
 use anyhow::Result;
 use semver::Version;
 
-use super::cells::CellLayout;
 use super::parquet::batch;
 use super::{Artifact, ArtifactMeta, Lineage};
-use crate::grid::OccupancyGrid;
-
-impl OccupancyGrid {
-    fn layout(&self) -> CellLayout {
-        CellLayout { nx: self.nx, ny: self.ny, resolution: self.resolution, origin: self.origin }
-    }
-}
+use crate::grid::{GridFrame, OccupancyGrid};
 
 impl Artifact for OccupancyGrid {
     const SCHEMA: &'static str = "wespr.grid";
@@ -22,7 +15,7 @@ impl Artifact for OccupancyGrid {
     const FILE_NAME: &'static str = "grid.parquet";
 
     fn write(&self, path: &Path, lineage: &Lineage) -> Result<()> {
-        let layout = self.layout();
+        let layout = self.frame();
         let mut attrs = layout.attrs();
         attrs.insert("h_min_m".into(), self.h_min.into());
         attrs.insert("solid_cells".into(), self.solid_count().into());
@@ -33,7 +26,7 @@ impl Artifact for OccupancyGrid {
     fn read(path: &Path) -> Result<(Self, ArtifactMeta)> {
         let (table, meta) = super::parquet::read(path)?;
         meta.expect_schema(Self::SCHEMA, &Self::VERSION, path)?;
-        let (layout, solid) = CellLayout::read(&table, &meta, path)?;
+        let (layout, solid) = GridFrame::read(&table, &meta, path)?;
         let grid = OccupancyGrid {
             nx: layout.nx,
             ny: layout.ny,

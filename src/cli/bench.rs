@@ -1,6 +1,8 @@
-//! `wespr bench lbm`.
+//! `wespr bench lbm|plan`.
 
 use std::path::PathBuf;
+
+use std::time::Instant;
 
 use anyhow::{Context, Result};
 
@@ -9,6 +11,8 @@ use crate::grid::{cells_along, rasterise};
 use crate::lbm::bench::{Measurement, copy_bandwidth, solver, stepping};
 use crate::lbm::from_scene::wind_problem;
 use crate::lbm::kernel::{BYTES_PER_NODE, BYTES_PER_UPDATE};
+use crate::plan::{Planner, World, build_cost_map, finish, refine, search};
+use crate::stages::field::compute_field;
 
 #[derive(Debug, clap::Args)]
 pub struct BenchArgs {
@@ -24,17 +28,85 @@ pub struct BenchArgs {
     /// Skip the 3000 × 1800 domain.
     #[arg(long)]
     no_large: bool,
+    /// Repetitions of each planning part (plan: the best is reported).
+    #[arg(long, default_value_t = 20)]
+    repeats: usize,
 }
 
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
 enum BenchTarget {
     /// The lattice-Boltzmann kernel and solver (MLUPS).
     Lbm,
+    /// Cost maps, A* and trajectory refinement for both planners on the scene's solved field.
+    Plan,
 }
 
 pub fn bench(args: &BenchArgs) -> Result<()> {
-    let BenchTarget::Lbm = args.target;
     let pipeline = Pipeline::load(&args.pipeline)?;
+    match args.target {
+        BenchTarget::Lbm => bench_lbm(&pipeline, args),
+        BenchTarget::Plan => bench_plan(&pipeline, args.repeats),
+    }
+}
+
+/// Best-of-`repeats` wall time of each planning part, both planners, on the pipeline's field.
+fn bench_plan(pipeline: &Pipeline, repeats: usize) -> Result<()> {
+    let shape = (
+        cells_along(pipeline.scene.arena.x, pipeline.grid.resolution_m).context("resolution must divide the arena")?,
+        cells_along(pipeline.scene.arena.y, pipeline.grid.resolution_m).context("resolution must divide the arena")?,
+    );
+    let grid = rasterise(&pipeline.scene, pipeline.grid.resolution_m, shape, &|| ());
+    println!("solving the {} field once ({} × {} cells) …", pipeline.name, shape.0, shape.1);
+    let field = compute_field(&pipeline.scene, &grid, &pipeline.field, &|_, _| indicatif::ProgressBar::hidden())?;
+    let best = |f: &mut dyn FnMut()| {
+        (0..repeats.max(1))
+            .map(|_| {
+                let t = Instant::now();
+                f();
+                t.elapsed().as_secs_f64()
+            })
+            .fold(f64::INFINITY, f64::min)
+    };
+    let scene = &pipeline.scene;
+    let mut costmap = None;
+    let t_costmap = best(&mut || costmap = Some(build_cost_map(scene, &field, &pipeline.costmap)));
+    let costmap = costmap.expect("measured at least once");
+    let world = World { scene, field: &field, costmap: &costmap };
+    println!(
+        "{:<8} {:>8} {:>10} {:>10} {:>9} {:>11} {:>8} {:>8} {:>11}",
+        "planner", "A* ms", "refine ms", "sample ms", "length m", "duration s", "v_max", "a_max", "mean jerk"
+    );
+    let mut total = t_costmap;
+    for planner in Planner::ALL {
+        let mut found = None;
+        let t_search = best(&mut || found = Some(search(&world, planner)));
+        let found = found.expect("measured")?;
+        let mut refined = None;
+        let t_refine = best(&mut || refined = Some(refine(&world, &found.simplified, &pipeline.plan)));
+        let refined = refined.expect("measured")?;
+        let mut path = None;
+        let t_finish = best(&mut || path = Some(finish(&world, found.clone(), refined.clone(), &pipeline.plan)));
+        let path = path.expect("measured");
+        let s = &path.summary;
+        println!(
+            "{:<8} {:>8.2} {:>10.2} {:>10.2} {:>9.3} {:>11.2} {:>8.2} {:>8.2} {:>11.2}",
+            planner.name(),
+            1e3 * t_search,
+            1e3 * t_refine,
+            1e3 * t_finish,
+            s.length_m,
+            s.duration_s,
+            s.max_speed,
+            s.max_acceleration,
+            s.jerk.mean
+        );
+        total += t_search + t_refine + t_finish;
+    }
+    println!("cost maps (both) {:.2} ms; total for both planners {:.2} ms (best of {repeats})", 1e3 * t_costmap, 1e3 * total);
+    Ok(())
+}
+
+fn bench_lbm(pipeline: &Pipeline, args: &BenchArgs) -> Result<()> {
     let all = std::thread::available_parallelism().map_or(1, |n| n.get());
     let bandwidth = copy_bandwidth(all);
     println!("machine: {all} threads, copy bandwidth {:.1} GB/s (read + write, 256 MiB buffers)", bandwidth / 1e9);

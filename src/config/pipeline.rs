@@ -7,6 +7,7 @@ use toml::Spanned;
 
 use super::scene::SceneDoc;
 use super::source::{ConfigError, SourceFile};
+use crate::plan::{CostParams, PlanParams};
 use crate::scene::Scene;
 use crate::stages::field::FieldParams;
 use crate::stages::grid::GridParams;
@@ -20,6 +21,10 @@ struct PipelineDoc {
     grid: Option<Spanned<GridParams>>,
     #[serde(default)]
     field: Option<Spanned<FieldParams>>,
+    #[serde(default)]
+    costmap: Option<Spanned<CostParams>>,
+    #[serde(default)]
+    plan: Option<Spanned<PlanParams>>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -40,6 +45,8 @@ pub struct Pipeline {
     pub scene_source: PathBuf,
     pub grid: GridParams,
     pub field: FieldParams,
+    pub costmap: CostParams,
+    pub plan: PlanParams,
 }
 
 impl Pipeline {
@@ -74,11 +81,20 @@ impl Pipeline {
             Some(span) => src.error(Some(span), format!("[grid] {m}")),
             None => src.error(None, format!("the default [grid] {m}; add a [grid] table with a resolution_m that fits")),
         })?;
-        let (field, field_span) = match &doc.field {
-            Some(f) => (f.get_ref().clone(), Some(f.span())),
-            None => (FieldParams::default(), None),
-        };
+        let (field, field_span) = table(&doc.field);
         field.validate(grid.resolution_m).map_err(|m| src.error(field_span, format!("[field] {m}")))?;
-        Ok(Pipeline { name, path: path.to_owned(), scene, scene_source, grid, field })
+        let (costmap, costmap_span) = table(&doc.costmap);
+        costmap.validate(&scene).map_err(|m| src.error(costmap_span, format!("[costmap] {m}")))?;
+        let (plan, plan_span) = table(&doc.plan);
+        plan.validate().map_err(|m| src.error(plan_span, format!("[plan] {m}")))?;
+        Ok(Pipeline { name, path: path.to_owned(), scene, scene_source, grid, field, costmap, plan })
+    }
+}
+
+/// A stage's parameter table (its defaults when absent) and where it was written.
+fn table<T: Clone + Default>(doc: &Option<Spanned<T>>) -> (T, Option<std::ops::Range<usize>>) {
+    match doc {
+        Some(t) => (t.get_ref().clone(), Some(t.span())),
+        None => (T::default(), None),
     }
 }
