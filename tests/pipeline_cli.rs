@@ -113,7 +113,7 @@ fn unchanged_pipeline_is_all_cached_and_one_parameter_reruns_only_its_stage() {
     assert_eq!((outcome(&first, "scene"), outcome(&first, "grid"), outcome(&first, "field")), ("ran", "ran", "ran"));
     let second = s.run();
     assert_eq!((outcome(&second, "scene"), outcome(&second, "grid"), outcome(&second, "field")), ("cached", "cached", "cached"));
-    assert!(second.contains("0 ran, 3 cached"), "{second}");
+    assert!(second.contains("0 ran, 5 cached"), "{second}");
 
     s.set_resolution("0.02");
     let status = s.status();
@@ -143,7 +143,7 @@ fn a_scene_edit_reruns_the_scene_and_everything_downstream_and_status_says_why()
     assert_eq!((outcome(&run, "scene"), outcome(&run, "grid"), outcome(&run, "field")), ("ran", "ran", "ran"));
     // Comments and layout are not part of the scene: editing them reruns nothing.
     s.edit_scene("# Environment 2", "#   Environment 2 (reworded)");
-    assert!(s.run().contains("0 ran, 3 cached"));
+    assert!(s.run().contains("0 ran, 5 cached"));
 }
 
 #[test]
@@ -184,7 +184,7 @@ fn killing_a_run_mid_write_leaves_the_store_consistent() {
     }
     assert!(killed_mid_run >= 3, "only {killed_mid_run} kills landed mid-run; the test lost its point");
     let run = s.ok(&["run", "--only", "grid", s.pipeline().to_str().unwrap()]);
-    assert!(run.contains("env2: 3 stages"), "{run}");
+    assert!(run.contains("env2: 5 stages"), "{run}");
     s.assert_store_consistent();
     let tmp_left = std::fs::read_dir(s.store().join("tmp")).unwrap().count();
     assert_eq!(tmp_left, 0, "the next run cleans what the killed ones left");
@@ -201,8 +201,8 @@ fn concurrent_runs_take_turns_and_agree() {
         assert!(child.wait().unwrap().success());
     }
     s.assert_store_consistent();
-    assert_eq!(s.open_store().keys().unwrap().len(), 3, "one scene, grid and field, however many runs raced");
-    assert!(s.run().contains("0 ran, 3 cached"));
+    assert_eq!(s.open_store().keys().unwrap().len(), 5, "one entry per stage, however many runs raced");
+    assert!(s.run().contains("0 ran, 5 cached"));
 }
 
 #[test]
@@ -212,21 +212,21 @@ fn gc_keeps_what_the_latest_run_references() {
     let old_grid = s.latest_key("grid");
     s.set_resolution("0.02");
     s.run();
-    assert_eq!(s.open_store().keys().unwrap().len(), 5);
+    assert_eq!(s.open_store().keys().unwrap().len(), 9, "scene + two each of grid, field, costmap, plan");
 
     let dry = s.ok(&["gc", "--dry-run"]);
-    assert!(dry.contains(&format!("would remove {}", &old_grid[..12])) && dry.contains("would remove 2 artifacts"), "{dry}");
-    assert_eq!(s.open_store().keys().unwrap().len(), 5);
+    assert!(dry.contains(&format!("would remove {}", &old_grid[..12])) && dry.contains("would remove 4 artifacts"), "{dry}");
+    assert_eq!(s.open_store().keys().unwrap().len(), 9);
 
     let gc = s.ok(&["gc"]);
-    assert!(gc.contains("removed 2 artifacts"), "{gc}");
+    assert!(gc.contains("removed 4 artifacts"), "{gc}");
     let keys = s.open_store().keys().unwrap();
     assert_eq!(keys, {
-        let mut k = vec![s.latest_key("scene"), s.latest_key("grid"), s.latest_key("field")];
+        let mut k: Vec<String> = ["scene", "grid", "field", "costmap", "plan"].iter().map(|stage| s.latest_key(stage)).collect();
         k.sort();
         k
     });
-    assert!(s.run().contains("0 ran, 3 cached"));
+    assert!(s.run().contains("0 ran, 5 cached"));
     // The removed grid is recomputed, with the reason, when asked for again.
     s.set_resolution("0.01");
     assert!(s.status().contains("parameter resolution_m changed 0.02 → 0.01"));
@@ -276,7 +276,7 @@ fn dag_and_inspect_describe_the_pipeline_and_its_artifacts() {
     let p = s.pipeline();
     assert_eq!(
         s.ok(&["dag", p.to_str().unwrap(), "--format", "mermaid"]),
-        "flowchart LR\n  scene[\"scene v1.0.0\"]\n  grid[\"grid v1.0.0\"]\n  field[\"field v1.0.0\"]\n  scene --> grid\n  scene --> field\n  grid --> field\n"
+        "flowchart LR\n  scene[\"scene v1.0.0\"]\n  grid[\"grid v1.0.0\"]\n  field[\"field v1.0.0\"]\n  costmap[\"costmap v1.0.0\"]\n  plan[\"plan v1.0.0\"]\n  scene --> grid\n  scene --> field\n  grid --> field\n  scene --> costmap\n  field --> costmap\n  scene --> plan\n  field --> plan\n  costmap --> plan\n"
     );
     assert!(s.ok(&["dag", p.to_str().unwrap(), "--format", "dot"]).contains("\"scene\" -> \"grid\";"));
     s.run();
@@ -302,6 +302,6 @@ fn the_committed_pipelines_load_and_run() {
     for env in ["env1", "env2", "env3"] {
         let pipeline = Path::new(ROOT).join("pipelines").join(format!("{env}.toml"));
         let run = s.ok(&["run", pipeline.to_str().unwrap()]);
-        assert!(run.contains(&format!("{env}: 3 stages")), "{run}");
+        assert!(run.contains(&format!("{env}: 5 stages")), "{run}");
     }
 }

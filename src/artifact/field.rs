@@ -3,12 +3,12 @@
 use std::path::Path;
 use std::sync::Arc;
 
-use anyhow::{Result, bail};
-use arrow::array::{Array, Float32Array};
+use anyhow::Result;
+use arrow::array::Float32Array;
 use semver::Version;
 use serde_json::json;
 
-use super::parquet::{batch, column};
+use super::parquet::{batch, f32_values};
 use super::{Artifact, ArtifactMeta, Lineage};
 use crate::grid::GridFrame;
 use crate::wind::WindField;
@@ -37,14 +37,7 @@ impl Artifact for WindField {
         let (table, meta) = super::parquet::read(path)?;
         meta.expect_schema(Self::SCHEMA, &Self::VERSION, path)?;
         let (layout, solid) = GridFrame::read(&table, &meta, path)?;
-        let mut values = Vec::new();
-        for name in VALUE_COLUMNS {
-            let col = column::<Float32Array>(&table, name, path)?;
-            if col.null_count() > 0 {
-                bail!("{}: column {name:?} has {} nulls", path.display(), col.null_count());
-            }
-            values.push(col.values().to_vec());
-        }
+        let values = VALUE_COLUMNS.iter().map(|name| f32_values(&table, name, path)).collect::<Result<Vec<_>>>()?;
         let [ux, uy, speed, rms, density]: [Vec<f32>; 5] = values.try_into().expect("five value columns");
         let field = WindField {
             nx: layout.nx,

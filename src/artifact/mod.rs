@@ -2,10 +2,12 @@
 //! name and version and its lineage, so a file copied out of the store still says what it is.
 
 pub mod cells;
+pub mod costmap;
 pub mod field;
 pub mod grid;
 pub mod mcap;
 pub mod parquet;
+pub mod path;
 pub mod scene;
 
 use std::collections::BTreeMap;

@@ -65,6 +65,24 @@ pub fn column<'a, T: Array + 'static>(batch: &'a RecordBatch, name: &str, path: 
         .with_context(|| format!("{}: column {name:?} has type {}, expected {}", path.display(), col.data_type(), std::any::type_name::<T>()))
 }
 
+/// A non-null Float32 column's values.
+pub fn f32_values(batch: &RecordBatch, name: &str, path: &Path) -> Result<Vec<f32>> {
+    let col = column::<arrow::array::Float32Array>(batch, name, path)?;
+    if col.null_count() > 0 {
+        anyhow::bail!("{}: column {name:?} has {} nulls", path.display(), col.null_count());
+    }
+    Ok(col.values().to_vec())
+}
+
+/// A non-null Float64 column's values.
+pub fn f64_values(batch: &RecordBatch, name: &str, path: &Path) -> Result<Vec<f64>> {
+    let col = column::<arrow::array::Float64Array>(batch, name, path)?;
+    if col.null_count() > 0 {
+        anyhow::bail!("{}: column {name:?} has {} nulls", path.display(), col.null_count());
+    }
+    Ok(col.values().to_vec())
+}
+
 /// Builds a batch from named columns; a thin wrapper so writers read as a column list.
 pub fn batch(columns: Vec<(&str, Arc<dyn Array>)>) -> Result<RecordBatch> {
     Ok(RecordBatch::try_from_iter(columns)?)

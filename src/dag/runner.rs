@@ -107,7 +107,11 @@ pub fn run(pipeline: &str, pipeline_file: &Path, dag: &Dag, store: &Store, plan:
                 tracing::info!("{}: running ({})", planned.name, planned.why());
                 scope.spawn(move || {
                     let t = Instant::now();
-                    let result = execute(dag, store, k, plan, inputs);
+                    // A panicking stage must still report, or the loop would wait for it forever.
+                    let result =
+                        std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| execute(dag, store, k, plan, inputs))).unwrap_or_else(|payload| {
+                            Err(anyhow::anyhow!("{}: internal error (a bug, please report it): {}", plan.stages[k].name, panic_message(&*payload)))
+                        });
                     let _ = tx.send((k, result, t.elapsed().as_secs_f64()));
                 });
             }
@@ -253,4 +257,8 @@ mod tests {
         assert_eq!(store.keys().unwrap().len(), 3);
         assert_eq!(std::fs::read_dir(dir.path().join("tmp")).unwrap().count(), 0, "the failed entry is discarded");
     }
+}
+
+fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
+    payload.downcast_ref::<&str>().map(|s| s.to_string()).or_else(|| payload.downcast_ref::<String>().cloned()).unwrap_or_else(|| "panic".into())
 }

@@ -9,5 +9,5 @@ pub mod planner;
 pub mod refine;
 
 pub use costmap::{CostMap, CostParams, Variant, build_cost_map};
-pub use planner::{PlanError, PlannedPath, Planner, Sample, Search, Summary, finish, plan, search};
+pub use planner::{JerkStats, PlanError, PlanSet, PlannedPath, Planner, Sample, Search, Summary, finish, plan, search};
 pub use refine::{PlanParams, Refined, World, refine};

@@ -113,6 +113,18 @@ pub struct PlannedPath {
     pub summary: Summary,
 }
 
+/// Both planners' paths over one cost map: what the `plan` stage writes.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlanSet {
+    pub paths: Vec<PlannedPath>,
+}
+
+impl PlanSet {
+    pub fn get(&self, planner: Planner) -> Option<&PlannedPath> {
+        self.paths.iter().find(|p| p.planner == planner)
+    }
+}
+
 /// The graph part of planning: A* over the planner's cost map, then shortcuts.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Search {
@@ -191,28 +203,61 @@ pub fn finish(world: &World, found: Search, refined: Refined, params: &PlanParam
     PlannedPath { planner: found.planner, astar: found.astar, simplified: found.simplified, spline: refined.spline, samples, summary }
 }
 
-/// Cost of the straight segment a→b over the cost map (cost × metres, sampled every quarter
-/// cell), or None when it touches an obstacle cell.
+/// Exact line integral of the cost map along the segment a→b (cost × metres: the length inside
+/// each cell times its cost, by grid traversal), or None when it enters an obstacle cell or
+/// squeezes diagonally between two. A path of cell centres gets exactly its A* cost, so the
+/// shortcut test compares like with like.
 fn line_cost(costmap: &CostMap, costs: &[f32], a: Point2<f64>, b: Point2<f64>) -> Option<f64> {
     let frame = &costmap.frame;
-    let length = (b - a).norm();
-    let steps = ((length / (frame.resolution / 4.0)).ceil() as usize).max(1);
-    let step = length / steps as f64;
+    let blocked = |i: usize, j: usize| costmap.obstacle[j * frame.nx + i];
+    let (mut i, mut j) = frame.cell_of(a)?;
+    let d = b - a;
+    let length = d.norm();
+    // Parameter s ∈ [0, 1] at which the line next crosses a vertical / horizontal cell edge.
+    let axis = |from: f64, origin: f64, delta: f64, cell: usize| {
+        if delta == 0.0 {
+            return (f64::INFINITY, f64::INFINITY);
+        }
+        let edge = origin + (cell as f64 + if delta > 0.0 { 1.0 } else { 0.0 }) * frame.resolution;
+        ((edge - from) / delta, frame.resolution / delta.abs())
+    };
+    let (mut next_x, step_x) = axis(a.x, frame.origin.x, d.x, i);
+    let (mut next_y, step_y) = axis(a.y, frame.origin.y, d.y, j);
+    let mut s = 0.0;
     let mut total = 0.0;
-    for k in 0..steps {
-        let p = a + (b - a) * ((k as f64 + 0.5) / steps as f64);
-        let (i, j) = frame.cell_of(p)?;
-        let cell = j * frame.nx + i;
-        if costmap.obstacle[cell] {
+    loop {
+        if blocked(i, j) {
             return None;
         }
-        total += costs[cell] as f64 * step;
+        let next = next_x.min(next_y).min(1.0);
+        total += costs[j * frame.nx + i] as f64 * (next - s) * length;
+        if next >= 1.0 {
+            return Some(total);
+        }
+        s = next;
+        let move_x = |i: usize| if d.x > 0.0 { i.checked_add(1).filter(|&k| k < frame.nx) } else { i.checked_sub(1) };
+        let move_y = |j: usize| if d.y > 0.0 { j.checked_add(1).filter(|&k| k < frame.ny) } else { j.checked_sub(1) };
+        if (next_x - next_y).abs() <= 1e-12 {
+            // Through a corner: both side cells must be free, as for a diagonal A* step.
+            let (ni, nj) = (move_x(i)?, move_y(j)?);
+            if blocked(ni, j) || blocked(i, nj) {
+                return None;
+            }
+            (i, j) = (ni, nj);
+            next_x += step_x;
+            next_y += step_y;
+        } else if next_x < next_y {
+            i = move_x(i)?;
+            next_x += step_x;
+        } else {
+            j = move_y(j)?;
+            next_y += step_y;
+        }
     }
-    Some(total)
 }
 
-/// Greedy shortcuts: from each kept point, jump to the farthest later point whose straight
-/// line is free and costs no more than the A* path between them. Under a uniform cost this is
+/// Greedy shortcuts: from each kept point, jump to the farthest later point (before the first
+/// line that hits an obstacle) whose straight line costs no more than the A* path between them. Under a uniform cost this is
 /// line-of-sight smoothing (the taut path); under the wind-aware cost it keeps the detours.
 fn shortcut(costmap: &CostMap, costs: &[f32], path: &[Point2<f64>]) -> Vec<Point2<f64>> {
     let mut prefix = vec![0.0];
@@ -226,8 +271,9 @@ fn shortcut(costmap: &CostMap, costs: &[f32], path: &[Point2<f64>]) -> Vec<Point
         let mut j = i + 1;
         for c in i + 2..path.len() {
             match line_cost(costmap, costs, path[i], path[c]) {
-                Some(cost) if cost <= prefix[c] - prefix[i] + 1e-9 => j = c,
-                _ => break,
+                Some(cost) if cost <= (prefix[c] - prefix[i]) * (1.0 + 1e-9) + 1e-9 => j = c,
+                Some(_) => continue,
+                None => break,
             }
         }
         kept.push(path[j]);

@@ -1,7 +1,9 @@
 //! The pipeline's stages, one file each; every stage adapts pure numerics to artifacts.
 
+pub mod costmap;
 pub mod field;
 pub mod grid;
+pub mod plan;
 pub mod scene;
 
 use crate::config::Pipeline;
@@ -13,5 +15,7 @@ pub fn for_pipeline(pipeline: &Pipeline) -> Vec<Box<dyn Stage>> {
         Box::new(scene::SceneStage { scene: pipeline.scene.clone() }),
         Box::new(grid::GridStage { params: pipeline.grid.clone() }),
         Box::new(field::FieldStage { params: pipeline.field.clone() }),
+        Box::new(costmap::CostmapStage { params: pipeline.costmap.clone() }),
+        Box::new(plan::PlanStage { params: pipeline.plan.clone() }),
     ]
 }
