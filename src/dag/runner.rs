@@ -184,6 +184,10 @@ fn execute(dag: &Dag, store: &Store, pos: usize, plan: &Plan, inputs: BTreeMap<S
     store.commit(pending).with_context(|| format!("stage {}: cannot store its artifact", planned.name))
 }
 
+fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
+    payload.downcast_ref::<&str>().map(|s| s.to_string()).or_else(|| payload.downcast_ref::<String>().cloned()).unwrap_or_else(|| "panic".into())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -257,8 +261,4 @@ mod tests {
         assert_eq!(store.keys().unwrap().len(), 3);
         assert_eq!(std::fs::read_dir(dir.path().join("tmp")).unwrap().count(), 0, "the failed entry is discarded");
     }
-}
-
-fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
-    payload.downcast_ref::<&str>().map(|s| s.to_string()).or_else(|| payload.downcast_ref::<String>().cloned()).unwrap_or_else(|| "panic".into())
 }
