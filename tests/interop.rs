@@ -4,7 +4,7 @@
 //!
 //! Runs the real binary on pipelines/env2.toml into a temporary store, exports its field with
 //! `wespr export field env2:field --vtk`, writes an MCAP artifact with the library, and hands
-//! the files to tests/interop/read_artifacts.py.
+//! the files (with the run's costmap and path) to tests/interop/read_artifacts.py.
 //!
 //! Python: `$WESPR_PYTHON` if set, else `<crate>/.venv/bin/python`, which needs the packages of
 //! tests/interop/requirements.txt:
@@ -24,6 +24,7 @@ use serde_json::{Value, json};
 use wespr::artifact::mcap::McapArtifactWriter;
 use wespr::artifact::{Artifact, ArtifactMeta, Lineage};
 use wespr::grid::OccupancyGrid;
+use wespr::plan::{CostMap, PlanSet};
 use wespr::scene::Scene;
 use wespr::wind::WindField;
 
@@ -197,9 +198,13 @@ fn artifacts_open_in_pyarrow_polars_duckdb_mcap_and_meshio() {
     let grid_path = latest_artifact(&store, "env2", "grid", OccupancyGrid::FILE_NAME);
     let scene_path = latest_artifact(&store, "env2", "scene", Scene::FILE_NAME);
     let field_path = latest_artifact(&store, "env2", "field", WindField::FILE_NAME);
+    let costmap_path = latest_artifact(&store, "env2", "costmap", CostMap::FILE_NAME);
+    let plan_path = latest_artifact(&store, "env2", "plan", PlanSet::FILE_NAME);
     let entry = grid_path.parent().unwrap();
     let inspect = run_wespr(&store, &["inspect", "env2:grid"]);
     assert!(inspect.contains(entry.to_str().unwrap()), "`wespr inspect env2:grid` does not name {}:\n{inspect}", entry.display());
+    let inspect = run_wespr(&store, &["inspect", "env2:plan"]);
+    assert!(inspect.contains(plan_path.to_str().unwrap()), "`wespr inspect env2:plan` does not name {}:\n{inspect}", plan_path.display());
 
     // What wespr itself reads back is what the other tools must see.
     let (grid, _) = OccupancyGrid::read(&grid_path).expect("wespr reads its grid");
@@ -207,6 +212,9 @@ fn artifacts_open_in_pyarrow_polars_duckdb_mcap_and_meshio() {
     assert!(grid.solid_count() > 0 && grid.solid_count() < grid.nx * grid.ny, "env2's grid should be partly solid");
     let (field, _) = WindField::read(&field_path).expect("wespr reads its field");
     assert!(field.speed.iter().any(|&s| s > 0.0), "env2's field should not be still air");
+    let (costmap, _) = CostMap::read(&costmap_path).expect("wespr reads its costmap");
+    let (plans, _) = PlanSet::read(&plan_path).expect("wespr reads its paths");
+    let samples: serde_json::Map<String, Value> = plans.paths.iter().map(|p| (p.planner.name().to_owned(), p.samples.len().into())).collect();
 
     let vtk_path = tmp.path().join("field.vtk");
     run_wespr(&store, &["export", "field", "env2:field", "--vtk", vtk_path.to_str().unwrap()]);
@@ -223,6 +231,13 @@ fn artifacts_open_in_pyarrow_polars_duckdb_mcap_and_meshio() {
             "name": scene.name,
             "kinds": {"start": 1, "goal": 1, "obstacle": scene.obstacles.len(), "fan": scene.fans.len()}
         },
+        "costmap": {
+            "nx": costmap.frame.nx,
+            "ny": costmap.frame.ny,
+            "solid_cells": costmap.obstacle.iter().filter(|&&s| s).count(),
+            "dilation_m": costmap.info.dilation_m,
+        },
+        "path": {"samples": samples, "start": [scene.start.x, scene.start.y], "goal": [scene.goal.x, scene.goal.y]},
         "mcap": mcap_expect,
     });
     let expect_path = tmp.path().join("expect.json");
@@ -241,6 +256,10 @@ fn artifacts_open_in_pyarrow_polars_duckdb_mcap_and_meshio() {
         .arg(&field_path)
         .arg("--vtk")
         .arg(&vtk_path)
+        .arg("--costmap")
+        .arg(&costmap_path)
+        .arg("--path")
+        .arg(&plan_path)
         .arg("--expect")
         .arg(format!("@{}", expect_path.display()))
         .output()

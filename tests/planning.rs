@@ -169,8 +169,18 @@ fn refinement_lowers_jerk_against_the_raw_astar_path() {
     let (base, wespr, _) = plan_both(&s, &f);
     for path in [&base, &wespr] {
         let (raw, refined) = (path.summary.raw_astar_jerk_fd, path.summary.refined_jerk_fd);
-        eprintln!("{:?}: raw mean {:.2} max {:.1}; refined mean {:.2} max {:.1}", path.planner, raw.mean, raw.max, refined.mean, refined.max);
+        let (seed, jerk) = (path.summary.seed_jerk, path.summary.jerk);
+        eprintln!(
+            "{:?}: raw A* FD mean {:.2} max {:.1} → refined FD mean {:.2} max {:.1}; seed spline mean {:.2} max {:.2} → refined mean {:.2} max {:.2}",
+            path.planner, raw.mean, raw.max, refined.mean, refined.max, seed.mean, seed.max, jerk.mean, jerk.max
+        );
+        // Against the raw polyline (corners are velocity jumps) the gain is orders of magnitude.
         assert!(refined.mean < 0.8 * raw.mean && refined.max < 0.8 * raw.max, "{:?}: {raw:?} → {refined:?}", path.planner);
+        // Like for like (the unoptimised spline on the same seeds, same duration): the descent
+        // itself lowers mean and peak jerk — the original reported about 20 % (SPEC §5).
+        assert!(jerk.mean < 0.8 * seed.mean && jerk.max < 0.8 * seed.max, "{:?}: seed {seed:?} → refined {jerk:?}", path.planner);
+        // The same estimator twice: FD of the refined curve agrees with its analytic jerk.
+        assert!((refined.mean - jerk.mean).abs() < 0.05 * jerk.mean, "FD {} vs analytic {}", refined.mean, jerk.mean);
     }
 }
 
@@ -183,5 +193,126 @@ fn against_flow_variant_triggers_exactly_below_minus_0_3() {
         let costmap = build_cost_map(&s, &f, &CostParams::default());
         assert!((costmap.info.alignment - alignment).abs() < 1e-6, "{} vs {alignment}", costmap.info.alignment);
         assert_eq!(costmap.info.variant, expected, "alignment {alignment}");
+    }
+}
+
+#[test]
+fn wespr_cost_follows_the_spec_formula_and_dilation_matches_exact_clearance() {
+    let s = scene([0.3, 0.9], [2.7, 0.9], &[([1.5, 0.9], [0.4, 0.6])]);
+    let params = CostParams::default();
+    for angle_deg in [0.0f64, 60.0, 120.0, 180.0] {
+        let a = angle_deg.to_radians();
+        let f = field(&s, |_, _| Vector2::new(a.cos(), a.sin()) * 2.0);
+        let costmap = build_cost_map(&s, &f, &params);
+        let alpha = a.cos();
+        let w_s = if alpha < params.against_flow_threshold { params.w_speed * params.against_flow_factor } else { params.w_speed };
+        let expected = (w_s + params.w_headwind * (1.0 - (alpha + 1.0) / 2.0) + params.w_crosswind * (1.0 - alpha.abs())).clamp(0.1, 20.0);
+        // A cell far from obstacles and edges, where smoothing a constant changes nothing.
+        let k = 45 * costmap.frame.nx + 30;
+        assert!((costmap.wespr[k] as f64 - expected).abs() < 1e-4, "{angle_deg}°: {} vs {expected}", costmap.wespr[k]);
+        assert_eq!(costmap.base[k], 0.5);
+    }
+    let f = field(&s, |_, _| Vector2::zeros());
+    let costmap = build_cost_map(&s, &f, &params);
+    let dilation = params.buffer_m + s.drone_radius;
+    let frame = costmap.frame;
+    let mut disagreements = 0;
+    for j in 0..frame.ny {
+        for i in 0..frame.nx {
+            let (exact, _) = s.clearance(frame.centre(i, j));
+            let blocked = costmap.obstacle[j * frame.nx + i];
+            if blocked != (exact < dilation) {
+                // Only where the exact clearance is within one field cell of the threshold.
+                assert!((exact - dilation).abs() < RES, "cell ({i}, {j}): exact clearance {exact:.4}, blocked {blocked}");
+                disagreements += 1;
+            }
+        }
+    }
+    assert!(disagreements < frame.nx, "{disagreements} boundary disagreements");
+}
+
+#[test]
+fn a_start_inside_the_dilated_obstacles_is_refused_with_the_shortfall() {
+    // 0.07 m east of the box: clear of it, but inside the 0.10 m dilation.
+    let s = scene([1.77, 0.9], [2.7, 0.9], &[([1.5, 0.9], [0.4, 0.6])]);
+    let f = field(&s, |_, _| Vector2::zeros());
+    let costmap = build_cost_map(&s, &f, &CostParams::default());
+    let world = World { scene: &s, field: &f, costmap: &costmap };
+    let err = plan(&world, Planner::Base, &PlanParams::default()).unwrap_err().to_string();
+    assert!(err.contains("start (1.770, 0.900) is 0.070 m from box0") && err.contains("0.100 m") && err.contains("0.030 m further"), "{err}");
+}
+
+#[test]
+fn a_walled_off_goal_is_reported_as_unreachable() {
+    // A box spanning the arena's depth: no way round.
+    let s = scene([0.3, 0.9], [2.7, 0.9], &[([1.5, 0.9], [0.2, 1.8])]);
+    let f = field(&s, |_, _| Vector2::zeros());
+    let costmap = build_cost_map(&s, &f, &CostParams::default());
+    let world = World { scene: &s, field: &f, costmap: &costmap };
+    let err = plan(&world, Planner::Wespr, &PlanParams::default()).unwrap_err().to_string();
+    assert!(err.contains("unreachable") && err.contains("buffer_m"), "{err}");
+}
+
+/// Loose settings that let the curve cut corners (no buffer, no wall term, sparse control
+/// points): each must come out clear of the obstacles — checked here again, independently,
+/// every millisecond against the exact geometry — by splitting spans, not by luck.
+#[test]
+fn loose_settings_are_repaired_by_splitting_never_emitted_colliding() {
+    let s = scene([0.3, 0.4], [2.7, 1.4], &[([1.1, 0.6], [0.4, 1.0]), ([1.9, 1.1], [0.4, 1.0])]);
+    let f = field(&s, |_, _| Vector2::zeros());
+    let costmap = build_cost_map(&s, &f, &CostParams { buffer_m: 0.0, ..CostParams::default() });
+    let world = World { scene: &s, field: &f, costmap: &costmap };
+    let mut splits = 0;
+    for (spacing, lambda_path, box_half) in [(0.6, 1.0, 0.3), (0.45, 10.0, 0.2), (0.3, 1.0, 0.3), (0.25, 1000.0, 0.1)] {
+        let params = PlanParams { control_spacing_m: spacing, lambda_path, lambda_wall: 0.0, box_half_m: box_half, ..PlanParams::default() };
+        let path = plan(&world, Planner::Base, &params).unwrap_or_else(|e| panic!("spacing {spacing}: {e}"));
+        splits += path.summary.splits;
+        let duration = path.spline.knots.duration();
+        let worst = (0..=(duration * 1000.0) as usize)
+            .map(|q| s.clearance(Point2::from(path.spline.derivatives(q as f64 / 1000.0)[0])).0)
+            .fold(f64::INFINITY, f64::min);
+        assert!(worst >= s.drone_radius - 1e-4, "spacing {spacing}: clearance {worst:.4} < radius");
+        assert!((path.summary.min_clearance_m - worst).abs() < 5e-3);
+    }
+    assert!(splits > 0, "no setting exercised the split-and-reoptimise path");
+}
+
+#[test]
+fn artifacts_round_trip_exactly() {
+    use wespr::artifact::{Artifact, Lineage};
+    use wespr::plan::{CostMap, PlanSet};
+    let s = scene([0.3, 0.4], [2.7, 1.4], &[([1.5, 0.9], [0.4, 0.6])]);
+    let f = field(&s, |x, y| Vector2::new(1.0 + 0.2 * y, -0.3 * x));
+    let (base, wespr, _) = plan_both(&s, &f);
+    let costmap = build_cost_map(&s, &f, &CostParams::default());
+    let dir = tempfile::tempdir().unwrap();
+    let lineage = Lineage::standalone("test");
+    costmap.write(&dir.path().join(CostMap::FILE_NAME), &lineage).unwrap();
+    assert_eq!(CostMap::read(&dir.path().join(CostMap::FILE_NAME)).unwrap().0, costmap);
+    let plans = PlanSet { paths: vec![base, wespr] };
+    plans.write(&dir.path().join(PlanSet::FILE_NAME), &lineage).unwrap();
+    let (back, meta) = PlanSet::read(&dir.path().join(PlanSet::FILE_NAME)).unwrap();
+    assert_eq!(back, plans);
+    assert_eq!(meta.schema, "wespr.path");
+}
+
+#[test]
+fn samples_respect_the_limits_and_start_and_end_at_rest() {
+    let s = scene([0.3, 0.4], [2.7, 1.4], &[([1.1, 0.6], [0.4, 1.0]), ([1.9, 1.2], [0.4, 1.0])]);
+    let f = field(&s, |_, y| Vector2::new(2.0 * (y - 0.9), 0.0));
+    let (base, wespr, _) = plan_both(&s, &f);
+    let params = PlanParams::default();
+    for path in [&base, &wespr] {
+        let (first, last) = (path.samples[0], path.samples[path.samples.len() - 1]);
+        assert!((first.position - s.start).norm() < 1e-12 && (last.position - s.goal).norm() < 1e-12);
+        assert!(first.velocity.norm() < 1e-9 && last.velocity.norm() < 1e-9 && first.acceleration.norm() < 1e-9);
+        // 100 Hz: uniform steps, the last one possibly shorter.
+        for w in path.samples[..path.samples.len() - 1].windows(2) {
+            assert!((w[1].t - w[0].t - 0.01).abs() < 1e-9);
+        }
+        assert!(path.summary.max_speed <= params.v_max, "{:?} v {}", path.planner, path.summary.max_speed);
+        assert!(path.summary.max_acceleration <= params.a_max, "{:?} a {}", path.planner, path.summary.max_acceleration);
+        // The limit binds somewhere: the time allocation is not needlessly slow.
+        assert!(path.summary.max_speed > 0.95 * params.v_max || path.summary.max_acceleration > 0.95 * params.a_max);
     }
 }

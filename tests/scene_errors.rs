@@ -44,6 +44,11 @@ file = "scene.toml"
 resolution_m = 0.01
 "#;
 
+/// The base pipeline with a short field run (so stages after it take seconds) and `tables` appended.
+fn pipeline_with(tables: &str) -> String {
+    format!("{BASE_PIPELINE}\n[field]\nmax_steps = 200\nwindow_steps = 100\n\n{tables}")
+}
+
 /// A temporary directory holding the files of one case and the artifact store.
 struct Case {
     dir: TempDir,
@@ -165,6 +170,20 @@ fn assert_fails_at(out: &Output, file: &Path, text: &str, (line, column): (usize
     let source_line = text.lines().nth(line - 1).unwrap();
     assert_eq!(lines.next(), Some(format!("{line:>5} | {source_line}").as_str()), "snippet line; stderr:\n{stderr}");
     assert_eq!(lines.next(), Some(format!("      | {}^", " ".repeat(column - 1)).as_str()), "caret; stderr:\n{stderr}");
+}
+
+/// Exit 1, no panic, and a single stderr line `error: …` naming every phrase (a stage's failure, not a config location).
+#[track_caller]
+fn assert_fails_in_one_line(out: &Output, phrases: &[&str]) {
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "expected exit code 1; stderr:\n{stderr}");
+    assert!(!stderr.contains("panicked"), "the binary panicked:\n{stderr}");
+    let lines: Vec<&str> = stderr.lines().collect();
+    assert_eq!(lines.len(), 1, "expected one stderr line, got:\n{stderr}");
+    assert!(lines[0].starts_with("error: "), "expected an `error: ` line, got {:?}", lines[0]);
+    for phrase in phrases {
+        assert!(lines[0].contains(phrase), "expected {phrase:?} in {:?}", lines[0]);
+    }
 }
 
 // ----- accepted -----
@@ -435,4 +454,71 @@ fn inline_scene_error_points_into_pipeline() {
     let (_case, path, out) = run_pipeline(&pipeline);
     let at = locate(&pipeline, "start = [0.30, 2.50]", "[");
     assert_fails_at(&out, &path, &pipeline, at, &["start (0.3, 2.5) is not inside the arena", "strictly within (0, 3) × (0, 1.8) m"]);
+}
+
+// ----- costmap and plan -----
+
+#[test]
+fn unknown_costmap_field() {
+    let pipeline = pipeline_with("[costmap]\nbufer_m = 0.1\n");
+    let (_case, path, out) = run_pipeline(&pipeline);
+    let at = locate(&pipeline, "bufer_m = 0.1", "bufer_m");
+    assert_fails_at(&out, &path, &pipeline, at, &["unknown field `bufer_m`", "expected one of", "`buffer_m`"]);
+}
+
+#[test]
+fn costmap_resolution_not_dividing_arena() {
+    let pipeline = pipeline_with("[costmap]\nresolution_m = 0.07\n");
+    let (_case, path, out) = run_pipeline(&pipeline);
+    let at = locate(&pipeline, "[costmap]", "[costmap]");
+    assert_fails_at(&out, &path, &pipeline, at, &["[costmap] resolution_m = 0.07", "divide the 3 m × 1.8 m arena", "e.g. 0.02"]);
+}
+
+#[test]
+fn negative_costmap_buffer() {
+    let pipeline = pipeline_with("[costmap]\nbuffer_m = -0.1\n");
+    let (_case, path, out) = run_pipeline(&pipeline);
+    let at = locate(&pipeline, "[costmap]", "[costmap]");
+    assert_fails_at(&out, &path, &pipeline, at, &["[costmap] buffer_m = -0.1 must be a finite number ≥ 0"]);
+}
+
+#[test]
+fn against_flow_threshold_outside_cosine_range() {
+    let pipeline = pipeline_with("[costmap]\nagainst_flow_threshold = -2\n");
+    let (_case, path, out) = run_pipeline(&pipeline);
+    let at = locate(&pipeline, "[costmap]", "[costmap]");
+    assert_fails_at(&out, &path, &pipeline, at, &["[costmap] against_flow_threshold = -2 must lie in [-1, 1]", "cosine"]);
+}
+
+#[test]
+fn zero_speed_limit() {
+    let pipeline = pipeline_with("[plan]\nv_max = 0\n");
+    let (_case, path, out) = run_pipeline(&pipeline);
+    let at = locate(&pipeline, "[plan]", "[plan]");
+    assert_fails_at(&out, &path, &pipeline, at, &["[plan] v_max = 0 must be a finite number > 0"]);
+}
+
+#[test]
+fn zero_path_weight() {
+    let pipeline = pipeline_with("[plan]\nlambda_path = 0\n");
+    let (_case, path, out) = run_pipeline(&pipeline);
+    let at = locate(&pipeline, "[plan]", "[plan]");
+    assert_fails_at(&out, &path, &pipeline, at, &["[plan] lambda_path must be > 0", "A* path"]);
+}
+
+#[test]
+fn zero_plan_iterations() {
+    let pipeline = pipeline_with("[plan]\niterations = 0\n");
+    let (_case, path, out) = run_pipeline(&pipeline);
+    let at = locate(&pipeline, "[plan]", "[plan]");
+    assert_fails_at(&out, &path, &pipeline, at, &["[plan] iterations must be ≥ 1"]);
+}
+
+#[test]
+fn start_within_buffer_of_tall_obstacle_fails_at_plan() {
+    // 0.07 m west of the 0.25 m crate: valid scene, but inside the 0.05 + 0.05 m dilation.
+    let case = Case::new();
+    case.write("scene.toml", &edit(BASE_SCENE, "start = [0.30, 0.90]", "start = [1.23, 0.90]"));
+    let out = case.run(&case.write("pipeline.toml", &pipeline_with("")));
+    assert_fails_in_one_line(&out, &["stage plan", "start (1.230, 0.900)", "0.070 m from crate", "needs ≥ 0.100 m", "buffer_m"]);
 }

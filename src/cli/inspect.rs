@@ -98,7 +98,7 @@ fn print_meta(path: &Path, meta: &ArtifactMeta) {
     for input in &l.inputs {
         println!("input     {} key {} content {}", input.stage, input.key, input.content_hash);
     }
-    println!("attrs     {}", meta.attrs);
+    println!("attrs     {}", abridged(&meta.attrs));
 }
 
 fn print_columns(table: &RecordBatch) -> Result<()> {
@@ -138,4 +138,16 @@ fn print_columns(table: &RecordBatch) -> Result<()> {
         println!("  {:<14} {:<14} {summary}{nulls}", field.name(), field.data_type().to_string());
     }
     Ok(())
+}
+
+/// Attrs with long arrays shown by their length (a path's waypoints would fill the screen);
+/// the full JSON is in the file's `wespr.attrs` metadata.
+fn abridged(value: &serde_json::Value) -> serde_json::Value {
+    use serde_json::Value;
+    match value {
+        Value::Array(items) if items.len() > 8 => Value::String(format!("[{} items]", items.len())),
+        Value::Array(items) => Value::Array(items.iter().map(abridged).collect()),
+        Value::Object(map) => Value::Object(map.iter().map(|(k, v)| (k.clone(), abridged(v))).collect()),
+        other => other.clone(),
+    }
 }

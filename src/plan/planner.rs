@@ -5,7 +5,7 @@ use nalgebra::{Point2, Vector2};
 use serde::{Deserialize, Serialize};
 
 use super::astar::{AstarError, CostGrid, astar};
-use super::bspline::Spline;
+use super::bspline::{Knots, Spline};
 use super::costmap::CostMap;
 use super::refine::{PlanParams, Polyline, RefineError, Refined, Terms, World, refine, trapezoid_duration};
 
@@ -96,6 +96,10 @@ pub struct Summary {
     /// smoothing's effect measured with one estimator.
     pub raw_astar_jerk_fd: JerkStats,
     pub refined_jerk_fd: JerkStats,
+    /// Analytic jerk of the unoptimised spline on the A* seeds, uniformly re-timed to this
+    /// path's duration (jerk scales as 1/T³, so only equal durations compare): the
+    /// like-for-like baseline for what the descent does to `jerk`.
+    pub seed_jerk: JerkStats,
     pub terms: Terms,
     pub iterations: usize,
     pub splits: usize,
@@ -183,10 +187,7 @@ pub fn finish(world: &World, found: Search, refined: Refined, params: &PlanParam
         duration_s: refined.spline.knots.duration(),
         max_speed: samples.iter().map(|s| s.velocity.norm()).fold(0.0, f64::max),
         max_acceleration: samples.iter().map(|s| s.acceleration.norm()).fold(0.0, f64::max),
-        jerk: JerkStats {
-            mean: samples.iter().map(|s| s.jerk.norm()).sum::<f64>() / samples.len() as f64,
-            max: samples.iter().map(|s| s.jerk.norm()).fold(0.0, f64::max),
-        },
+        jerk: analytic_jerk(&samples),
         headwind_exposure_m: exposure(&samples, dt, |along, _| (-along).max(0.0)),
         crosswind_exposure_m: exposure(&samples, dt, |_, across| across.abs()),
         tailwind_exposure_m: exposure(&samples, dt, |along, _| along.max(0.0)),
@@ -196,6 +197,7 @@ pub fn finish(world: &World, found: Search, refined: Refined, params: &PlanParam
         astar_expanded: found.expanded,
         raw_astar_jerk_fd: finite_difference_jerk(&trapezoid_positions(&raw_line, params.v_max, params.a_max, dt), dt),
         refined_jerk_fd: finite_difference_jerk(&uniform, dt),
+        seed_jerk: analytic_jerk(&sample(&retimed(&refined.seed, refined.spline.knots.duration()), world, params.sample_hz)),
         terms: refined.terms,
         iterations: refined.iterations,
         splits: refined.splits,
@@ -301,6 +303,20 @@ fn sample(spline: &Spline, world: &World, sample_hz: f64) -> Vec<Sample> {
         .collect()
 }
 
+/// The same curve flown in `duration` seconds.
+fn retimed(spline: &Spline, duration: f64) -> Spline {
+    let scale = duration / spline.knots.duration();
+    Spline::new(Knots::from_durations(&spline.durations().iter().map(|d| d * scale).collect::<Vec<_>>()), spline.points.clone())
+}
+
+/// Time mean and peak of ‖jerk‖ over uniformly spaced samples.
+fn analytic_jerk(samples: &[Sample]) -> JerkStats {
+    JerkStats {
+        mean: samples.iter().map(|s| s.jerk.norm()).sum::<f64>() / samples.len() as f64,
+        max: samples.iter().map(|s| s.jerk.norm()).fold(0.0, f64::max),
+    }
+}
+
 /// ∫ f(along, across) dt of the wind resolved on the direction of motion.
 fn exposure(samples: &[Sample], dt: f64, f: impl Fn(f64, f64) -> f64) -> f64 {
     samples.iter().filter_map(|s| s.velocity.try_normalize(1e-6).map(|t| f(s.wind.dot(&t), t.perp(&s.wind)))).sum::<f64>() * dt
@@ -334,4 +350,85 @@ pub fn finite_difference_jerk(positions: &[Point2<f64>], dt: f64) -> JerkStats {
         return JerkStats::default();
     }
     JerkStats { mean: jerks.iter().sum::<f64>() / jerks.len() as f64, max: jerks.iter().copied().fold(0.0, f64::max) }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::grid::GridFrame;
+    use crate::plan::costmap::{CostInfo, CostParams, Variant};
+
+    fn costmap(nx: usize, ny: usize, blocked: &[(usize, usize)]) -> (CostMap, Vec<f32>) {
+        let frame = GridFrame { nx, ny, resolution: 0.02, origin: Point2::origin() };
+        let mut obstacle = vec![false; nx * ny];
+        for &(i, j) in blocked {
+            obstacle[j * nx + i] = true;
+        }
+        let costs: Vec<f32> = (0..nx * ny).map(|k| 0.5 + ((k * 37) % 11) as f32 / 4.0).collect();
+        let zeros = vec![0.0; nx * ny];
+        let info = CostInfo {
+            params: CostParams::default(),
+            dilation_m: 0.1,
+            start: [0.0; 2],
+            goal: [1.0, 0.0],
+            goal_direction: [1.0, 0.0],
+            alignment: 0.0,
+            variant: Variant::Normal,
+            max_speed: 0.0,
+            max_rms: 0.0,
+        };
+        let map = CostMap {
+            frame,
+            obstacle,
+            clearance: zeros.clone(),
+            ux: zeros.clone(),
+            uy: zeros.clone(),
+            speed: zeros.clone(),
+            rms: zeros.clone(),
+            wespr: costs.clone(),
+            base: zeros,
+            info,
+        };
+        (map, costs)
+    }
+
+    /// Between neighbouring cell centres the line integral is A*'s step cost: half the step in
+    /// each cell (a diagonal passes exactly through the shared corner).
+    #[test]
+    fn line_cost_of_a_step_is_the_astar_step_cost() {
+        let (map, costs) = costmap(8, 8, &[]);
+        let c = |i: usize, j: usize| costs[j * 8 + i] as f64;
+        let centre = |i, j| map.frame.centre(i, j);
+        let straight = line_cost(&map, &costs, centre(3, 3), centre(4, 3)).unwrap();
+        assert!((straight - 0.02 * (c(3, 3) + c(4, 3)) / 2.0).abs() < 1e-12);
+        let diagonal = line_cost(&map, &costs, centre(3, 3), centre(4, 4)).unwrap();
+        assert!((diagonal - 0.02 * std::f64::consts::SQRT_2 * (c(3, 3) + c(4, 4)) / 2.0).abs() < 1e-12);
+        // A long line: the integral is additive over its pieces.
+        let (a, m, b) = (centre(0, 1), centre(3, 4), centre(6, 7));
+        let whole = line_cost(&map, &costs, a, b).unwrap();
+        let parts = line_cost(&map, &costs, a, m).unwrap() + line_cost(&map, &costs, m, b).unwrap();
+        assert!((whole - parts).abs() < 1e-12, "{whole} vs {parts}");
+    }
+
+    #[test]
+    fn line_cost_refuses_obstacles_and_diagonal_squeezes() {
+        let (map, costs) = costmap(8, 8, &[(4, 3)]);
+        let centre = |i, j| map.frame.centre(i, j);
+        assert_eq!(line_cost(&map, &costs, centre(2, 3), centre(6, 3)), None);
+        // The diagonal (3,3)→(4,4) passes the corner shared with the blocked (4,3).
+        assert_eq!(line_cost(&map, &costs, centre(3, 3), centre(4, 4)), None);
+        assert!(line_cost(&map, &costs, centre(2, 5), centre(6, 5)).is_some());
+    }
+
+    #[test]
+    fn shortcuts_keep_the_ends_and_never_cost_more() {
+        let (map, costs) = costmap(12, 6, &[(5, 1), (5, 2), (5, 3)]);
+        let path: Vec<Point2<f64>> =
+            [(1, 1), (2, 2), (3, 3), (4, 4), (5, 4), (6, 4), (7, 3), (8, 2), (9, 1), (10, 1)].iter().map(|&(i, j)| map.frame.centre(i, j)).collect();
+        let simplified = shortcut(&map, &costs, &path);
+        assert_eq!((simplified[0], simplified[simplified.len() - 1]), (path[0], path[path.len() - 1]));
+        assert!(simplified.len() < path.len());
+        let cost = |p: &[Point2<f64>]| p.windows(2).map(|w| line_cost(&map, &costs, w[0], w[1]).unwrap()).sum::<f64>();
+        assert!(cost(&simplified) <= cost(&path) * (1.0 + 1e-9));
+    }
 }

@@ -139,6 +139,9 @@ pub struct Terms {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Refined {
     pub spline: Spline,
+    /// The curve before any descent: de Boor points on their seeds, uniform spans timed to the
+    /// limits. Comparing it with `spline` shows what the optimisation itself bought.
+    pub seed: Spline,
     pub terms: Terms,
     pub iterations: usize,
     pub splits: usize,
@@ -280,10 +283,14 @@ pub fn trapezoid_duration(length: f64, v_max: f64, a_max: f64) -> f64 {
     if length >= v_max * v_max / a_max { length / v_max + v_max / a_max } else { 2.0 * (length / a_max).sqrt() }
 }
 
-/// Samples per span for the speed and acceleration limits.
+/// Samples per span for the speed and acceleration limits during the descent, and for the
+/// final timing (uniform rescaling keeps the shape, so the clearance check still holds).
 const LIMIT_SAMPLES: usize = 8;
+const FINAL_LIMIT_SAMPLES: usize = 64;
 /// Step of the dense clearance check, seconds (a quarter of the 100 Hz output step).
 const CHECK_DT: f64 = 0.0025;
+/// λ_w a failed clearance check raises from (tenfold per failure), when the parameter is smaller.
+const WALL_BOOST_FLOOR: f64 = 100.0;
 /// Control points held at each end: P₀ = P₁ = P₂ makes the curve start (and end) at rest
 /// with zero acceleration.
 const FIXED: usize = 3;
@@ -292,8 +299,11 @@ struct Refiner<'a> {
     world: &'a World<'a>,
     reference: Polyline<'a>,
     params: &'a PlanParams,
-    /// Clearance the wall term asks for: the dilation radius.
+    /// Clearance the wall term asks for: the dilation radius, raised by twice the shortfall
+    /// after each failed check (the soft term settles just short of its target).
     safe: f64,
+    /// λ_w in force: the parameter, raised tenfold after each failed clearance check.
+    lambda_wall: f64,
 }
 
 /// The objective at a curve, and optionally its quadratic model in the control points.
@@ -334,7 +344,7 @@ impl Refiner<'_> {
                     let (c0, c1, c2, c4) = (&basis.rows[0], &basis.rows[1], &basis.rows[2], &basis.rows[4]);
                     let e: [f64; DEGREE + 1] = std::array::from_fn(|k| c2[k] + kappa * c1[k]);
                     let wp = p.lambda_path * weight / duration;
-                    let ww = if push.is_some() { p.lambda_wall * weight / duration } else { 0.0 };
+                    let ww = if push.is_some() { self.lambda_wall * weight / duration } else { 0.0 };
                     let wall_target = push.map(|(s, g)| r + g * s).unwrap_or(r);
                     for ka in 0..=DEGREE {
                         let ia = basis.first + ka;
@@ -355,30 +365,36 @@ impl Refiner<'_> {
         terms.total = p.lambda_path * terms.path
             + p.lambda_snap * terms.snap
             + p.lambda_thrust * terms.thrust
-            + p.lambda_wall * terms.wall
+            + self.lambda_wall * terms.wall
             + p.lambda_time * terms.time;
         Model { terms, system }
     }
 
     /// The same curve re-timed as fast as v_max and a_max allow (uniform time scaling keeps
     /// the shape: speeds scale by 1/c, accelerations by 1/c²).
-    fn tighten(&self, spline: &Spline) -> Spline {
+    fn tighten(&self, spline: &Spline, samples: usize) -> Spline {
         let (mut v_peak, mut a_peak) = (0.0f64, 0.0f64);
         for span in 0..spline.knots.spans() {
             let (t0, dt) = (spline.knots.span_start(span), spline.knots.span_duration(span));
-            for q in 0..=LIMIT_SAMPLES {
-                let t = t0 + dt * q as f64 / LIMIT_SAMPLES as f64;
+            for q in 0..=samples {
+                let t = t0 + dt * q as f64 / samples as f64;
                 let basis = spline.knots.basis_to(span, t, 2);
                 v_peak = v_peak.max(basis.eval(1, &spline.points).norm());
                 a_peak = a_peak.max(basis.eval(2, &spline.points).norm());
             }
         }
-        let scale = (v_peak / self.params.v_max).max((a_peak / self.params.a_max).sqrt());
+        // The final timing keeps a 1e-4 margin for peaks between its samples.
+        let margin = if samples == FINAL_LIMIT_SAMPLES { 1.0 + 1e-4 } else { 1.0 };
+        let scale = margin * (v_peak / self.params.v_max).max((a_peak / self.params.a_max).sqrt());
         if !(scale.is_finite() && scale > 0.0) {
             return spline.clone();
         }
         let durations: Vec<f64> = spline.durations().iter().map(|d| d * scale).collect();
         Spline::new(Knots::from_durations(&durations), spline.points.clone())
+    }
+
+    fn tighten_fast(&self, spline: &Spline) -> Spline {
+        self.tighten(spline, LIMIT_SAMPLES)
     }
 
     /// Block 1: the exact box-constrained QP in the control points, per axis.
@@ -412,7 +428,7 @@ impl Refiner<'_> {
             for factor in [1.0 - *step, 1.0 / (1.0 - *step)] {
                 let mut durations = best.durations();
                 durations[span] *= factor;
-                let candidate = self.tighten(&Spline::new(Knots::from_durations(&durations), best.points.clone()));
+                let candidate = self.tighten_fast(&Spline::new(Knots::from_durations(&durations), best.points.clone()));
                 let candidate_cost = self.evaluate(&candidate, false).terms.total;
                 if candidate_cost < best_cost * (1.0 - 1e-9) {
                     (best, best_cost) = (candidate, candidate_cost);
@@ -430,7 +446,7 @@ impl Refiner<'_> {
         let mut cost = self.evaluate(&spline, false).terms.total;
         let mut steps = vec![0.2; spline.knots.spans()];
         for iteration in 1..=self.params.iterations {
-            spline = self.tighten(&self.points_step(&spline, boxes)?);
+            spline = self.tighten_fast(&self.points_step(&spline, boxes)?);
             let after_points = self.evaluate(&spline, false).terms.total;
             let (next, next_cost) = self.times_step(spline, after_points, &mut steps);
             spline = next;
@@ -462,7 +478,8 @@ impl Refiner<'_> {
 
 /// Refines the simplified A* path `reference` (start to goal) into a trajectory.
 pub fn refine(world: &World, reference: &[Point2<f64>], params: &PlanParams) -> Result<Refined, RefineError> {
-    let refiner = Refiner { world, reference: Polyline::new(reference), params, safe: world.costmap.info.dilation_m };
+    let mut refiner =
+        Refiner { world, reference: Polyline::new(reference), params, safe: world.costmap.info.dilation_m, lambda_wall: params.lambda_wall };
     let space = FreeSpace::new(world.costmap);
     let (start, goal) = (reference[0], reference[reference.len() - 1]);
     let length = refiner.reference.length();
@@ -477,10 +494,10 @@ pub fn refine(world: &World, reference: &[Point2<f64>], params: &PlanParams) -> 
         .enumerate()
         .map(|(k, &p)| if k < FIXED || k >= points.len() - FIXED { fixed_box(p) } else { space.grow(p, params.box_half_m) })
         .collect();
-    let mut halves = vec![params.box_half_m; points.len()];
     let spans = points.len() - DEGREE;
     let span = trapezoid_duration(length.max(1e-3), params.v_max, params.a_max) / spans as f64;
-    let mut spline = refiner.tighten(&Spline::new(Knots::from_durations(&vec![span; spans]), points));
+    let seed = refiner.tighten(&Spline::new(Knots::from_durations(&vec![span; spans]), points), FINAL_LIMIT_SAMPLES);
+    let mut spline = seed.clone();
     let mut iterations = 0;
     for splits in 0..=params.max_splits {
         let (descended, its) = refiner.descend(spline, &boxes)?;
@@ -488,26 +505,30 @@ pub fn refine(world: &World, reference: &[Point2<f64>], params: &PlanParams) -> 
         iterations += its;
         let (clearance, t, at, obstacle) = refiner.check(&spline);
         if clearance >= world.scene.drone_radius {
+            let spline = refiner.tighten(&spline, FINAL_LIMIT_SAMPLES);
             let terms = refiner.evaluate(&spline, false).terms;
-            return Ok(Refined { spline, terms, iterations, splits, min_clearance: clearance, min_clearance_at: at });
+            return Ok(Refined { spline, seed, terms, iterations, splits, min_clearance: clearance, min_clearance_at: at });
         }
         if splits == params.max_splits {
             return Err(RefineError::Collision { x: at.x, y: at.y, clearance, radius: world.scene.drone_radius, obstacle, splits });
         }
-        // Split the offending span and tighten the boxes of the points it moved.
+        // Split the offending span and its neighbours (knot insertion keeps the curve), re-box
+        // the points that moved around their nearest reference points, and push harder and
+        // further from the wall.
         let k = spline.knots.span_at(t);
-        let mid = spline.knots.span_start(k) + spline.knots.span_duration(k) / 2.0;
-        spline = spline.insert_knot(k, mid);
-        let moved = k + 1..=k + DEGREE;
-        let i = *moved.start();
-        boxes.insert(i, boxes[i]);
-        halves.insert(i, halves[i]);
-        let n = spline.points.len();
-        for j in moved.filter(|&j| j >= FIXED && j < n - FIXED) {
-            halves[j] /= 2.0;
-            let (seed, _) = refiner.reference.project_from(spline.points[j], 0);
-            boxes[j] = space.grow(seed, halves[j]);
+        for span in (k.saturating_sub(1)..=(k + 1).min(spline.knots.spans() - 1)).rev() {
+            let mid = spline.knots.span_start(span) + spline.knots.span_duration(span) / 2.0;
+            spline = spline.insert_knot(span, mid);
+            let moved = span + 1..=span + DEGREE;
+            boxes.insert(*moved.start(), boxes[*moved.start()]);
+            let n = spline.points.len();
+            for j in moved.filter(|&j| j >= FIXED && j < n - FIXED) {
+                let (seed, _) = refiner.reference.project_from(spline.points[j], 0);
+                boxes[j] = space.grow(seed, params.box_half_m);
+            }
         }
+        refiner.lambda_wall = refiner.lambda_wall.max(WALL_BOOST_FLOOR) * 10.0;
+        refiner.safe += 2.0 * (world.scene.drone_radius - clearance);
     }
     unreachable!("the loop returns on its last split")
 }

@@ -4,7 +4,7 @@
 Run by tests/interop.rs; can also be run by hand:
 
     read_artifacts.py --grid G.parquet --scene S.parquet --mcap F.mcap \
-        --field FIELD.parquet --vtk FIELD.vtk --expect '{...}'
+        --field FIELD.parquet --vtk FIELD.vtk --costmap C.parquet --path P.parquet --expect '{...}'
 
 `--vtk` is `wespr export field FIELD.parquet --vtk FIELD.vtk`: meshio must read it back as the
 field's cell centres with the Parquet values, to float32 precision (binary VTK is bit-exact).
@@ -15,6 +15,9 @@ field's cell centres with the Parquet values, to float32 precision (binary VTK i
       "grid":  {"nx": 300, "ny": 180, "solid_cells": 1234},
       "scene": {"kinds": {"start": 1, "goal": 1, "obstacle": 3, "fan": 1}},
       "field": {"nx": 300, "ny": 180, "solid_cells": 8000},
+      "costmap": {"nx": 150, "ny": 90, "solid_cells": 5424, "dilation_m": 0.1},
+      "path":  {"samples": {"base": 408, "wespr": 504}, "sample_hz": 100,
+                "start": [0.3, 1.5], "goal": [2.7, 0.3]},
       "mcap":  {"schema": "wespr.flight", "schema_major": 1,
                 "topics": {"/pose": {"count": 100, "schema_name": "foxglove.PoseInFrame",
                                      "first": {...}, "last": {...},
@@ -278,6 +281,153 @@ def check_field(path: Path, vtk: Path | None, expect: dict) -> str:
     return summary + f"; vtk {pts.shape[0]} points match"
 
 
+# --- costmap ----------------------------------------------------------------------------------
+
+COSTMAP_INFO_KEYS = {"params", "dilation_m", "start", "goal", "goal_direction", "alignment", "variant", "max_speed", "max_rms"}
+COSTMAP_VALUES = ("clearance", "ux", "uy", "speed", "rms", "cost_wespr", "cost_base")
+
+
+def check_costmap(path: Path, expect: dict) -> str:
+    where = f"costmap {path.name} (pyarrow)"
+    table = pq.read_table(path)
+    meta = check_wespr_meta(parquet_wespr_meta(path, table, where), where, "wespr.costmap")
+    attrs = meta["wespr.attrs"]
+    nx, ny = attrs.get("nx"), attrs.get("ny")
+    if not check(isinstance(nx, int) and isinstance(ny, int), f"{where}: attrs nx/ny missing or not integers (attrs: {sorted(attrs)})"):
+        return "costmap ?"
+    for key in ("resolution_m", "origin_m", "units"):
+        check(key in attrs, f"{where}: attrs {key} is missing (has {sorted(attrs)})")
+    info = attrs.get("info")
+    if check(isinstance(info, dict), f"{where}: attrs info is not an object: {info!r}"):
+        missing = sorted(COSTMAP_INFO_KEYS - set(info))
+        check(not missing, f"{where}: attrs info lacks {missing}")
+        if "dilation_m" in expect:
+            check(info.get("dilation_m") == expect["dilation_m"], f"{where}: info dilation_m = {info.get('dilation_m')}, expected {expect['dilation_m']}")
+    rows = table.num_rows
+    check(rows == nx * ny, f"{where}: {rows} rows, attrs say {nx}*{ny} = {nx * ny}")
+    want = {"i": pa.uint32(), "j": pa.uint32(), "x": pa.float64(), "y": pa.float64(), "solid": pa.bool_()}
+    want |= {c: pa.float32() for c in COSTMAP_VALUES}
+    for name, typ in want.items():
+        if not check(name in table.schema.names, f"{where}: column {name!r} is missing (columns: {table.schema.names})"):
+            return "costmap ?"
+        check(table.schema.field(name).type == typ, f"{where}: column {name!r} has type {table.schema.field(name).type}, expected {typ}")
+    k = np.arange(rows)
+    i, j = table.column("i").to_numpy(), table.column("j").to_numpy()
+    check(bool(np.array_equal(i, k % nx) and np.array_equal(j, k // nx)), f"{where}: rows are not row-major cells from the south row")
+    solid = int(table.column("solid").to_numpy(zero_copy_only=False).sum())
+    for key in ("nx", "ny"):
+        if key in expect:
+            check(attrs.get(key) == expect[key], f"{where}: attrs {key} = {attrs.get(key)}, expected {expect[key]}")
+    if "solid_cells" in expect:
+        check(solid == expect["solid_cells"], f"{where}: {solid} solid cells, expected {expect['solid_cells']}")
+
+    where = f"costmap {path.name} (polars)"
+    df = pl.read_parquet(path)
+    check(df.height == rows, f"{where}: {df.height} rows, pyarrow read {rows}")
+    check(int(df["solid"].sum()) == solid, f"{where}: solid sum {int(df['solid'].sum())}, pyarrow counted {solid}")
+
+    where = f"costmap {path.name} (duckdb)"
+    con = duckdb.connect()
+    try:
+        count, dsolid = con.execute("SELECT count(*), sum(solid::INT) FROM read_parquet(?)", [str(path)]).fetchone()
+        check(count == rows and dsolid == solid, f"{where}: count(*) = {count}, sum(solid) = {dsolid}; pyarrow: {rows}, {solid}")
+        kv = con.execute("SELECT value::VARCHAR FROM parquet_kv_metadata(?) WHERE key::VARCHAR = 'wespr.schema'", [str(path)]).fetchall()
+        check(kv == [("wespr.costmap",)], f"{where}: parquet_kv_metadata wespr.schema = {kv}, expected [('wespr.costmap',)]")
+    finally:
+        con.close()
+    return f"costmap {nx}x{ny} ({solid} blocked, variant {info.get('variant') if isinstance(info, dict) else '?'})"
+
+
+# --- path -------------------------------------------------------------------------------------
+
+PATH_VECTORS = ("x", "y", "vx", "vy", "ax", "ay", "jx", "jy", "sx", "sy", "wind_x", "wind_y")
+PATH_KEYS = {"planner", "astar", "simplified", "control_points", "segment_durations_s", "bezier_segments", "summary"}
+
+
+def check_path(path: Path, expect: dict) -> str:
+    where = f"path {path.name} (pyarrow)"
+    table = pq.read_table(path)
+    meta = check_wespr_meta(parquet_wespr_meta(path, table, where), where, "wespr.path")
+    attrs = meta["wespr.attrs"]
+    degree = attrs.get("bezier_degree")
+    check(degree == 5, f"{where}: attrs bezier_degree = {degree!r}, expected 5")
+    want = {"planner": pa.string(), "t": pa.float64()} | {c: pa.float64() for c in PATH_VECTORS}
+    for name, typ in want.items():
+        if not check(name in table.schema.names, f"{where}: column {name!r} is missing (columns: {table.schema.names})"):
+            return "path ?"
+        check(table.schema.field(name).type == typ, f"{where}: column {name!r} has type {table.schema.field(name).type}, expected {typ}")
+    geometry = attrs.get("paths")
+    if not check(isinstance(geometry, list) and all(isinstance(g, dict) for g in geometry), f"{where}: attrs paths is not a list of objects"):
+        return "path ?"
+    paths = {}
+    for g in geometry:
+        missing = sorted(PATH_KEYS - set(g))
+        check(not missing, f"{where}: attrs paths entry {g.get('planner')!r} lacks {missing}")
+        paths[g.get("planner")] = g
+    check(sorted(paths) == ["base", "wespr"] and len(geometry) == 2, f"{where}: attrs paths planners {[g.get('planner') for g in geometry]}, expected base and wespr")
+
+    planner = table.column("planner").to_pylist()
+    t_all = table.column("t").to_numpy()
+    counts = Counter(planner)
+    check(set(counts) == set(paths), f"{where}: table planners {sorted(counts)}, attrs list {sorted(paths)}")
+    check(table.num_rows == sum(counts.values()), f"{where}: {table.num_rows} rows, not the sum of the planners' samples {dict(counts)}")
+    if "samples" in expect:
+        check(dict(counts) == expect["samples"], f"{where}: samples per planner {dict(counts)}, expected {expect['samples']}")
+    hz = expect.get("sample_hz", 100)
+    for name, g in paths.items():
+        rows = [k for k, p in enumerate(planner) if p == name]
+        if not check(len(rows) >= 2, f"{where}: {len(rows)} samples for {name}"):
+            continue
+        t = t_all[rows]
+        dt = np.diff(t)
+        check(t[0] == 0.0, f"{where}: {name} starts at t = {t[0]}, expected 0")
+        check(bool((dt > 0).all()), f"{where}: t of {name} is not strictly increasing (first at sample {int(np.argmax(dt <= 0)) + 1})")
+        off = np.flatnonzero(np.abs(dt[:-1] - 1 / hz) > 1e-9)
+        check(off.size == 0, f"{where}: {name} steps of t differ from {1 / hz} s at {off.size} samples (first: step {off[:1].tolist()}, {dt[off[:1]].tolist()})")
+        check(dt[-1] <= 1 / hz + 1e-9, f"{where}: {name} last step {dt[-1]} s exceeds {1 / hz} s")
+        summary = g.get("summary", {})
+        duration = summary.get("duration_s")
+        check(isinstance(duration, float) and abs(t[-1] - duration) < 1e-9, f"{where}: {name} ends at t = {t[-1]}, summary duration_s = {duration}")
+        cp, durations, segments = g.get("control_points", []), g.get("segment_durations_s", []), g.get("bezier_segments", [])
+        check(len(cp) == len(durations) + 5, f"{where}: {name} has {len(cp)} control points for {len(durations)} spans, expected spans + 5")
+        check(len(segments) == len(durations) and all(len(s) == 6 for s in segments),
+              f"{where}: {name} has {len(segments)} Bézier segments for {len(durations)} spans (each needs 6 points)")
+        check(isinstance(duration, float) and abs(sum(durations) - duration) < 1e-9,
+              f"{where}: {name} span durations sum to {sum(durations)}, summary duration_s = {duration}")
+        x, y = table.column("x").to_numpy()[rows], table.column("y").to_numpy()[rows]
+        for label, k in (("start", 0), ("goal", -1)):
+            if label in expect:
+                check(bool(np.allclose([x[k], y[k]], expect[label], rtol=0, atol=1e-9)), f"{where}: {name} {label} sample at ({x[k]}, {y[k]}), expected {expect[label]}")
+
+    where = f"path {path.name} (polars)"
+    df = pl.read_parquet(path)
+    check(df.schema["planner"] == pl.String, f"{where}: column planner has type {df.schema['planner']}, expected String")
+    for name, g in paths.items():
+        sub = df.filter(pl.col("planner") == name)
+        check(sub.height == counts.get(name), f"{where}: filter planner == {name!r} gives {sub.height} rows, pyarrow counted {counts.get(name)}")
+        if sub.height:
+            check(sub["t"].max() == t_all[[k for k, p in enumerate(planner) if p == name]].max(), f"{where}: {name} max t differs from pyarrow's")
+
+    where = f"path {path.name} (duckdb)"
+    con = duckdb.connect()
+    speeds = {}
+    try:
+        got = con.execute(
+            "SELECT planner, count(*), max(sqrt(vx * vx + vy * vy)) FROM read_parquet(?) GROUP BY planner ORDER BY planner", [str(path)]
+        ).fetchall()
+        for name, n, vmax in got:
+            speeds[name] = vmax
+            check(n == counts.get(name), f"{where}: count(*) for {name} = {n}, pyarrow counted {counts.get(name)}")
+            want_v = paths.get(name, {}).get("summary", {}).get("max_speed")
+            check(isinstance(want_v, float) and abs(vmax - want_v) <= 1e-6, f"{where}: max speed of {name} = {vmax}, summary max_speed = {want_v}")
+        check(sorted(speeds) == sorted(paths), f"{where}: GROUP BY planner gives {sorted(speeds)}, expected {sorted(paths)}")
+        kv = con.execute("SELECT value::VARCHAR FROM parquet_kv_metadata(?) WHERE key::VARCHAR = 'wespr.schema'", [str(path)]).fetchall()
+        check(kv == [("wespr.path",)], f"{where}: parquet_kv_metadata wespr.schema = {kv}, expected [('wespr.path',)]")
+    finally:
+        con.close()
+    return "path " + ", ".join(f"{n} {counts.get(n)} samples (max speed {v:.3f} m/s)" for n, v in sorted(speeds.items()))
+
+
 # --- mcap -------------------------------------------------------------------------------------
 
 
@@ -386,6 +536,8 @@ def main() -> int:
     ap.add_argument("--mcap", type=Path, help="a wespr MCAP file")
     ap.add_argument("--field", type=Path, help="a wespr.field Parquet file")
     ap.add_argument("--vtk", type=Path, help="the field's `wespr export field --vtk` file (needs --field)")
+    ap.add_argument("--costmap", type=Path, help="a wespr.costmap Parquet file")
+    ap.add_argument("--path", type=Path, help="a wespr.path Parquet file")
     ap.add_argument("--expect", default="{}", help="expected values: a JSON object, or @FILE")
     args = ap.parse_args()
     text = Path(args.expect[1:]).read_text() if args.expect.startswith("@") else args.expect
@@ -394,13 +546,20 @@ def main() -> int:
     except json.JSONDecodeError as e:
         print(f"interop FAILED: --expect is not valid JSON ({e})", file=sys.stderr)
         return 2
-    if not (args.grid or args.scene or args.mcap or args.field):
-        ap.error("give at least one of --grid, --scene, --mcap, --field")
+    if not (args.grid or args.scene or args.mcap or args.field or args.costmap or args.path):
+        ap.error("give at least one of --grid, --scene, --mcap, --field, --costmap, --path")
     if args.vtk and not args.field:
         ap.error("--vtk is checked against the field it was exported from: give --field too")
 
     done = []
-    for path, fn, key in ((args.grid, check_grid, "grid"), (args.scene, check_scene, "scene"), (args.mcap, check_mcap, "mcap")):
+    checks = (
+        (args.grid, check_grid, "grid"),
+        (args.scene, check_scene, "scene"),
+        (args.mcap, check_mcap, "mcap"),
+        (args.costmap, check_costmap, "costmap"),
+        (args.path, check_path, "path"),
+    )
+    for path, fn, key in checks:
         if path is None:
             continue
         if not path.is_file():
