@@ -7,6 +7,7 @@ use std::time::Duration;
 
 use wespr::artifact::Artifact;
 use wespr::grid::OccupancyGrid;
+use wespr::plan::{CostMap, PlanSet};
 use wespr::store::{EntryState, Store};
 use wespr::wind::WindField;
 
@@ -252,21 +253,25 @@ fn only_runs_a_stage_and_what_it_needs_and_dry_run_writes_nothing() {
 }
 
 #[test]
-fn grid_and_field_do_not_depend_on_the_thread_count() {
+fn grid_field_costmap_and_paths_do_not_depend_on_the_thread_count() {
     let run = |jobs: &str| {
         let s = Sandbox::new();
         s.set_resolution("0.02");
         s.ok(&["run", "--jobs", jobs, s.pipeline().to_str().unwrap()]);
-        let field_file = s.open_store().file(&s.latest_key("field"), WindField::FILE_NAME);
-        let mut field = WindField::read(&field_file).unwrap().0;
+        let store = s.open_store();
+        let mut field = WindField::read(&store.file(&s.latest_key("field"), WindField::FILE_NAME)).unwrap().0;
         field.info.wall_s = 0.0;
-        (s.grid(), field, s.latest_key("field"))
+        let costmap = CostMap::read(&store.file(&s.latest_key("costmap"), CostMap::FILE_NAME)).unwrap().0;
+        let paths = PlanSet::read(&store.file(&s.latest_key("plan"), PlanSet::FILE_NAME)).unwrap().0;
+        (s.grid(), field, costmap, paths, s.latest_key("plan"))
     };
-    let (grid1, field1, key1) = run("1");
-    let (grid2, field2, key2) = run("2");
+    let (grid1, field1, costmap1, paths1, key1) = run("1");
+    let (grid2, field2, costmap2, paths2, key2) = run("2");
     assert_eq!(grid1, grid2);
     assert!(field1.speed.iter().any(|&v| v > 1.0), "the fans blow");
     assert_eq!(field1, field2, "bit-identical fields for 1 and 2 threads");
+    assert_eq!(costmap1, costmap2, "bit-identical cost maps");
+    assert_eq!(paths1, paths2, "bit-identical paths");
     assert_eq!(key1, key2, "keys are content addresses, not run ids");
 }
 

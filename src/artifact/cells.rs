@@ -58,3 +58,44 @@ impl GridFrame {
         Ok((layout, solid.values().iter().collect()))
     }
 }
+
+/// A gridded artifact's table: the cell columns, then named Float32 value columns, with
+/// `units` and an `info` object in attrs (fields, cost maps).
+pub struct GriddedTable<'a> {
+    pub frame: GridFrame,
+    pub solid: &'a [bool],
+    pub values: Vec<(&'static str, &'a [f32])>,
+    pub units: serde_json::Value,
+    pub info: serde_json::Value,
+}
+
+impl GriddedTable<'_> {
+    pub fn write(&self, path: &Path, schema: &str, version: &semver::Version, lineage: &super::Lineage) -> Result<()> {
+        let mut columns = self.frame.columns(self.solid);
+        for (name, values) in &self.values {
+            columns.push((name, Arc::new(arrow::array::Float32Array::from(values.to_vec()))));
+        }
+        let mut attrs = self.frame.attrs();
+        attrs.insert("units".into(), self.units.clone());
+        attrs.insert("info".into(), self.info.clone());
+        let meta = ArtifactMeta { schema: schema.into(), schema_version: version.clone(), lineage: lineage.clone(), attrs: attrs.into() };
+        super::parquet::write(path, &super::parquet::batch(columns)?, &meta)
+    }
+}
+
+/// What [`read_gridded`] returns: the value columns in the order asked for.
+pub struct GriddedRead<const N: usize> {
+    pub frame: GridFrame,
+    pub solid: Vec<bool>,
+    pub values: [Vec<f32>; N],
+    pub meta: ArtifactMeta,
+}
+
+/// Reads a gridded table written by [`GriddedTable::write`].
+pub fn read_gridded<const N: usize>(path: &Path, schema: &str, version: &semver::Version, names: [&str; N]) -> Result<GriddedRead<N>> {
+    let (table, meta) = super::parquet::read(path)?;
+    meta.expect_schema(schema, version, path)?;
+    let (frame, solid) = GridFrame::read(&table, &meta, path)?;
+    let values = names.iter().map(|name| super::parquet::f32_values(&table, name, path)).collect::<Result<Vec<_>>>()?;
+    Ok(GriddedRead { frame, solid, values: values.try_into().expect("one vector per name"), meta })
+}

@@ -181,16 +181,7 @@ pub fn astar(grid: &CostGrid, start: (usize, usize), goal: (usize, usize)) -> Re
 mod tests {
     use super::*;
 
-    struct Lcg(u64);
-    impl Lcg {
-        fn next(&mut self) -> f64 {
-            self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            (self.0 >> 11) as f64 / (1u64 << 53) as f64
-        }
-        fn below(&mut self, n: usize) -> usize {
-            (self.next() * n as f64) as usize
-        }
-    }
+    use crate::plan::Lcg;
 
     /// Step cost written out independently of the implementation, `None` if the move is not allowed.
     fn step(nx: usize, ny: usize, cost: &[f32], blocked: &[bool], a: (usize, usize), b: (usize, usize)) -> Option<f64> {

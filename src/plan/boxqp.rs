@@ -137,11 +137,8 @@ mod tests {
 
     #[test]
     fn matches_brute_force_on_random_problems() {
-        let mut seed = 12345u64;
-        let mut rand = || {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-        };
+        let mut lcg = crate::plan::Lcg(12345);
+        let mut rand = || lcg.next() * 2.0 - 1.0;
         for n in 1..=6 {
             for _ in 0..30 {
                 let a = DMatrix::from_fn(n, n, |_, _| rand());

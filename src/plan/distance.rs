@@ -185,14 +185,7 @@ fn half_kernel(sigma: f64) -> Vec<f64> {
 mod tests {
     use super::*;
 
-    /// Tiny deterministic LCG (Knuth MMIX constants); top 53 bits as a uniform in [0, 1).
-    struct Lcg(u64);
-    impl Lcg {
-        fn next(&mut self) -> f64 {
-            self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            (self.0 >> 11) as f64 / (1u64 << 53) as f64
-        }
-    }
+    use crate::plan::Lcg;
 
     /// O(cells × blocked) reference: minimum integer squared distance, then the same sqrt-and-cast.
     fn brute(nx: usize, ny: usize, blocked: &[bool]) -> Vec<f32> {
