@@ -1,0 +1,127 @@
+//! The canonical flight record: what the `flight` artifact stores and every importer produces.
+//! SI units, world frame (x east, y north, z up), time in seconds from the log's start.
+
+use nalgebra::{UnitQuaternion, Vector3};
+use serde::{Deserialize, Serialize};
+
+use crate::plan::Planner;
+
+/// Fans off or on (SPEC §7).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Condition {
+    NoWind,
+    Wind,
+}
+
+impl Condition {
+    pub const ALL: [Condition; 2] = [Condition::NoWind, Condition::Wind];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Condition::NoWind => "no_wind",
+            Condition::Wind => "wind",
+        }
+    }
+}
+
+/// Where a flight came from.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum Source {
+    Simulated { seed: u64 },
+    /// `format` is the importer's name ("usd", "cfclient_csv", "rosbag2", "mocap_csv");
+    /// `blake3` the hash of the imported file's bytes.
+    Imported { file: String, format: String, blake3: String },
+}
+
+/// What the flight was: which path, fans off or on, which trial. Importers leave the first
+/// three unset unless the user or the log says.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FlightMeta {
+    pub planner: Option<Planner>,
+    pub condition: Option<Condition>,
+    pub trial: Option<u32>,
+    pub source: Source,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PoseSample {
+    pub t: f64,
+    pub position: Vector3<f64>,
+    pub orientation: UnitQuaternion<f64>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct VelocitySample {
+    pub t: f64,
+    pub velocity: Vector3<f64>,
+}
+
+/// The reference the controller was asked to track.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SetpointSample {
+    pub t: f64,
+    pub position: Vector3<f64>,
+    pub velocity: Vector3<f64>,
+    pub acceleration: Vector3<f64>,
+    pub yaw: f64,
+}
+
+/// Motor commands: thrust per motor in newtons when simulated; the logged values as they are
+/// (e.g. PWM 0–65535) when imported — `FlightLog::motor_unit` says which.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct MotorSample {
+    pub t: f64,
+    pub motors: [f64; 4],
+}
+
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EventKind {
+    Takeoff,
+    Collision,
+    Landing,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Event {
+    pub t: f64,
+    pub kind: EventKind,
+    /// e.g. what was hit.
+    pub detail: String,
+}
+
+/// One flight. Streams are sorted by time; any may be empty (a motion-capture log has only poses).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FlightLog {
+    pub meta: FlightMeta,
+    pub pose: Vec<PoseSample>,
+    pub velocity: Vec<VelocitySample>,
+    pub setpoint: Vec<SetpointSample>,
+    pub motors: Vec<MotorSample>,
+    /// "N" (simulated thrust per motor) or what the source logged ("pwm", …).
+    pub motor_unit: String,
+    pub events: Vec<Event>,
+    /// Every other logged variable, by its full name ("pm.vbat"), as (t, value) pairs.
+    pub extra: Vec<(String, Vec<(f64, f64)>)>,
+}
+
+impl FlightLog {
+    pub fn empty(meta: FlightMeta) -> FlightLog {
+        FlightLog {
+            meta,
+            pose: vec![],
+            velocity: vec![],
+            setpoint: vec![],
+            motors: vec![],
+            motor_unit: String::new(),
+            events: vec![],
+            extra: vec![],
+        }
+    }
+
+    pub fn collided(&self) -> bool {
+        self.events.iter().any(|e| e.kind == EventKind::Collision)
+    }
+}
