@@ -4,8 +4,10 @@
 pub mod cells;
 pub mod costmap;
 pub mod field;
+pub mod flight;
 pub mod grid;
 pub mod mcap;
+pub mod metrics;
 pub mod parquet;
 pub mod path;
 pub mod scene;

@@ -7,6 +7,7 @@ use toml::Spanned;
 
 use super::scene::SceneDoc;
 use super::source::{ConfigError, SourceFile};
+use crate::flight::sim::FlyParams;
 use crate::plan::{CostParams, PlanParams};
 use crate::scene::Scene;
 use crate::stages::field::FieldParams;
@@ -25,6 +26,8 @@ struct PipelineDoc {
     costmap: Option<Spanned<CostParams>>,
     #[serde(default)]
     plan: Option<Spanned<PlanParams>>,
+    #[serde(default)]
+    fly: Option<Spanned<FlyParams>>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -47,6 +50,7 @@ pub struct Pipeline {
     pub field: FieldParams,
     pub costmap: CostParams,
     pub plan: PlanParams,
+    pub fly: FlyParams,
 }
 
 impl Pipeline {
@@ -87,7 +91,9 @@ impl Pipeline {
         costmap.validate(&scene).map_err(|m| src.error(costmap_span, format!("[costmap] {m}")))?;
         let (plan, plan_span) = table(&doc.plan);
         plan.validate().map_err(|m| src.error(plan_span, format!("[plan] {m}")))?;
-        Ok(Pipeline { name, path: path.to_owned(), scene, scene_source, grid, field, costmap, plan })
+        let (fly, fly_span) = table(&doc.fly);
+        fly.validate().map_err(|m| src.error(fly_span, format!("[fly] {m}")))?;
+        Ok(Pipeline { name, path: path.to_owned(), scene, scene_source, grid, field, costmap, plan, fly })
     }
 }
 

@@ -45,6 +45,26 @@ impl StageContext<'_> {
         artifact.write(&self.out_dir.join(A::FILE_NAME), &self.lineage)
     }
 
+    /// Writes one of several artifacts of a kind as `<name>.<FILE_NAME>` (a stage's flights).
+    pub fn write_named<A: Artifact>(&self, artifact: &A, name: &str) -> Result<()> {
+        artifact.write(&self.out_dir.join(format!("{name}.{}", A::FILE_NAME)), &self.lineage)
+    }
+
+    /// Every artifact of kind `A` that upstream stage `stage` wrote with [`Self::write_named`],
+    /// by name, in name order.
+    pub fn inputs_named<A: Artifact>(&self, stage: &str) -> Result<Vec<(String, A)>> {
+        let input = self.inputs.get(stage).with_context(|| format!("stage {} did not declare input {stage:?}", self.lineage.producer))?;
+        let dir = self.store.entry_dir(&input.key);
+        let suffix = format!(".{}", A::FILE_NAME);
+        let mut names: Vec<String> = std::fs::read_dir(&dir)
+            .with_context(|| format!("cannot list {}", dir.display()))?
+            .filter_map(|e| e.ok()?.file_name().into_string().ok())
+            .filter_map(|n| n.strip_suffix(&suffix).map(str::to_owned))
+            .collect();
+        names.sort();
+        names.into_iter().map(|name| Ok((name.clone(), A::read(&dir.join(format!("{name}{suffix}")))?.0))).collect()
+    }
+
     /// A progress bar for `len` steps of `what`, drawn under the run's other bars.
     pub fn progress(&self, len: u64, what: &str) -> ProgressBar {
         crate::logging::progress_bar(len, &format!("{} {what}", self.lineage.producer))

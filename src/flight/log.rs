@@ -29,10 +29,16 @@ impl Condition {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum Source {
-    Simulated { seed: u64 },
+    Simulated {
+        seed: u64,
+    },
     /// `format` is the importer's name ("usd", "cfclient_csv", "rosbag2", "mocap_csv");
     /// `blake3` the hash of the imported file's bytes.
-    Imported { file: String, format: String, blake3: String },
+    Imported {
+        file: String,
+        format: String,
+        blake3: String,
+    },
 }
 
 /// What the flight was: which path, fans off or on, which trial. Importers leave the first
@@ -109,16 +115,7 @@ pub struct FlightLog {
 
 impl FlightLog {
     pub fn empty(meta: FlightMeta) -> FlightLog {
-        FlightLog {
-            meta,
-            pose: vec![],
-            velocity: vec![],
-            setpoint: vec![],
-            motors: vec![],
-            motor_unit: String::new(),
-            events: vec![],
-            extra: vec![],
-        }
+        FlightLog { meta, pose: vec![], velocity: vec![], setpoint: vec![], motors: vec![], motor_unit: String::new(), events: vec![], extra: vec![] }
     }
 
     pub fn collided(&self) -> bool {

@@ -1,6 +1,9 @@
 //! Flights: the canonical flight record every source produces (simulator, log importers), and
 //! the Crazyflie simulator that flies planned paths through the wind field.
 
+pub mod controller;
+pub mod crazyflie;
 pub mod log;
+pub mod sim;
 
 pub use log::{Condition, Event, EventKind, FlightLog, FlightMeta, MotorSample, PoseSample, SetpointSample, Source, VelocitySample};

@@ -24,13 +24,12 @@ use serde::{Deserialize, Serialize};
 use super::boxqp::{QpError, solve_box_qp};
 use super::bspline::{DEGREE, GAUSS4, Knots, Spline};
 use super::costmap::CostMap;
+use crate::flight::crazyflie;
 use crate::scene::Scene;
 use crate::wind::WindField;
 
-/// Linear rotor-drag coefficient per unit mass of a Crazyflie 2.x, 1/s: K_aero ≈ 9.18e-7 kg/rad
-/// per unit of summed rotor speed (Förster 2015, "System Identification of the Crazyflie 2.0
-/// Nano Quadrocopter", ETH Zürich) × 4 rotors × ≈1520 rad/s at hover, over m = 0.027 kg.
-pub const CRAZYFLIE_DRAG_PER_MASS: f64 = 0.21;
+/// Horizontal linear rotor drag per unit mass of a Crazyflie ([`crazyflie::DRAG_PER_MASS`]).
+pub const CRAZYFLIE_DRAG_PER_MASS: f64 = crazyflie::DRAG_PER_MASS[0];
 
 /// `[plan]` in a pipeline: the trajectory's weights, limits and sampling.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

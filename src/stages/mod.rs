@@ -2,7 +2,9 @@
 
 pub mod costmap;
 pub mod field;
+pub mod fly;
 pub mod grid;
+pub mod metrics;
 pub mod plan;
 pub mod scene;
 
@@ -17,5 +19,7 @@ pub fn for_pipeline(pipeline: &Pipeline) -> Vec<Box<dyn Stage>> {
         Box::new(field::FieldStage { params: pipeline.field.clone() }),
         Box::new(costmap::CostmapStage { params: pipeline.costmap.clone() }),
         Box::new(plan::PlanStage { params: pipeline.plan.clone() }),
+        Box::new(fly::FlyStage { params: pipeline.fly.clone() }),
+        Box::new(metrics::MetricsStage { source: "fly" }),
     ]
 }

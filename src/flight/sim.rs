@@ -1,0 +1,330 @@
+//! A 6-DoF Crazyflie flying a planned path through the wind field: rigid body with first-order
+//! motors, linear rotor drag f_d = K(u_wind − v), a seeded Ornstein–Uhlenbeck gust whose strength
+//! follows the field's RMS fluctuation, a noisy and drifting state estimate feeding the Lee
+//! controller, fixed-step RK4, and collision with the true obstacles.
+
+use nalgebra::{Matrix4, Point2, UnitQuaternion, Vector2, Vector3, Vector4};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+use serde::{Deserialize, Serialize};
+
+use super::controller::{Estimate, LeeGains, Setpoint, lee};
+use super::crazyflie::{ARM_LENGTH, DRAG_PER_MASS, GRAVITY, INERTIA, MASS, MAX_MOTOR_THRUST, MOTOR_TIME_CONSTANT, TORQUE_PER_THRUST};
+use super::log::{Condition, Event, EventKind, FlightLog, FlightMeta, MotorSample, PoseSample, SetpointSample, Source, VelocitySample};
+use crate::plan::{PlannedPath, Sample};
+use crate::scene::Scene;
+use crate::wind::WindField;
+
+/// `[fly]` in a pipeline.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FlyParams {
+    /// Flights per planner and condition (the original flew five).
+    pub trials: u32,
+    /// Base of every flight's seed; the trial's seed is derived from it, the planner and the trial.
+    pub seed: u64,
+    /// Rigid-body integration rate (RK4), Hz.
+    pub integration_hz: f64,
+    /// Controller rate, Hz (the firmware runs Lee at 500 Hz).
+    pub control_hz: f64,
+    /// Logging rate, Hz.
+    pub log_hz: f64,
+    /// White noise on the estimated position, m (1σ per axis).
+    pub position_noise_m: f64,
+    /// White noise on the estimated velocity, m/s.
+    pub velocity_noise_mps: f64,
+    /// Random-walk drift of the horizontal position estimate, m/√s (optical-flow odometry drifts).
+    pub estimate_drift_m_per_sqrt_s: f64,
+    /// Gust σ per axis = gust_scale · RMS fluctuation / √2 of the field at the drone.
+    pub gust_scale: f64,
+    /// Correlation time of the gust, s.
+    pub gust_correlation_s: f64,
+    /// Hover at the goal this long after the path ends, s.
+    pub settle_s: f64,
+}
+
+impl Default for FlyParams {
+    fn default() -> Self {
+        FlyParams {
+            trials: 5,
+            seed: 0,
+            integration_hz: 1000.0,
+            control_hz: 500.0,
+            log_hz: 100.0,
+            position_noise_m: 0.01,
+            velocity_noise_mps: 0.03,
+            estimate_drift_m_per_sqrt_s: 0.02,
+            gust_scale: 1.0,
+            gust_correlation_s: 0.2,
+            settle_s: 1.0,
+        }
+    }
+}
+
+impl FlyParams {
+    pub fn validate(&self) -> Result<(), String> {
+        if self.trials == 0 || self.trials > 1000 {
+            return Err(format!("trials = {} must be between 1 and 1000", self.trials));
+        }
+        for (name, value) in [
+            ("integration_hz", self.integration_hz),
+            ("control_hz", self.control_hz),
+            ("log_hz", self.log_hz),
+            ("gust_correlation_s", self.gust_correlation_s),
+        ] {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(format!("{name} = {value} must be a finite number > 0"));
+            }
+        }
+        if self.integration_hz < 500.0 {
+            return Err(format!("integration_hz = {} must be ≥ 500 (the motor and attitude dynamics need it)", self.integration_hz));
+        }
+        for (name, rate) in [("control_hz", self.control_hz), ("log_hz", self.log_hz)] {
+            let ratio = self.integration_hz / rate;
+            if rate > self.integration_hz || (ratio - ratio.round()).abs() > 1e-9 {
+                return Err(format!("{name} = {rate} must divide integration_hz = {}", self.integration_hz));
+            }
+        }
+        for (name, value) in [
+            ("position_noise_m", self.position_noise_m),
+            ("velocity_noise_mps", self.velocity_noise_mps),
+            ("estimate_drift_m_per_sqrt_s", self.estimate_drift_m_per_sqrt_s),
+            ("gust_scale", self.gust_scale),
+            ("settle_s", self.settle_s),
+        ] {
+            if !(value.is_finite() && value >= 0.0) {
+                return Err(format!("{name} = {value} must be a finite number ≥ 0"));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The seed of one trial. It does not depend on the condition: a trial's noise and gust draws
+/// are the same with the fans off and on, so the Wind − No Wind displacement measures the wind.
+pub fn trial_seed(base: u64, planner: crate::plan::Planner, trial: u32) -> u64 {
+    let hash = blake3::hash(format!("wespr.fly/{base}/{}/{trial}", planner.name()).as_bytes());
+    u64::from_le_bytes(hash.as_bytes()[..8].try_into().expect("8 bytes"))
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct State {
+    p: Vector3<f64>,
+    v: Vector3<f64>,
+    q: UnitQuaternion<f64>,
+    w: Vector3<f64>,
+    /// Thrust of each motor, N.
+    f: Vector4<f64>,
+}
+
+/// d/dt of the state (the quaternion's as a raw 4-vector).
+struct Rate {
+    p: Vector3<f64>,
+    v: Vector3<f64>,
+    q: Vector4<f64>,
+    w: Vector3<f64>,
+    f: Vector4<f64>,
+}
+
+/// Motor layout (X configuration, seen from above, x forward): positions and spin directions
+/// (+1 counter-clockwise). The allocation maps motor thrusts to (collective, τx, τy, τz).
+fn allocation() -> Matrix4<f64> {
+    let a = ARM_LENGTH / std::f64::consts::SQRT_2;
+    let motors = [(a, -a, -1.0), (-a, -a, 1.0), (-a, a, -1.0), (a, a, 1.0)];
+    Matrix4::from_fn(|row, k| {
+        let (x, y, spin) = motors[k];
+        match row {
+            0 => 1.0,
+            1 => y,
+            2 => -x,
+            _ => spin * TORQUE_PER_THRUST,
+        }
+    })
+}
+
+fn derivative(s: &State, command: &Vector4<f64>, wind: &Vector3<f64>, allocation: &Matrix4<f64>) -> Rate {
+    let wrench = allocation * s.f;
+    let thrust_world = s.q * Vector3::new(0.0, 0.0, wrench[0]);
+    let drag = Vector3::from(DRAG_PER_MASS).component_mul(&(wind - s.v)) * MASS;
+    let accel = (thrust_world + drag) / MASS - Vector3::z() * GRAVITY;
+    let j = Vector3::from(INERTIA);
+    let moment = Vector3::new(wrench[1], wrench[2], wrench[3]);
+    let w_dot = (moment - s.w.cross(&j.component_mul(&s.w))).component_div(&j);
+    // q̇ = ½ q ⊗ (0, ω)
+    let q = s.q.quaternion();
+    let omega = nalgebra::Quaternion::new(0.0, s.w.x, s.w.y, s.w.z);
+    let q_dot = (q * omega) * 0.5;
+    Rate { p: s.v, v: accel, q: q_dot.coords, w: w_dot, f: (command - s.f) / MOTOR_TIME_CONSTANT }
+}
+
+fn advance(s: &State, r: &Rate, h: f64) -> State {
+    let q = nalgebra::Quaternion::from(s.q.quaternion().coords + r.q * h);
+    State { p: s.p + r.p * h, v: s.v + r.v * h, q: UnitQuaternion::new_normalize(q), w: s.w + r.w * h, f: s.f + r.f * h }
+}
+
+fn rk4(s: &State, command: &Vector4<f64>, wind: &Vector3<f64>, alloc: &Matrix4<f64>, h: f64) -> State {
+    let k1 = derivative(s, command, wind, alloc);
+    let k2 = derivative(&advance(s, &k1, h / 2.0), command, wind, alloc);
+    let k3 = derivative(&advance(s, &k2, h / 2.0), command, wind, alloc);
+    let k4 = derivative(&advance(s, &k3, h), command, wind, alloc);
+    let q = s.q.quaternion().coords + (k1.q + k2.q * 2.0 + k3.q * 2.0 + k4.q) * (h / 6.0);
+    State {
+        p: s.p + (k1.p + k2.p * 2.0 + k3.p * 2.0 + k4.p) * (h / 6.0),
+        v: s.v + (k1.v + k2.v * 2.0 + k3.v * 2.0 + k4.v) * (h / 6.0),
+        q: UnitQuaternion::new_normalize(nalgebra::Quaternion::from(q)),
+        w: s.w + (k1.w + k2.w * 2.0 + k3.w * 2.0 + k4.w) * (h / 6.0),
+        f: s.f + (k1.f + k2.f * 2.0 + k3.f * 2.0 + k4.f) * (h / 6.0),
+    }
+}
+
+/// The path's setpoint at `t` (linear between samples; the goal, at rest, after the end), at
+/// the flight altitude.
+fn setpoint_at(samples: &[Sample], t: f64, altitude: f64) -> Setpoint {
+    let k = samples.partition_point(|s| s.t <= t);
+    let lift = |v: Vector2<f64>, z: f64| Vector3::new(v.x, v.y, z);
+    if k >= samples.len() {
+        let last = samples[samples.len() - 1];
+        return Setpoint { position: lift(last.position.coords, altitude), velocity: Vector3::zeros(), acceleration: Vector3::zeros(), yaw: 0.0 };
+    }
+    let (a, b) = (samples[k.saturating_sub(1)], samples[k]);
+    let u = if b.t > a.t { ((t - a.t) / (b.t - a.t)).clamp(0.0, 1.0) } else { 0.0 };
+    let mix = |x: Vector2<f64>, y: Vector2<f64>| x + (y - x) * u;
+    Setpoint {
+        position: lift(mix(a.position.coords, b.position.coords), altitude),
+        velocity: lift(mix(a.velocity, b.velocity), 0.0),
+        acceleration: lift(mix(a.acceleration, b.acceleration), 0.0),
+        yaw: 0.0,
+    }
+}
+
+/// Flies `path` once. `field` is None with the fans off.
+pub fn fly(scene: &Scene, path: &PlannedPath, field: Option<&WindField>, params: &FlyParams, trial: u32) -> FlightLog {
+    let condition = if field.is_some() { Condition::Wind } else { Condition::NoWind };
+    let seed = trial_seed(params.seed, path.planner, trial);
+    let mut noise_rng = ChaCha8Rng::seed_from_u64(seed);
+    // Gusts draw from their own stream, so the estimate's noise is identical with fans off and on.
+    let mut gust_rng = ChaCha8Rng::seed_from_u64(seed ^ 0x9e37_79b9_7f4a_7c15);
+    let normal = |rng: &mut ChaCha8Rng| -> f64 { StandardNormal.sample(rng) };
+
+    let alloc = allocation();
+    let mixer = alloc.try_inverse().expect("the X allocation is invertible");
+    let gains = LeeGains::default();
+    let altitude = scene.h_min;
+    let h = 1.0 / params.integration_hz;
+    let control_every = (params.integration_hz / params.control_hz).round() as usize;
+    let log_every = (params.integration_hz / params.log_hz).round() as usize;
+    let control_dt = control_every as f64 * h;
+    let duration = path.spline.knots.duration() + params.settle_s;
+    let steps = (duration / h).round() as usize;
+
+    let start = Vector3::new(scene.start.x, scene.start.y, altitude);
+    let hover = Vector4::repeat(MASS * GRAVITY / 4.0);
+    let mut state = State { p: start, v: Vector3::zeros(), q: UnitQuaternion::identity(), w: Vector3::zeros(), f: hover };
+    let mut command = hover;
+    let (mut gust, mut drift) = (Vector2::zeros(), Vector2::zeros());
+    let mut wind = Vector3::zeros();
+    let decay = (-control_dt / params.gust_correlation_s).exp();
+
+    let meta = FlightMeta { planner: Some(path.planner), condition: Some(condition), trial: Some(trial), source: Source::Simulated { seed } };
+    let mut log = FlightLog::empty(meta);
+    log.motor_unit = "N".into();
+    log.events.push(Event { t: 0.0, kind: EventKind::Takeoff, detail: "airborne at the start, hovering at h_min".into() });
+    let mut felt: [Vec<(f64, f64)>; 2] = [vec![], vec![]];
+    for step in 0..=steps {
+        let t = step as f64 * h;
+        let (clearance, what) = scene.clearance(Point2::new(state.p.x, state.p.y));
+        if clearance < scene.drone_radius {
+            log.events.push(Event { t, kind: EventKind::Collision, detail: format!("{what} (centre {clearance:.3} m from it)") });
+            break;
+        }
+        let setpoint = setpoint_at(&path.samples, t, altitude);
+        if step % control_every == 0 {
+            if let Some(field) = field {
+                let xy = Point2::new(state.p.x, state.p.y);
+                let sigma = params.gust_scale * field.frame().bilinear(&field.rms, xy) / std::f64::consts::SQRT_2;
+                let kick = (1.0 - decay * decay).sqrt() * sigma;
+                gust = gust * decay + Vector2::new(normal(&mut gust_rng), normal(&mut gust_rng)) * kick;
+                let mean = field.wind_at(xy);
+                wind = Vector3::new(mean.x + gust.x, mean.y + gust.y, 0.0);
+            }
+            drift += Vector2::new(normal(&mut noise_rng), normal(&mut noise_rng)) * (params.estimate_drift_m_per_sqrt_s * control_dt.sqrt());
+            let position_noise = Vector3::new(normal(&mut noise_rng), normal(&mut noise_rng), normal(&mut noise_rng)) * params.position_noise_m;
+            let velocity_noise = Vector3::new(normal(&mut noise_rng), normal(&mut noise_rng), normal(&mut noise_rng)) * params.velocity_noise_mps;
+            let estimate = Estimate {
+                position: state.p + Vector3::new(drift.x, drift.y, 0.0) + position_noise,
+                velocity: state.v + velocity_noise,
+                attitude: state.q,
+                rate: state.w,
+            };
+            let c = lee(&estimate, &setpoint, &gains, MASS);
+            command = (mixer * Vector4::new(c.thrust, c.moment.x, c.moment.y, c.moment.z)).map(|f| f.clamp(0.0, MAX_MOTOR_THRUST));
+        }
+        if step % log_every == 0 {
+            log.pose.push(PoseSample { t, position: state.p, orientation: state.q });
+            log.velocity.push(VelocitySample { t, velocity: state.v });
+            log.setpoint.push(SetpointSample {
+                t,
+                position: setpoint.position,
+                velocity: setpoint.velocity,
+                acceleration: setpoint.acceleration,
+                yaw: setpoint.yaw,
+            });
+            log.motors.push(MotorSample { t, motors: state.f.into() });
+            felt[0].push((t, wind.x));
+            felt[1].push((t, wind.y));
+        }
+        if step == steps {
+            log.events.push(Event { t, kind: EventKind::Landing, detail: "settled at the goal".into() });
+            break;
+        }
+        state = rk4(&state, &command, &wind, &alloc, h);
+    }
+    let [wx, wy] = felt;
+    log.extra = vec![("wind.x".into(), wx), ("wind.y".into(), wy)];
+    log
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The allocation's inverse splits a pure collective thrust equally and a pure yaw moment
+    /// into ± equal motor pairs.
+    #[test]
+    fn mixer_splits_thrust_and_yaw() {
+        let mixer = allocation().try_inverse().unwrap();
+        let f = mixer * Vector4::new(0.4, 0.0, 0.0, 0.0);
+        assert!(f.iter().all(|&x| (x - 0.1).abs() < 1e-12), "{f:?}");
+        let y = mixer * Vector4::new(0.0, 0.0, 0.0, 1e-4);
+        let expected = 1e-4 / (4.0 * TORQUE_PER_THRUST);
+        assert!((y[1] - expected).abs() < 1e-12 && (y[0] + expected).abs() < 1e-12, "{y:?}");
+    }
+
+    /// Hover thrust with no wind: the body stays put (RK4 keeps the equilibrium exactly up to rounding).
+    #[test]
+    fn hover_is_an_equilibrium() {
+        let alloc = allocation();
+        let hover = Vector4::repeat(MASS * GRAVITY / 4.0);
+        let mut s = State { p: Vector3::zeros(), v: Vector3::zeros(), q: UnitQuaternion::identity(), w: Vector3::zeros(), f: hover };
+        for _ in 0..1000 {
+            s = rk4(&s, &hover, &Vector3::zeros(), &alloc, 1e-3);
+        }
+        assert!(s.p.norm() < 1e-12 && s.v.norm() < 1e-12, "{:?}", s.p);
+    }
+
+    /// In a steady wind u with hover thrust, the body's horizontal velocity relaxes to u with
+    /// time constant 1/κ (linear drag): v(t) = u (1 − e^{−κ t}).
+    #[test]
+    fn linear_drag_relaxes_towards_the_wind() {
+        let alloc = allocation();
+        let hover = Vector4::repeat(MASS * GRAVITY / 4.0);
+        let wind = Vector3::new(2.0, 0.0, 0.0);
+        let mut s = State { p: Vector3::zeros(), v: Vector3::zeros(), q: UnitQuaternion::identity(), w: Vector3::zeros(), f: hover };
+        for _ in 0..2000 {
+            s = rk4(&s, &hover, &wind, &alloc, 1e-3);
+        }
+        let expected = 2.0 * (1.0 - (-DRAG_PER_MASS[0] * 2.0f64).exp());
+        assert!((s.v.x - expected).abs() < 1e-9, "{} vs {expected}", s.v.x);
+    }
+}

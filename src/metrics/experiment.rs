@@ -1,0 +1,236 @@
+//! The experiment's numbers (SPEC §7): one row of metrics per flight, then per planner and
+//! condition the spread over trials, the Wind − No Wind displacement of paired trials, WESPR's
+//! relative reduction over Base, and the wind-induced penalty in both aggregations.
+
+use std::collections::BTreeMap;
+
+use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
+
+use super::{
+    DEFAULT_BOOTSTRAP_RESAMPLES, JerkParams, MetricsError, RotorModel, Track, bootstrap_mean_ci, displacement, frechet_with_limit, max_dev, mean,
+    mean_jerk, nearest_path_deviation, p95_dev, penalty_mean_of_paired_ratios, penalty_ratio_of_means, relative_reduction, rotor_energy, sample_sd,
+    thrust_impulse, track_length,
+};
+use crate::flight::{Condition, EventKind, FlightLog};
+use crate::plan::Planner;
+
+/// Points each curve keeps for the discrete Fréchet distance (the estimate's error bound is
+/// reported with it).
+pub const FRECHET_POINTS: usize = 2000;
+
+/// One flight's metrics.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FlightRow {
+    pub flight: String,
+    pub planner: Option<Planner>,
+    pub condition: Option<Condition>,
+    pub trial: Option<u32>,
+    /// "simulated" or the importer's format.
+    pub source: String,
+    pub collided: bool,
+    pub collision_t: Option<f64>,
+    pub samples: usize,
+    pub duration_s: f64,
+    pub path_length_m: f64,
+    /// Distance of the flown position to the reference setpoint at the same time: max and
+    /// 95th percentile (linear interpolation between order statistics).
+    pub max_dev_m: f64,
+    pub p95_dev_m: f64,
+    /// The time-free alternative: largest distance of a flown sample to the reference polyline.
+    pub max_path_dev_m: f64,
+    /// Discrete Fréchet distance between reference and flown positions, and the bound on the
+    /// error downsampling to [`FRECHET_POINTS`] can have introduced.
+    pub frechet_m: f64,
+    pub frechet_bound_m: f64,
+    /// Mean ‖jerk‖ of the flown positions: Savitzky–Golay cubic, 21 samples at 100 Hz.
+    pub mean_jerk: f64,
+    /// ∫ Σ motor thrust dt (N·s) and momentum-theory induced rotor energy (J), when the log
+    /// has motor thrusts in newtons.
+    pub thrust_impulse_ns: Option<f64>,
+    pub rotor_energy_j: Option<f64>,
+}
+
+fn track_of(points: impl Iterator<Item = (f64, Vector3<f64>)>) -> Result<Track, MetricsError> {
+    let (t, p): (Vec<f64>, Vec<Vector3<f64>>) = points.unzip();
+    Track::new(t, p)
+}
+
+/// The flown track of a flight (its pose stream).
+pub fn flown_track(flight: &FlightLog) -> Result<Track, MetricsError> {
+    track_of(flight.pose.iter().map(|s| (s.t, s.position)))
+}
+
+/// The reference a flight tracked: its own setpoint stream.
+pub fn setpoint_track(flight: &FlightLog) -> Option<Track> {
+    track_of(flight.setpoint.iter().map(|s| (s.t, s.position))).ok()
+}
+
+/// Metrics of one flight against `reference`.
+pub fn flight_row(name: &str, flight: &FlightLog, reference: &Track) -> Result<FlightRow, MetricsError> {
+    let flown = flown_track(flight)?;
+    let positions = flown.positions();
+    let frechet = frechet_with_limit(reference.positions(), positions, FRECHET_POINTS).ok_or(MetricsError::Empty)?;
+    let thrust: Vec<(f64, [f64; 4])> = flight.motors.iter().map(|m| (m.t, m.motors)).collect();
+    let newtons = flight.motor_unit == "N" && thrust.len() >= 2;
+    Ok(FlightRow {
+        flight: name.to_owned(),
+        planner: flight.meta.planner,
+        condition: flight.meta.condition,
+        trial: flight.meta.trial,
+        source: match &flight.meta.source {
+            crate::flight::Source::Simulated { .. } => "simulated".into(),
+            crate::flight::Source::Imported { format, .. } => format.clone(),
+        },
+        collided: flight.collided(),
+        collision_t: flight.events.iter().find(|e| e.kind == EventKind::Collision).map(|e| e.t),
+        samples: flown.len(),
+        duration_s: flown.end_time() - flown.start_time(),
+        path_length_m: track_length(&flown),
+        max_dev_m: max_dev(&flown, reference),
+        p95_dev_m: p95_dev(&flown, reference),
+        max_path_dev_m: nearest_path_deviation(&flown, reference),
+        frechet_m: frechet.distance,
+        frechet_bound_m: frechet.bound,
+        mean_jerk: mean_jerk(&flown, &JerkParams::default())?,
+        thrust_impulse_ns: if newtons { Some(thrust_impulse(&thrust)?) } else { None },
+        rotor_energy_j: if newtons { Some(rotor_energy(&thrust, &RotorModel::default())?) } else { None },
+    })
+}
+
+/// One aggregate figure. `kind` says which: "trials" (a metric over one planner's flights in one
+/// condition), "displacement" (Wind vs No Wind of paired trials), "reduction" (η_r of WESPR over
+/// Base from the mean displacements), "penalty_ratio_of_means", "penalty_mean_of_paired_ratios".
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SummaryRow {
+    pub kind: String,
+    pub planner: Option<Planner>,
+    pub condition: Option<Condition>,
+    pub metric: String,
+    pub n: usize,
+    pub mean: Option<f64>,
+    pub sd: Option<f64>,
+    /// 95 % percentile-bootstrap interval of the mean.
+    pub ci_lo: Option<f64>,
+    pub ci_hi: Option<f64>,
+}
+
+/// The per-trial metrics the tables aggregate, by name.
+pub const TRIAL_METRICS: [&str; 9] =
+    ["max_dev_m", "p95_dev_m", "frechet_m", "max_path_dev_m", "mean_jerk", "path_length_m", "duration_s", "rotor_energy_j", "collided"];
+/// The metrics displacement, reduction and penalty are reported for (SPEC §7).
+pub const DISPLACEMENT_METRICS: [&str; 3] = ["max_dev_m", "p95_dev_m", "frechet_m"];
+
+fn metric(row: &FlightRow, name: &str) -> Option<f64> {
+    match name {
+        "max_dev_m" => Some(row.max_dev_m),
+        "p95_dev_m" => Some(row.p95_dev_m),
+        "frechet_m" => Some(row.frechet_m),
+        "max_path_dev_m" => Some(row.max_path_dev_m),
+        "mean_jerk" => Some(row.mean_jerk),
+        "path_length_m" => Some(row.path_length_m),
+        "duration_s" => Some(row.duration_s),
+        "rotor_energy_j" => row.rotor_energy_j,
+        "collided" => Some(if row.collided { 1.0 } else { 0.0 }),
+        _ => None,
+    }
+}
+
+/// Seed of the bootstrap of one figure: fixed by what the figure is, so tables are reproducible.
+fn seed_of(parts: &[&str]) -> u64 {
+    let hash = blake3::hash(parts.join("/").as_bytes());
+    u64::from_le_bytes(hash.as_bytes()[..8].try_into().expect("8 bytes"))
+}
+
+fn spread(kind: &str, planner: Option<Planner>, condition: Option<Condition>, metric: &str, values: &[f64]) -> SummaryRow {
+    let labels = [kind, planner.map_or("", Planner::name), condition.map_or("", Condition::name), metric];
+    let ci = bootstrap_mean_ci(values, 0.95, DEFAULT_BOOTSTRAP_RESAMPLES, seed_of(&labels));
+    SummaryRow {
+        kind: kind.into(),
+        planner,
+        condition,
+        metric: metric.into(),
+        n: values.len(),
+        mean: mean(values),
+        sd: sample_sd(values),
+        ci_lo: ci.map(|c| c.lo),
+        ci_hi: ci.map(|c| c.hi),
+    }
+}
+
+fn figure(kind: &str, planner: Option<Planner>, metric: &str, n: usize, value: Option<f64>) -> SummaryRow {
+    SummaryRow { kind: kind.into(), planner, condition: None, metric: metric.into(), n, mean: value, sd: None, ci_lo: None, ci_hi: None }
+}
+
+/// A flight ready to aggregate: its row and its flown track.
+pub struct Flown {
+    pub row: FlightRow,
+    pub track: Track,
+}
+
+/// The aggregate table over all flights (flights without planner or condition are left out).
+pub fn summarise(flights: &[Flown]) -> Vec<SummaryRow> {
+    let mut rows = Vec::new();
+    let mut by_trial: BTreeMap<(Planner, Condition, u32), &Flown> = BTreeMap::new();
+    for f in flights {
+        if let (Some(p), Some(c), Some(k)) = (f.row.planner, f.row.condition, f.row.trial) {
+            by_trial.insert((p, c, k), f);
+        }
+    }
+    for planner in Planner::ALL {
+        for condition in Condition::ALL {
+            let group: Vec<&FlightRow> = by_trial.iter().filter(|((p, c, _), _)| *p == planner && *c == condition).map(|(_, f)| &f.row).collect();
+            if group.is_empty() {
+                continue;
+            }
+            for name in TRIAL_METRICS {
+                let values: Vec<f64> = group.iter().filter_map(|r| metric(r, name)).collect();
+                if !values.is_empty() {
+                    rows.push(spread("trials", Some(planner), Some(condition), name, &values));
+                }
+            }
+        }
+    }
+    let mut mean_delta: BTreeMap<(Planner, &str), f64> = BTreeMap::new();
+    for planner in Planner::ALL {
+        let pairs: Vec<(&Flown, &Flown)> = by_trial
+            .iter()
+            .filter(|((p, c, _), _)| *p == planner && *c == Condition::Wind)
+            .filter_map(|((_, _, k), wind)| by_trial.get(&(planner, Condition::NoWind, *k)).map(|calm| (*wind, *calm)))
+            .collect();
+        if pairs.is_empty() {
+            continue;
+        }
+        let deltas: Vec<_> = pairs.iter().map(|(w, c)| displacement(&w.track, &c.track, FRECHET_POINTS)).collect();
+        for name in DISPLACEMENT_METRICS {
+            let values: Vec<f64> = deltas
+                .iter()
+                .map(|d| match name {
+                    "max_dev_m" => d.max,
+                    "p95_dev_m" => d.p95,
+                    _ => d.frechet.distance,
+                })
+                .collect();
+            let row = spread("displacement", Some(planner), None, name, &values);
+            if let Some(m) = row.mean {
+                mean_delta.insert((planner, name), m);
+            }
+            rows.push(row);
+        }
+        for name in TRIAL_METRICS.iter().copied().filter(|&m| m != "collided") {
+            let paired: Vec<(f64, f64)> = pairs.iter().filter_map(|(w, c)| Some((metric(&w.row, name)?, metric(&c.row, name)?))).collect();
+            if paired.is_empty() {
+                continue;
+            }
+            let (wind, calm): (Vec<f64>, Vec<f64>) = paired.iter().copied().unzip();
+            rows.push(figure("penalty_ratio_of_means", Some(planner), name, paired.len(), penalty_ratio_of_means(&wind, &calm)));
+            rows.push(figure("penalty_mean_of_paired_ratios", Some(planner), name, paired.len(), penalty_mean_of_paired_ratios(&paired)));
+        }
+    }
+    for name in DISPLACEMENT_METRICS {
+        if let (Some(&base), Some(&wespr)) = (mean_delta.get(&(Planner::Base, name)), mean_delta.get(&(Planner::Wespr, name))) {
+            rows.push(figure("reduction", None, name, 2, relative_reduction(base, wespr)));
+        }
+    }
+    rows
+}

@@ -1,0 +1,67 @@
+//! `metrics`: one row of metrics per flight and the experiment's aggregate table (SPEC §7).
+
+use anyhow::{Context, Result};
+use rayon::prelude::*;
+use serde_json::{Value, json};
+
+use crate::artifact::metrics::{FlightMetrics, MetricsSummary};
+use crate::dag::{Stage, StageContext};
+use crate::flight::FlightLog;
+use crate::metrics::Track;
+use crate::metrics::experiment::{Flown, flight_row, flown_track, setpoint_track, summarise};
+use crate::plan::PlanSet;
+use crate::scene::Scene;
+
+/// Reads the flights of `source` ("fly" or "replay").
+pub struct MetricsStage {
+    pub source: &'static str,
+}
+
+impl Stage for MetricsStage {
+    fn name(&self) -> &'static str {
+        "metrics"
+    }
+
+    fn version(&self) -> &'static str {
+        "1.0.0"
+    }
+
+    fn inputs(&self) -> &'static [&'static str] {
+        match self.source {
+            "replay" => &["scene", "plan", "replay"],
+            _ => &["scene", "plan", "fly"],
+        }
+    }
+
+    fn params(&self) -> Value {
+        json!({"flights_from": self.source})
+    }
+
+    fn run(&self, ctx: &StageContext) -> Result<()> {
+        let scene: Scene = ctx.input("scene")?;
+        let plans: PlanSet = ctx.input("plan")?;
+        let flights: Vec<(String, FlightLog)> = ctx.inputs_named(self.source)?;
+        let flown: Vec<Flown> = flights
+            .par_iter()
+            .map(|(name, flight)| {
+                // A log without setpoints is compared with its planner's planned path at the flight altitude.
+                let reference = match setpoint_track(flight) {
+                    Some(track) => track,
+                    None => planned_track(&plans, flight, scene.h_min)
+                        .with_context(|| format!("metrics: flight {name} has no setpoints and no planner to compare with"))?,
+                };
+                let row = flight_row(name, flight, &reference).with_context(|| format!("metrics: flight {name}"))?;
+                Ok(Flown { row, track: flown_track(flight)? })
+            })
+            .collect::<Result<_>>()?;
+        let summary = summarise(&flown);
+        ctx.write(&FlightMetrics(flown.into_iter().map(|f| f.row).collect()))?;
+        ctx.write(&MetricsSummary(summary))
+    }
+}
+
+fn planned_track(plans: &PlanSet, flight: &FlightLog, altitude: f64) -> Option<Track> {
+    let path = plans.get(flight.meta.planner?)?;
+    let (t, p) = path.samples.iter().map(|s| (s.t, nalgebra::Vector3::new(s.position.x, s.position.y, altitude))).unzip();
+    Track::new(t, p).ok()
+}
