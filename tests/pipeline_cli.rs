@@ -114,7 +114,7 @@ fn unchanged_pipeline_is_all_cached_and_one_parameter_reruns_only_its_stage() {
     assert_eq!((outcome(&first, "scene"), outcome(&first, "grid"), outcome(&first, "field")), ("ran", "ran", "ran"));
     let second = s.run();
     assert_eq!((outcome(&second, "scene"), outcome(&second, "grid"), outcome(&second, "field")), ("cached", "cached", "cached"));
-    assert!(second.contains("0 ran, 5 cached"), "{second}");
+    assert!(second.contains("0 ran, 7 cached"), "{second}");
 
     s.set_resolution("0.02");
     let status = s.status();
@@ -144,7 +144,7 @@ fn a_scene_edit_reruns_the_scene_and_everything_downstream_and_status_says_why()
     assert_eq!((outcome(&run, "scene"), outcome(&run, "grid"), outcome(&run, "field")), ("ran", "ran", "ran"));
     // Comments and layout are not part of the scene: editing them reruns nothing.
     s.edit_scene("# Environment 2", "#   Environment 2 (reworded)");
-    assert!(s.run().contains("0 ran, 5 cached"));
+    assert!(s.run().contains("0 ran, 7 cached"));
 }
 
 #[test]
@@ -185,7 +185,7 @@ fn killing_a_run_mid_write_leaves_the_store_consistent() {
     }
     assert!(killed_mid_run >= 3, "only {killed_mid_run} kills landed mid-run; the test lost its point");
     let run = s.ok(&["run", "--only", "grid", s.pipeline().to_str().unwrap()]);
-    assert!(run.contains("env2: 5 stages"), "{run}");
+    assert!(run.contains("env2: 7 stages"), "{run}");
     s.assert_store_consistent();
     let tmp_left = std::fs::read_dir(s.store().join("tmp")).unwrap().count();
     assert_eq!(tmp_left, 0, "the next run cleans what the killed ones left");
@@ -202,8 +202,8 @@ fn concurrent_runs_take_turns_and_agree() {
         assert!(child.wait().unwrap().success());
     }
     s.assert_store_consistent();
-    assert_eq!(s.open_store().keys().unwrap().len(), 5, "one entry per stage, however many runs raced");
-    assert!(s.run().contains("0 ran, 5 cached"));
+    assert_eq!(s.open_store().keys().unwrap().len(), 7, "one entry per stage, however many runs raced");
+    assert!(s.run().contains("0 ran, 7 cached"));
 }
 
 #[test]
@@ -213,21 +213,21 @@ fn gc_keeps_what_the_latest_run_references() {
     let old_grid = s.latest_key("grid");
     s.set_resolution("0.02");
     s.run();
-    assert_eq!(s.open_store().keys().unwrap().len(), 9, "scene + two each of grid, field, costmap, plan");
+    assert_eq!(s.open_store().keys().unwrap().len(), 13, "scene + two each of grid, field, costmap, plan, fly, metrics");
 
     let dry = s.ok(&["gc", "--dry-run"]);
-    assert!(dry.contains(&format!("would remove {}", &old_grid[..12])) && dry.contains("would remove 4 artifacts"), "{dry}");
-    assert_eq!(s.open_store().keys().unwrap().len(), 9);
+    assert!(dry.contains(&format!("would remove {}", &old_grid[..12])) && dry.contains("would remove 6 artifacts"), "{dry}");
+    assert_eq!(s.open_store().keys().unwrap().len(), 13);
 
     let gc = s.ok(&["gc"]);
-    assert!(gc.contains("removed 4 artifacts"), "{gc}");
+    assert!(gc.contains("removed 6 artifacts"), "{gc}");
     let keys = s.open_store().keys().unwrap();
     assert_eq!(keys, {
-        let mut k: Vec<String> = ["scene", "grid", "field", "costmap", "plan"].iter().map(|stage| s.latest_key(stage)).collect();
+        let mut k: Vec<String> = ["scene", "grid", "field", "costmap", "plan", "fly", "metrics"].iter().map(|stage| s.latest_key(stage)).collect();
         k.sort();
         k
     });
-    assert!(s.run().contains("0 ran, 5 cached"));
+    assert!(s.run().contains("0 ran, 7 cached"));
     // The removed grid is recomputed, with the reason, when asked for again.
     s.set_resolution("0.01");
     assert!(s.status().contains("parameter resolution_m changed 0.02 → 0.01"));
@@ -281,7 +281,7 @@ fn dag_and_inspect_describe_the_pipeline_and_its_artifacts() {
     let p = s.pipeline();
     assert_eq!(
         s.ok(&["dag", p.to_str().unwrap(), "--format", "mermaid"]),
-        "flowchart LR\n  scene[\"scene v1.0.0\"]\n  grid[\"grid v1.0.0\"]\n  field[\"field v1.0.0\"]\n  costmap[\"costmap v1.0.0\"]\n  plan[\"plan v1.0.0\"]\n  scene --> grid\n  scene --> field\n  grid --> field\n  scene --> costmap\n  field --> costmap\n  scene --> plan\n  field --> plan\n  costmap --> plan\n"
+        "flowchart LR\n  scene[\"scene v1.0.0\"]\n  grid[\"grid v1.0.0\"]\n  field[\"field v1.0.0\"]\n  costmap[\"costmap v1.0.0\"]\n  plan[\"plan v1.0.0\"]\n  fly[\"fly v1.0.0\"]\n  metrics[\"metrics v1.0.0\"]\n  scene --> grid\n  scene --> field\n  grid --> field\n  scene --> costmap\n  field --> costmap\n  scene --> plan\n  field --> plan\n  costmap --> plan\n  scene --> fly\n  field --> fly\n  plan --> fly\n  scene --> metrics\n  plan --> metrics\n  fly --> metrics\n"
     );
     assert!(s.ok(&["dag", p.to_str().unwrap(), "--format", "dot"]).contains("\"scene\" -> \"grid\";"));
     s.run();
@@ -307,6 +307,52 @@ fn the_committed_pipelines_load_and_run() {
     for env in ["env1", "env2", "env3"] {
         let pipeline = Path::new(ROOT).join("pipelines").join(format!("{env}.toml"));
         let run = s.ok(&["run", pipeline.to_str().unwrap()]);
-        assert!(run.contains(&format!("{env}: 5 stages")), "{run}");
+        assert!(run.contains(&format!("{env}: 7 stages")), "{run}");
     }
+}
+
+/// Simulated flights exported as uSD-deck logs replay through the same metrics: the replayed
+/// figures equal the simulated ones to the uSD log's f32 precision.
+#[test]
+fn flights_exported_as_usd_logs_replay_to_the_same_metrics() {
+    use wespr::artifact::metrics::FlightMetrics;
+    let s = Sandbox::new();
+    s.run();
+    let logs = s.dir.path().join("logs");
+    std::fs::create_dir_all(&logs).unwrap();
+    let flights = ["base-no_wind-00", "base-wind-00", "wespr-no_wind-00", "wespr-wind-00"];
+    for name in flights {
+        let out = logs.join(format!("{name}.usd"));
+        s.ok(&["export", "usd", "env2:fly", "--flight", name, "--out", out.to_str().unwrap()]);
+    }
+    // `wespr import` reads one back into a flight file, labelled from its name.
+    let imported = s.ok(&["import", logs.join("base-wind-00.usd").to_str().unwrap(), "--out", s.dir.path().join("imported").to_str().unwrap()]);
+    assert!(imported.contains("base-wind-00.flight.mcap"), "{imported}");
+
+    let replay = s.dir.path().join("replay.toml");
+    let pipeline = std::fs::read_to_string(s.pipeline()).unwrap().replace("name = \"env2\"", "name = \"env2_replay\"");
+    std::fs::write(&replay, format!("{pipeline}[replay]\nlogs = \"logs/*.usd\"\n")).unwrap();
+    let run = s.ok(&["run", replay.to_str().unwrap()]);
+    assert!(run.contains("replay") && run.contains("metrics"), "{run}");
+
+    let store = s.open_store();
+    let read = |pipeline: &str| {
+        let key = store.latest_run(pipeline).unwrap().unwrap().stage("metrics").unwrap().key.clone();
+        FlightMetrics::read(&store.file(&key, FlightMetrics::FILE_NAME)).unwrap().0.0
+    };
+    let (simulated, replayed) = (read("env2"), read("env2_replay"));
+    assert_eq!(replayed.len(), 4);
+    for r in &replayed {
+        let sim = simulated.iter().find(|x| x.flight == r.flight).unwrap_or_else(|| panic!("no simulated {}", r.flight));
+        assert_eq!((r.planner, r.condition, r.trial, r.collided), (sim.planner, sim.condition, sim.trial, sim.collided));
+        assert_eq!(r.source, "usd");
+        for (a, b) in [(r.max_dev_m, sim.max_dev_m), (r.p95_dev_m, sim.p95_dev_m), (r.frechet_m, sim.frechet_m), (r.path_length_m, sim.path_length_m)]
+        {
+            assert!((a - b).abs() < 1e-5, "{}: replayed {a} vs simulated {b}", r.flight);
+        }
+    }
+    // An edited log makes the replay stale, with the reason.
+    std::fs::write(logs.join("base-wind-00.usd"), b"\xBCbroken").unwrap();
+    let status = s.ok(&["status", replay.to_str().unwrap()]);
+    assert!(status.contains("replay") && status.contains("stale"), "{status}");
 }

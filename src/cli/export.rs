@@ -1,13 +1,15 @@
-//! `wespr export`: an artifact written in another tool's format (so far: a wind field as VTK).
+//! `wespr export`: an artifact written in another tool's format: a wind field as VTK, a flight as a
+//! Crazyflie uSD log.
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{Result, bail};
+use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand};
 
 use super::inspect::{Resolved, resolve, verified_manifest};
 use super::short;
 use crate::artifact::{self, Artifact};
+use crate::flight::FlightLog;
 use crate::wind::WindField;
 
 #[derive(Debug, Args)]
@@ -21,6 +23,28 @@ enum ExportCommand {
     /// Write a wind field (wespr.field) as legacy VTK, for ParaView, VisIt or meshio.
     #[command(long_about = FIELD_ABOUT, after_help = FIELD_EXAMPLES)]
     Field(FieldArgs),
+    /// Write a flight (wespr.flight) as a Crazyflie uSD-deck binary log (version 2, CRC-32).
+    #[command(after_help = USD_EXAMPLES)]
+    Usd(UsdArgs),
+}
+
+const USD_EXAMPLES: &str = "Examples:\n  \
+    wespr export usd env2:fly --flight base-wind-03 --out base-wind-03.usd   one simulated flight\n  \
+    wespr export usd flights/run.flight.mcap --out run.usd                 an imported flight\n\n\
+    The log has a fixedFrequency event with stateEstimate.x/y/z, qx/qy/qz/qw, vx/vy/vz, ctrltarget.* and\n\
+    motor.m1..m4 at the pose timestamps, and takeoff/collision/landing events; `wespr import` reads it back.";
+
+#[derive(Debug, Args)]
+struct UsdArgs {
+    /// A .flight.mcap file, a store key (or unique prefix), or PIPELINE:STAGE (e.g. env2:fly).
+    #[arg(value_name = "ARTIFACT")]
+    artifact: String,
+    /// Which flight of a stage's entry (e.g. base-wind-03); needed when it holds several.
+    #[arg(long)]
+    flight: Option<String>,
+    /// The uSD log to write.
+    #[arg(long, value_name = "OUT")]
+    out: PathBuf,
 }
 
 const FIELD_ABOUT: &str = "Write a wind field (a wespr.field artifact, the output of the field stage) as a legacy \
@@ -51,6 +75,22 @@ struct FieldArgs {
 
 pub fn export(store_path: &Path, args: &ExportArgs, quiet: bool) -> Result<()> {
     match &args.what {
+        ExportCommand::Usd(a) => {
+            let source = flight_file(store_path, &a.artifact, a.flight.as_deref())?;
+            let (flight, _) = FlightLog::read(&source)?;
+            let bytes = crate::logs::usd::write(&crate::logs::usd::from_flight(&flight));
+            crate::store::write_atomic(&a.out, &bytes).with_context(|| format!("cannot write the uSD log {}", a.out.display()))?;
+            if !quiet {
+                println!(
+                    "wrote {} ({} records, {:.1} kB) from {}",
+                    a.out.display(),
+                    flight.pose.len() + flight.events.len(),
+                    bytes.len() as f64 / 1e3,
+                    source.display()
+                );
+            }
+            Ok(())
+        }
         ExportCommand::Field(a) => {
             let field = export_field_vtk(store_path, &a.artifact, &a.vtk)?;
             if !quiet {
@@ -59,6 +99,24 @@ pub fn export(store_path: &Path, args: &ExportArgs, quiet: bool) -> Result<()> {
             }
             Ok(())
         }
+    }
+}
+
+/// The flight file `target` (and `flight`, for a stage entry holding several) names.
+fn flight_file(store_path: &Path, target: &str, flight: Option<&str>) -> Result<PathBuf> {
+    let (store, key) = match resolve(store_path, target)? {
+        Resolved::File(path) => return Ok(path),
+        Resolved::Entry { store, key } => (store, key),
+    };
+    let manifest = verified_manifest(&store, &key)?;
+    let suffix = format!(".{}", FlightLog::FILE_NAME);
+    let names: Vec<&str> = manifest.files.iter().filter_map(|f| f.name.strip_suffix(&suffix)).collect();
+    match (flight, names.as_slice()) {
+        (_, []) => bail!("{target} (stage {}) holds no flights: name a fly or replay stage", manifest.stage),
+        (None, [only]) => Ok(store.file(&key, &format!("{only}{suffix}"))),
+        (None, _) => bail!("{target} holds {} flights; pick one with --flight (e.g. {})", names.len(), names[..names.len().min(4)].join(", ")),
+        (Some(name), _) if names.contains(&name) => Ok(store.file(&key, &format!("{name}{suffix}"))),
+        (Some(name), _) => bail!("{target} has no flight {name:?}; it has {}", names.join(", ")),
     }
 }
 

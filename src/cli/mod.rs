@@ -4,6 +4,7 @@ mod bench;
 mod calibrate;
 mod export;
 mod gc;
+mod import;
 mod inspect;
 mod run;
 mod validate;
@@ -65,8 +66,12 @@ enum Command {
         /// latest artifact of a stage (e.g. env2:grid).
         artifact: String,
     },
-    /// Write an artifact in another tool's format: a wind field as VTK for ParaView or meshio.
+    /// Write an artifact in another tool's format: a wind field as VTK for ParaView or meshio, a
+    /// flight as a Crazyflie uSD log.
     Export(export::ExportArgs),
+    /// Import recorded flight logs (uSD deck, cfclient CSV, rosbag2 MCAP, motion-capture CSV) as
+    /// wespr flight files.
+    Import(import::ImportArgs),
     /// Check the wind solver against analytic solutions and published benchmarks.
     Validate(validate::ValidateArgs),
     /// Measure performance (MLUPS of the wind solver).
@@ -133,6 +138,7 @@ fn dispatch(cli: Cli) -> Result<()> {
         }
         Command::Inspect { artifact } => inspect::inspect(&cli.store, &artifact),
         Command::Export(args) => export::export(&cli.store, &args, cli.quiet),
+        Command::Import(args) => import::import(&args, cli.quiet),
         Command::Gc { dry_run } => gc::gc(&cli.store, dry_run),
         Command::Bench(args) => bench::bench(&args),
         Command::CalibrateFan(args) => calibrate::calibrate_fan(&args),

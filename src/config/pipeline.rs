@@ -12,6 +12,7 @@ use crate::plan::{CostParams, PlanParams};
 use crate::scene::Scene;
 use crate::stages::field::FieldParams;
 use crate::stages::grid::GridParams;
+use crate::stages::replay::{ReplayDoc, ReplaySource};
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -28,6 +29,8 @@ struct PipelineDoc {
     plan: Option<Spanned<PlanParams>>,
     #[serde(default)]
     fly: Option<Spanned<FlyParams>>,
+    #[serde(default)]
+    replay: Option<Spanned<ReplayDoc>>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -51,6 +54,8 @@ pub struct Pipeline {
     pub costmap: CostParams,
     pub plan: PlanParams,
     pub fly: FlyParams,
+    /// Recorded flights to use instead of the simulator, when `[replay]` is given.
+    pub replay: Option<ReplaySource>,
 }
 
 impl Pipeline {
@@ -93,7 +98,13 @@ impl Pipeline {
         plan.validate().map_err(|m| src.error(plan_span, format!("[plan] {m}")))?;
         let (fly, fly_span) = table(&doc.fly);
         fly.validate().map_err(|m| src.error(fly_span, format!("[fly] {m}")))?;
-        Ok(Pipeline { name, path: path.to_owned(), scene, scene_source, grid, field, costmap, plan, fly })
+        let replay = match &doc.replay {
+            Some(r) => {
+                Some(r.get_ref().resolve(path.parent().unwrap_or(Path::new("."))).map_err(|m| src.error(Some(r.span()), format!("[replay] {m}")))?)
+            }
+            None => None,
+        };
+        Ok(Pipeline { name, path: path.to_owned(), scene, scene_source, grid, field, costmap, plan, fly, replay })
     }
 }
 

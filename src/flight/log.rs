@@ -23,6 +23,10 @@ impl Condition {
             Condition::Wind => "wind",
         }
     }
+
+    pub fn parse(name: &str) -> Option<Condition> {
+        Condition::ALL.into_iter().find(|c| c.name() == name)
+    }
 }
 
 /// Where a flight came from.

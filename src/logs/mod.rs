@@ -1,1 +1,216 @@
 //! Flight log importers and the uSD writer: every format becomes a [`crate::flight::FlightLog`].
+//!
+//! The importers are pure functions over bytes ([`usd::import`], [`csv::import_cfclient`],
+//! [`csv::import_mocap`], [`rosbag2::import`]); [`import_file`] is the only place that reads a
+//! file. Times in every imported flight are seconds from the log's earliest record.
+
+pub mod csv;
+pub mod rosbag2;
+pub mod usd;
+pub mod variables;
+
+use std::fmt;
+use std::path::{Path, PathBuf};
+use std::str::FromStr;
+
+use crate::flight::{Condition, FlightLog};
+use crate::plan::Planner;
+
+pub use csv::{CsvError, MocapPoses, import_cfclient, import_mocap, parse_cfclient, parse_mocap};
+pub use usd::{CrcStatus, EventType, RecordSpec, RecordTime, Truncation, UsdError, UsdLog, UsdLogSpec, VarSeries, VarType, Variable};
+pub use variables::{Series, to_flight};
+
+/// A log file format.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Format {
+    /// Crazyflie uSD-deck binary log ([`usd`]).
+    Usd,
+    /// cfclient CSV log: `Timestamp,<group.var>,…` ([`csv::import_cfclient`]).
+    CfclientCsv,
+    /// Motion-capture CSV: `t,x,y,z,qx,qy,qz,qw` ([`csv::import_mocap`]).
+    MocapCsv,
+    /// ROS 2 bag in MCAP storage (`rosbag2`).
+    Rosbag2,
+}
+
+impl Format {
+    pub const ALL: [Format; 4] = [Format::Usd, Format::CfclientCsv, Format::MocapCsv, Format::Rosbag2];
+
+    /// The name users type ("usd", "cfclient-csv", "mocap-csv", "rosbag2").
+    pub fn name(self) -> &'static str {
+        match self {
+            Format::Usd => "usd",
+            Format::CfclientCsv => "cfclient-csv",
+            Format::MocapCsv => "mocap-csv",
+            Format::Rosbag2 => "rosbag2",
+        }
+    }
+
+    /// The importer's name recorded in [`crate::flight::Source::Imported::format`]
+    /// ("usd", "cfclient_csv", "mocap_csv", "rosbag2").
+    pub fn source_name(self) -> &'static str {
+        match self {
+            Format::Usd => "usd",
+            Format::CfclientCsv => "cfclient_csv",
+            Format::MocapCsv => "mocap_csv",
+            Format::Rosbag2 => "rosbag2",
+        }
+    }
+
+    /// The format named `name` (see [`Format::name`]; the `source_name` spellings are accepted too).
+    pub fn parse(name: &str) -> Option<Format> {
+        Format::ALL.into_iter().find(|f| f.name() == name || f.source_name() == name)
+    }
+
+    /// Guess from the file's first bytes and its extension: the uSD magic byte 0xBC → usd; a
+    /// `.mcap` extension or the MCAP magic → rosbag2; text starting `Timestamp,` → cfclient CSV;
+    /// text starting `t,x,y,z` → mocap CSV. `None` when nothing matches.
+    pub fn guess(path: &Path, first_bytes: &[u8]) -> Option<Format> {
+        let text = first_bytes.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(first_bytes);
+        let extension = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+        if first_bytes.first() == Some(&usd::MAGIC) {
+            Some(Format::Usd)
+        } else if extension.as_deref() == Some("mcap") || first_bytes.starts_with(MCAP_MAGIC) {
+            Some(Format::Rosbag2)
+        } else if text.starts_with(b"Timestamp,") {
+            Some(Format::CfclientCsv)
+        } else if text.starts_with(b"t,x,y,z") {
+            Some(Format::MocapCsv)
+        } else {
+            None
+        }
+    }
+}
+
+const MCAP_MAGIC: &[u8] = b"\x89MCAP0\r\n";
+
+impl fmt::Display for Format {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for Format {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Format, String> {
+        Format::parse(s).ok_or_else(|| format!("unknown log format {s:?}: expected one of {}", names()))
+    }
+}
+
+fn names() -> String {
+    Format::ALL.map(Format::name).join(", ")
+}
+
+/// An imported flight and what the importer wants the user to know (what a truncated file
+/// lost, which variables were used, time offsets, …).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Imported {
+    pub flight: FlightLog,
+    pub notes: Vec<String>,
+}
+
+/// A failed [`import_file`]: displays as `<path>: <what went wrong>`. The importer's own error
+/// (e.g. [`UsdError`], [`CsvError`]) can be had with `error.downcast_ref`.
+#[derive(Debug)]
+pub struct ImportError {
+    pub path: PathBuf,
+    /// The format used, `None` if it could not be guessed.
+    pub format: Option<Format>,
+    pub error: anyhow::Error,
+}
+
+impl fmt::Display for ImportError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}: {:#}", self.path.display(), self.error)
+    }
+}
+
+impl std::error::Error for ImportError {}
+
+/// Import `bytes` as `format`; `file_name` is recorded in the flight's source. Pure.
+pub fn import_bytes(bytes: &[u8], file_name: &str, format: Format) -> anyhow::Result<Imported> {
+    Ok(match format {
+        Format::Usd => usd::import(bytes, file_name)?,
+        Format::CfclientCsv => csv::import_cfclient(bytes, file_name)?,
+        Format::MocapCsv => csv::import_mocap(bytes, file_name)?,
+        Format::Rosbag2 => rosbag2::import(bytes, file_name)?,
+    })
+}
+
+/// Read and import the file at `path`, as `format` or, if `None`, as [`Format::guess`] says.
+/// The flight's source records the file name (not the whole path) and the hash of its bytes.
+/// Errors are [`ImportError`]s, prefixed with the path.
+pub fn import_file(path: &Path, format: Option<Format>) -> anyhow::Result<Imported> {
+    let fail = |format, error| ImportError { path: path.to_path_buf(), format, error };
+    let bytes = std::fs::read(path).map_err(|e| fail(format, anyhow::Error::new(e).context("cannot read the file")))?;
+    let format = match format.or_else(|| Format::guess(path, &bytes[..bytes.len().min(64)])) {
+        Some(f) => f,
+        None => return Err(fail(None, anyhow::anyhow!("cannot tell the log format: pass one of {}", names())).into()),
+    };
+    let file_name = path.file_name().map_or_else(|| path.to_string_lossy(), |n| n.to_string_lossy());
+    import_bytes(&bytes, &file_name, format).map_err(|e| fail(Some(format), e).into())
+}
+
+/// (planner, condition, trial) from a file stem like `base-wind-03`.
+pub fn labels_from_stem(stem: &str) -> Option<(Planner, Condition, u32)> {
+    let mut parts = stem.splitn(3, '-');
+    let planner = Planner::parse(parts.next()?)?;
+    let condition = Condition::parse(parts.next()?)?;
+    let trial = parts.next()?.parse().ok()?;
+    Some((planner, condition, trial))
+}
+
+/// Imports `path` and labels it: flags first, then the file stem, then what the log said.
+pub fn import_labelled(
+    path: &Path,
+    format: Option<Format>,
+    planner: Option<Planner>,
+    condition: Option<Condition>,
+    trial: Option<u32>,
+) -> anyhow::Result<(FlightLog, Vec<String>)> {
+    let imported = import_file(path, format)?;
+    let mut flight = imported.flight;
+    let stem = path.file_name().and_then(|n| n.to_str()).map(|n| n.split('.').next().unwrap_or(n)).unwrap_or_default();
+    let from_stem = labels_from_stem(stem);
+    let meta = &mut flight.meta;
+    meta.planner = planner.or(from_stem.map(|l| l.0)).or(meta.planner);
+    meta.condition = condition.or(from_stem.map(|l| l.1)).or(meta.condition);
+    meta.trial = trial.or(from_stem.map(|l| l.2)).or(meta.trial);
+    Ok((flight, imported.notes))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn format_names_round_trip() {
+        for f in Format::ALL {
+            assert_eq!(Format::parse(f.name()), Some(f));
+            assert_eq!(Format::parse(f.source_name()), Some(f));
+            assert_eq!(f.name().parse::<Format>(), Ok(f));
+        }
+        assert_eq!(Format::parse("csv"), None);
+        assert!("csv".parse::<Format>().unwrap_err().contains("cfclient-csv"));
+    }
+
+    #[test]
+    fn guess_by_magic_extension_and_header() {
+        let p = Path::new("log.bin");
+        assert_eq!(Format::guess(p, &[0xBC, 2, 0]), Some(Format::Usd));
+        assert_eq!(Format::guess(Path::new("bag_0.MCAP"), b""), Some(Format::Rosbag2));
+        assert_eq!(Format::guess(p, b"\x89MCAP0\r\n..."), Some(Format::Rosbag2));
+        assert_eq!(Format::guess(p, b"Timestamp,stateEstimate.x\n"), Some(Format::CfclientCsv));
+        assert_eq!(Format::guess(p, b"\xEF\xBB\xBFTimestamp,a.b\n"), Some(Format::CfclientCsv));
+        assert_eq!(Format::guess(p, b"t,x,y,z,qx,qy,qz,qw\n"), Some(Format::MocapCsv));
+        assert_eq!(Format::guess(p, b"time,x\n"), None);
+        assert_eq!(Format::guess(p, b""), None);
+    }
+
+    #[test]
+    fn rosbag2_garbage_is_an_error() {
+        let e = import_bytes(b"", "x.mcap", Format::Rosbag2).unwrap_err();
+        assert!(!e.to_string().is_empty());
+    }
+}

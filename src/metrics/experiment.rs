@@ -234,3 +234,67 @@ pub fn summarise(flights: &[Flown]) -> Vec<SummaryRow> {
     }
     rows
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::flight::{FlightMeta, PoseSample, SetpointSample, Source};
+    use nalgebra::UnitQuaternion;
+
+    /// A straight 1 m/s flight along x for 2 s, displaced sideways by `offset` from its setpoints.
+    fn flight(planner: Planner, condition: Condition, trial: u32, offset: f64) -> FlightLog {
+        let meta = FlightMeta { planner: Some(planner), condition: Some(condition), trial: Some(trial), source: Source::Simulated { seed: 0 } };
+        let mut log = FlightLog::empty(meta);
+        for k in 0..=200 {
+            let t = k as f64 * 0.01;
+            let reference = Vector3::new(t, 0.0, 0.2);
+            log.setpoint.push(SetpointSample { t, position: reference, velocity: Vector3::x(), acceleration: Vector3::zeros(), yaw: 0.0 });
+            log.pose.push(PoseSample { t, position: reference + Vector3::y() * offset, orientation: UnitQuaternion::identity() });
+        }
+        log
+    }
+
+    fn flown(log: &FlightLog, name: &str) -> Flown {
+        Flown { row: flight_row(name, log, &setpoint_track(log).unwrap()).unwrap(), track: flown_track(log).unwrap() }
+    }
+
+    #[test]
+    fn a_constant_offset_is_every_deviation_and_no_jerk() {
+        let row = flown(&flight(Planner::Base, Condition::Wind, 0, 0.1), "f").row;
+        for value in [row.max_dev_m, row.p95_dev_m, row.max_path_dev_m, row.frechet_m] {
+            assert!((value - 0.1).abs() < 1e-12, "{row:?}");
+        }
+        assert!((row.path_length_m - 2.0).abs() < 1e-12 && (row.duration_s - 2.0).abs() < 1e-12);
+        assert!(row.mean_jerk.abs() < 1e-9);
+        assert_eq!((row.thrust_impulse_ns, row.rotor_energy_j, row.collided), (None, None, false));
+    }
+
+    /// Base: 0.1 m off calm, 0.3 m off in wind → Δ = 0.2, penalty 200 %; WESPR: 0.1 and 0.15 →
+    /// Δ = 0.05, penalty 50 %; η_r = (0.2 − 0.05)/0.2 = 75 %.
+    #[test]
+    fn displacement_penalty_and_reduction_by_hand() {
+        let mut all = Vec::new();
+        for trial in 0..3 {
+            for (planner, calm, windy) in [(Planner::Base, 0.1, 0.3), (Planner::Wespr, 0.1, 0.15)] {
+                all.push(flown(&flight(planner, Condition::NoWind, trial, calm), "calm"));
+                all.push(flown(&flight(planner, Condition::Wind, trial, windy), "wind"));
+            }
+        }
+        let rows = summarise(&all);
+        let find = |kind: &str, planner: Option<Planner>, metric: &str| {
+            rows.iter().find(|r| r.kind == kind && r.planner == planner && r.metric == metric).and_then(|r| r.mean).unwrap()
+        };
+        assert!((find("displacement", Some(Planner::Base), "max_dev_m") - 0.2).abs() < 1e-12);
+        assert!((find("displacement", Some(Planner::Wespr), "frechet_m") - 0.05).abs() < 1e-12);
+        assert!((find("penalty_ratio_of_means", Some(Planner::Base), "max_dev_m") - 200.0).abs() < 1e-9);
+        assert!((find("penalty_mean_of_paired_ratios", Some(Planner::Wespr), "p95_dev_m") - 50.0).abs() < 1e-9);
+        assert!((find("reduction", None, "max_dev_m") - 75.0).abs() < 1e-9);
+        let trials = rows
+            .iter()
+            .find(|r| r.kind == "trials" && r.planner == Some(Planner::Base) && r.condition == Some(Condition::Wind) && r.metric == "max_dev_m")
+            .unwrap();
+        assert_eq!(trials.n, 3);
+        assert_eq!(trials.sd, Some(0.0));
+        assert_eq!((trials.ci_lo, trials.ci_hi), (Some(0.3), Some(0.3)));
+    }
+}

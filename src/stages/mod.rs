@@ -6,6 +6,7 @@ pub mod fly;
 pub mod grid;
 pub mod metrics;
 pub mod plan;
+pub mod replay;
 pub mod scene;
 
 use crate::config::Pipeline;
@@ -13,13 +14,22 @@ use crate::dag::Stage;
 
 /// The stages of `pipeline`, with their parameters.
 pub fn for_pipeline(pipeline: &Pipeline) -> Vec<Box<dyn Stage>> {
-    vec![
+    let mut stages: Vec<Box<dyn Stage>> = vec![
         Box::new(scene::SceneStage { scene: pipeline.scene.clone() }),
         Box::new(grid::GridStage { params: pipeline.grid.clone() }),
         Box::new(field::FieldStage { params: pipeline.field.clone() }),
         Box::new(costmap::CostmapStage { params: pipeline.costmap.clone() }),
         Box::new(plan::PlanStage { params: pipeline.plan.clone() }),
-        Box::new(fly::FlyStage { params: pipeline.fly.clone() }),
-        Box::new(metrics::MetricsStage { source: "fly" }),
-    ]
+    ];
+    match &pipeline.replay {
+        Some(source) => {
+            stages.push(Box::new(replay::ReplayStage { source: source.clone() }));
+            stages.push(Box::new(metrics::MetricsStage { source: "replay" }));
+        }
+        None => {
+            stages.push(Box::new(fly::FlyStage { params: pipeline.fly.clone() }));
+            stages.push(Box::new(metrics::MetricsStage { source: "fly" }));
+        }
+    }
+    stages
 }

@@ -1,0 +1,86 @@
+//! `wespr import`: recorded flight logs (uSD, cfclient CSV, rosbag2 MCAP, motion-capture CSV)
+//! into wespr flight files.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result, bail};
+use clap::Args;
+
+use crate::artifact::{Artifact, Lineage};
+use crate::flight::{Condition, FlightLog};
+use crate::logs::{Format, import_labelled};
+use crate::plan::Planner;
+
+#[derive(Debug, Args)]
+#[command(after_help = "Examples:\n  \
+    wespr import log00 --out flights/                      a uSD-deck log (format guessed from its magic byte)\n  \
+    wespr import run.csv --format cfclient-csv --planner wespr --condition wind --trial 2\n  \
+    wespr import bag.mcap --out flights/                   a Crazyswarm2 rosbag2 bag\n\n\
+    Each FILE becomes OUT/<file stem>.flight.mcap (a wespr.flight artifact: Foxglove opens it).\n\
+    A stem of the form <planner>-<condition>-<trial> (e.g. base-wind-03) fills those fields\n\
+    when the flags do not.")]
+pub struct ImportArgs {
+    /// Log files to import.
+    #[arg(required = true, value_name = "FILE")]
+    files: Vec<PathBuf>,
+    /// Log format: usd, cfclient-csv, mocap-csv or rosbag2 (default: guessed from the content).
+    #[arg(long)]
+    format: Option<Format>,
+    /// Directory for the flight files (created if missing).
+    #[arg(long, default_value = ".")]
+    out: PathBuf,
+    /// The planner whose path was flown: base or wespr.
+    #[arg(long, value_parser = parse_planner)]
+    planner: Option<Planner>,
+    /// no_wind or wind.
+    #[arg(long, value_parser = parse_condition)]
+    condition: Option<Condition>,
+    #[arg(long)]
+    trial: Option<u32>,
+}
+
+fn parse_planner(s: &str) -> Result<Planner, String> {
+    Planner::parse(s).ok_or_else(|| format!("unknown planner {s:?}: expected base or wespr"))
+}
+
+fn parse_condition(s: &str) -> Result<Condition, String> {
+    Condition::parse(s).ok_or_else(|| format!("unknown condition {s:?}: expected no_wind or wind"))
+}
+
+pub fn import(args: &ImportArgs, quiet: bool) -> Result<()> {
+    std::fs::create_dir_all(&args.out).with_context(|| format!("cannot create {}", args.out.display()))?;
+    let mut failures = 0;
+    for path in &args.files {
+        match import_labelled(path, args.format, args.planner, args.condition, args.trial) {
+            Ok((flight, notes)) => {
+                let stem =
+                    path.file_name().and_then(|n| n.to_str()).map(|n| n.split('.').next().unwrap_or(n).to_owned()).unwrap_or_else(|| "flight".into());
+                let out = args.out.join(format!("{stem}.{}", FlightLog::FILE_NAME));
+                let tmp = args.out.join(format!(".{stem}.{}.tmp", FlightLog::FILE_NAME));
+                flight.write(&tmp, &Lineage::standalone("import"))?;
+                std::fs::rename(&tmp, &out).with_context(|| format!("cannot write {}", out.display()))?;
+                if !quiet {
+                    println!(
+                        "{} → {} ({} poses, {} setpoints, {} events)",
+                        path.display(),
+                        out.display(),
+                        flight.pose.len(),
+                        flight.setpoint.len(),
+                        flight.events.len()
+                    );
+                    for note in notes {
+                        println!("  note: {note}");
+                    }
+                }
+            }
+            Err(e) => {
+                failures += 1;
+                eprintln!("error: {e:#}");
+            }
+        }
+    }
+    if failures > 0 {
+        bail!("{failures} of {} files could not be imported", args.files.len());
+    }
+    Ok(())
+}

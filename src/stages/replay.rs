@@ -1,0 +1,118 @@
+//! `replay`: recorded flight logs (any importer's format, or wespr flight files) as the
+//! experiment's flights, in place of the simulator.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+use serde::Deserialize;
+use serde_json::{Value, json};
+
+use crate::artifact::Artifact;
+use crate::dag::{Stage, StageContext};
+use crate::flight::FlightLog;
+use crate::logs::{Format, import_labelled};
+
+/// `[replay]` in a pipeline.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ReplayDoc {
+    /// Glob of log files, relative to the pipeline file (e.g. "../datasets/env2/flights/*.usd").
+    pub logs: String,
+    /// usd, cfclient-csv, mocap-csv or rosbag2; guessed per file when absent.
+    pub format: Option<String>,
+}
+
+/// The resolved replay source: the matched files and their content hashes (the stage's
+/// parameters, so an edited log reruns everything downstream).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReplaySource {
+    pub pattern: String,
+    pub format: Option<Format>,
+    pub files: Vec<(PathBuf, String)>,
+}
+
+impl ReplayDoc {
+    pub fn resolve(&self, pipeline_dir: &Path) -> Result<ReplaySource, String> {
+        let format = self.format.as_deref().map(|f| f.parse::<Format>()).transpose()?;
+        let pattern = pipeline_dir.join(&self.logs);
+        let pattern_text = pattern.to_string_lossy().into_owned();
+        let mut files = Vec::new();
+        for entry in glob::glob(&pattern_text).map_err(|e| format!("logs = {:?} is not a valid glob: {e}", self.logs))? {
+            let path = entry.map_err(|e| format!("logs: {e}"))?;
+            if path.is_file() {
+                let bytes = std::fs::read(&path).map_err(|e| format!("logs: cannot read {}: {e}", path.display()))?;
+                files.push((path, blake3::hash(&bytes).to_hex().to_string()));
+            }
+        }
+        if files.is_empty() {
+            return Err(format!("logs = {:?} matches no files (looked for {pattern_text})", self.logs));
+        }
+        files.sort();
+        Ok(ReplaySource { pattern: self.logs.clone(), format, files })
+    }
+}
+
+pub struct ReplayStage {
+    pub source: ReplaySource,
+}
+
+impl Stage for ReplayStage {
+    fn name(&self) -> &'static str {
+        "replay"
+    }
+
+    fn version(&self) -> &'static str {
+        "1.0.0"
+    }
+
+    fn inputs(&self) -> &'static [&'static str] {
+        &[]
+    }
+
+    fn params(&self) -> Value {
+        let files: Vec<Value> = self
+            .source
+            .files
+            .iter()
+            .map(|(path, hash)| json!({"file": path.file_name().map(|n| n.to_string_lossy()).unwrap_or_default(), "blake3": hash}))
+            .collect();
+        json!({"logs": self.source.pattern, "format": self.source.format.map(Format::name), "files": files})
+    }
+
+    fn run(&self, ctx: &StageContext) -> Result<()> {
+        let mut names = std::collections::BTreeSet::new();
+        let bar = ctx.progress(self.source.files.len() as u64, "logs");
+        for (path, hash) in &self.source.files {
+            let bytes = std::fs::read(path).with_context(|| format!("replay: cannot read {}", path.display()))?;
+            if blake3::hash(&bytes).to_hex().as_str() != hash {
+                bail!("replay: {} changed since the pipeline was loaded; run again", path.display());
+            }
+            let flight = if is_wespr_flight(path) {
+                FlightLog::read(path)?.0
+            } else {
+                let (flight, notes) = import_labelled(path, self.source.format, None, None, None)?;
+                for note in notes {
+                    tracing::info!("replay: {}: {note}", path.display());
+                }
+                flight
+            };
+            let stem = path.file_name().and_then(|n| n.to_str()).map(|n| n.split('.').next().unwrap_or(n).to_owned()).unwrap_or_default();
+            let name = match (flight.meta.planner, flight.meta.condition, flight.meta.trial) {
+                (Some(p), Some(c), Some(k)) => crate::stages::fly::flight_name(p, c, k),
+                _ => stem,
+            };
+            if !names.insert(name.clone()) {
+                bail!("replay: two logs are both flight {name}; name each file <planner>-<condition>-<trial> once");
+            }
+            ctx.write_named(&flight, &name)?;
+            bar.inc(1);
+        }
+        bar.finish_and_clear();
+        Ok(())
+    }
+}
+
+/// A wespr flight artifact (rather than a ROS bag, which is MCAP too).
+fn is_wespr_flight(path: &Path) -> bool {
+    path.to_string_lossy().ends_with(FlightLog::FILE_NAME) && crate::artifact::read_meta(path).is_ok_and(|m| m.schema == FlightLog::SCHEMA)
+}

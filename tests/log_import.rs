@@ -1,0 +1,317 @@
+//! Log import end to end: a flight written as a uSD log and read back through `import_file`,
+//! the cfclient and motion-capture CSV fixtures under tests/data/logs/, and a deterministic
+//! mutation "fuzz" of the uSD parser (and the cfclient CSV parser).
+
+use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use nalgebra::{UnitQuaternion, Vector3};
+use wespr::flight::{Event, EventKind, FlightLog, FlightMeta, MotorSample, PoseSample, SetpointSample, Source, VelocitySample};
+use wespr::logs::usd::{self, EventType, RecordSpec, UsdLogSpec, VarType, Variable};
+use wespr::logs::{Format, ImportError, Imported, UsdError, import_file};
+
+fn fixture(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/logs").join(name)
+}
+
+/// A simulated-looking flight: 2 s at 100 Hz starting at t = 0, every stream at the pose times.
+fn flight(motor_unit: &str) -> FlightLog {
+    let mut f = FlightLog::empty(FlightMeta { planner: None, condition: None, trial: None, source: Source::Simulated { seed: 7 } });
+    for i in 0..200 {
+        let t = i as f64 * 0.01;
+        let position = Vector3::new(0.3 + 1.2 * t, 0.9 + 0.2 * (3.0 * t).sin(), 0.5 * (1.0 - (-4.0 * t).exp()));
+        let orientation = UnitQuaternion::from_euler_angles(0.05 * (2.0 * t).sin(), -0.04 * t, 0.7 * t - 0.3);
+        f.pose.push(PoseSample { t, position, orientation });
+        f.velocity.push(VelocitySample { t, velocity: Vector3::new(1.2, 0.6 * (3.0 * t).cos(), 2.0 * (-4.0 * t).exp()) });
+        f.setpoint.push(SetpointSample {
+            t,
+            position: position + Vector3::new(0.01, -0.02, 0.003),
+            velocity: Vector3::new(1.2, 0.1 * t, -0.05),
+            acceleration: Vector3::new(0.0, -0.3 * t, 9.81 / 7.0),
+            yaw: 0.7 * t - 0.3,
+        });
+        let motors = if motor_unit == "pwm" {
+            [0, 1, 2, 3].map(|k| (30000 + 97 * i + 13 * k) as f64)
+        } else {
+            [0, 1, 2, 3].map(|k| 0.066 + 0.001 * (t * (k + 1) as f64).sin())
+        };
+        f.motors.push(MotorSample { t, motors });
+    }
+    f.motor_unit = motor_unit.into();
+    f.events = vec![
+        Event { t: 0.0, kind: EventKind::Takeoff, detail: String::new() },
+        Event { t: 1.234567, kind: EventKind::Collision, detail: "box0".into() },
+        Event { t: 1.99, kind: EventKind::Landing, detail: String::new() },
+    ];
+    f
+}
+
+fn f32_of(x: f64) -> f64 {
+    x as f32 as f64
+}
+
+fn assert_vec_f32(a: &Vector3<f64>, b: &Vector3<f64>, what: &str) {
+    for k in 0..3 {
+        assert_eq!(a[k], f32_of(b[k]), "{what}[{k}]: {a} vs {b}");
+    }
+}
+
+/// Everything the uSD format keeps, compared at f32 precision (exactly, as f32-rounded values).
+fn assert_round_trip(original: &FlightLog, imported: &FlightLog) {
+    assert_eq!(imported.pose.len(), original.pose.len());
+    for (a, b) in imported.pose.iter().zip(&original.pose) {
+        assert!((a.t - b.t).abs() < 1e-9, "{} vs {}", a.t, b.t);
+        assert_vec_f32(&a.position, &b.position, "position");
+        assert!(a.orientation.angle_to(&b.orientation) < 1e-6, "orientation at {}", b.t);
+    }
+    assert_eq!(imported.velocity.len(), original.velocity.len());
+    for (a, b) in imported.velocity.iter().zip(&original.velocity) {
+        assert!((a.t - b.t).abs() < 1e-9);
+        assert_vec_f32(&a.velocity, &b.velocity, "velocity");
+    }
+    assert_eq!(imported.setpoint.len(), original.setpoint.len());
+    for (a, b) in imported.setpoint.iter().zip(&original.setpoint) {
+        assert!((a.t - b.t).abs() < 1e-9);
+        assert_vec_f32(&a.position, &b.position, "setpoint position");
+        assert_vec_f32(&a.velocity, &b.velocity, "setpoint velocity");
+        assert_vec_f32(&a.acceleration, &b.acceleration, "setpoint acceleration");
+        assert!((a.yaw - b.yaw).abs() <= 1e-6 * b.yaw.abs().max(1.0), "yaw {} vs {}", a.yaw, b.yaw);
+    }
+    assert_eq!(imported.motors.len(), original.motors.len());
+    // motor.m* always import as "pwm": the uSD format has no unit (a limitation for "N").
+    assert_eq!(imported.motor_unit, "pwm");
+    for (a, b) in imported.motors.iter().zip(&original.motors) {
+        assert!((a.t - b.t).abs() < 1e-9);
+        assert_eq!(a.motors, b.motors.map(if original.motor_unit == "pwm" { f64::round } else { f32_of }));
+    }
+    let kinds = |f: &FlightLog| f.events.iter().map(|e| (e.kind.clone(), (e.t * 1e6).round() as i64)).collect::<Vec<_>>();
+    assert_eq!(kinds(imported), kinds(original));
+    assert!(imported.events.iter().all(|e| e.detail.is_empty()), "details are not stored");
+    assert!(imported.extra.is_empty(), "{:?}", imported.extra.iter().map(|e| &e.0).collect::<Vec<_>>());
+}
+
+#[test]
+fn usd_round_trip_through_a_file() {
+    let dir = tempfile::tempdir().unwrap();
+    for unit in ["pwm", "N"] {
+        let original = flight(unit);
+        let spec = usd::from_flight(&original);
+        assert_eq!(spec.validate(), Ok(()));
+        let motor_type = spec.event_types[0].variables.iter().find(|v| v.name == "motor.m1").unwrap().ty;
+        assert_eq!(motor_type, if unit == "pwm" { VarType::U16 } else { VarType::F32 });
+        let bytes = usd::write(&spec);
+        let path = dir.path().join(format!("log_{unit}"));
+        std::fs::write(&path, &bytes).unwrap();
+
+        let Imported { flight: imported, notes } = import_file(&path, None).unwrap();
+        assert_round_trip(&original, &imported);
+        assert!(!notes.iter().any(|n| n.contains("truncated") || n.contains("CRC")), "{notes:?}");
+        assert_eq!(
+            imported.meta.source,
+            Source::Imported { file: format!("log_{unit}"), format: "usd".into(), blake3: blake3::hash(&bytes).to_hex().to_string() }
+        );
+        // Named explicitly, the same.
+        assert_eq!(import_file(&path, Some(Format::Usd)).unwrap().flight, imported);
+    }
+}
+
+#[test]
+fn usd_round_trip_keeps_missing_streams_missing() {
+    let mut original = flight("pwm");
+    original.setpoint.clear();
+    original.motors.clear();
+    original.events.clear();
+    let imported = usd::import(&usd::write(&usd::from_flight(&original)), "x").unwrap().flight;
+    assert_eq!(imported.pose.len(), 200);
+    assert_eq!(imported.velocity.len(), 200);
+    assert!(imported.setpoint.is_empty() && imported.motors.is_empty() && imported.events.is_empty());
+    assert_eq!(imported.motor_unit, "");
+}
+
+#[test]
+fn truncated_usd_file_imports_what_it_kept_and_says_what_was_lost() {
+    let dir = tempfile::tempdir().unwrap();
+    let bytes = usd::write(&usd::from_flight(&flight("pwm")));
+    let path = dir.path().join("cut.bin");
+    std::fs::write(&path, &bytes[..bytes.len() - 50]).unwrap();
+    let imported = import_file(&path, None).unwrap();
+    assert!(imported.flight.pose.len() < 200 && imported.flight.pose.len() > 190);
+    let notes = imported.notes.join("\n");
+    assert!(notes.contains("truncated") && notes.contains("bytes lost"), "{notes}");
+}
+
+#[test]
+fn import_errors_are_prefixed_with_the_path() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut bytes = usd::write(&usd::from_flight(&flight("pwm")));
+    let n = bytes.len();
+    bytes[n - 20] ^= 0xFF;
+    let path = dir.path().join("bad_crc.bin");
+    std::fs::write(&path, &bytes).unwrap();
+    let err = import_file(&path, None).unwrap_err();
+    let msg = err.to_string();
+    assert!(msg.starts_with(&format!("{}: ", path.display())) && msg.contains("CRC mismatch"), "{msg}");
+    let e = err.downcast_ref::<ImportError>().unwrap();
+    assert_eq!(e.format, Some(Format::Usd));
+    assert!(matches!(e.error.downcast_ref::<UsdError>(), Some(UsdError::CrcMismatch { .. })));
+
+    let unknown = dir.path().join("notes.txt");
+    std::fs::write(&unknown, "hello").unwrap();
+    let msg = import_file(&unknown, None).unwrap_err().to_string();
+    assert!(msg.starts_with(&unknown.display().to_string()) && msg.contains("cannot tell the log format"), "{msg}");
+
+    let missing = dir.path().join("missing.csv");
+    let msg = import_file(&missing, Some(Format::MocapCsv)).unwrap_err().to_string();
+    assert!(msg.starts_with(&missing.display().to_string()) && msg.contains("cannot read"), "{msg}");
+
+    let msg = import_file(&fixture("mocap.csv"), Some(Format::CfclientCsv)).unwrap_err().to_string();
+    assert!(msg.contains("mocap.csv: line 1, column 1"), "{msg}");
+}
+
+#[test]
+fn cfclient_csv_fixture() {
+    let imported = import_file(&fixture("cfclient.csv"), None).unwrap();
+    let f = &imported.flight;
+    assert!(matches!(&f.meta.source, Source::Imported { file, format, .. } if file == "cfclient.csv" && format == "cfclient_csv"));
+    // Rows 51230..51270 ms; the 51260 row has only pm.vbat.
+    assert_eq!(f.pose.iter().map(|p| (p.t * 1000.0).round()).collect::<Vec<_>>(), vec![0.0, 10.0, 20.0, 40.0]);
+    assert_eq!(f.pose[3].position, Vector3::new(0.004, 0.002, 0.170));
+    assert_eq!(f.velocity[2].velocity, Vector3::new(0.10, 0.05, 0.40));
+    // Attitude blank at 51250 ms: held from 51240 (roll 1°, logged pitch −2° → +2° about y, yaw 5°).
+    let expected = UnitQuaternion::from_euler_angles(1f64.to_radians(), 2f64.to_radians(), 5f64.to_radians());
+    assert!(f.pose[2].orientation.angle_to(&expected) < 1e-12);
+    assert_eq!(f.setpoint.len(), 4);
+    assert_eq!(f.setpoint[1].position, Vector3::new(0.0, 0.0, 0.5));
+    assert!((f.setpoint[3].yaw - std::f64::consts::FRAC_PI_2).abs() < 1e-12);
+    assert_eq!(f.motor_unit, "pwm");
+    assert_eq!(f.motors[3].motors, [32000.0, 32100.0, 32200.0, 32300.0]);
+    assert_eq!(f.extra.len(), 1);
+    assert_eq!(f.extra[0].0, "pm.vbat");
+    assert_eq!(f.extra[0].1.iter().map(|p| p.1).collect::<Vec<_>>(), vec![4.10, 4.05, 4.00]);
+    assert!(imported.notes.iter().any(|n| n.contains("51230 ms")), "{:?}", imported.notes);
+}
+
+#[test]
+fn mocap_csv_fixture() {
+    let imported = import_file(&fixture("mocap.csv"), None).unwrap();
+    let f = &imported.flight;
+    assert!(matches!(&f.meta.source, Source::Imported { format, .. } if format == "mocap_csv"));
+    assert_eq!(f.pose.len(), 3);
+    assert!((f.pose[2].t - 0.03).abs() < 1e-9);
+    assert_eq!(f.pose[2].position, Vector3::new(0.13, 0.21, 0.33));
+    assert!((f.pose[2].orientation.angle() - 2f64.to_radians()).abs() < 1e-6);
+    assert!(f.velocity.is_empty() && f.setpoint.is_empty() && f.motors.is_empty() && f.events.is_empty());
+    assert!(imported.notes.iter().any(|n| n.contains("skipped 1 rows") && n.contains("lines 4")), "{:?}", imported.notes);
+}
+
+/// Tiny deterministic generator (Knuth's MMIX LCG), high bits.
+struct Lcg(u64);
+
+impl Lcg {
+    fn next(&mut self) -> u64 {
+        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        self.0 >> 33
+    }
+
+    fn below(&mut self, n: usize) -> usize {
+        (self.next() % n.max(1) as u64) as usize
+    }
+}
+
+fn mutate(rng: &mut Lcg, base: &[u8]) -> Vec<u8> {
+    let mut b = base.to_vec();
+    for _ in 0..1 + rng.below(3) {
+        match rng.below(6) {
+            0 | 1 => {
+                let i = rng.below(b.len());
+                if let Some(x) = b.get_mut(i) {
+                    *x ^= 1 << rng.below(8);
+                }
+            }
+            2 => b.truncate(rng.below(b.len() + 1)),
+            3 => {
+                let at = rng.below(b.len() + 1);
+                let n = 1 + rng.below(8);
+                let bytes: Vec<u8> = (0..n).map(|_| rng.next() as u8).collect();
+                b.splice(at..at, bytes);
+            }
+            4 => {
+                // Overwrite a u16 with an extreme value (counts, ids).
+                let i = rng.below(b.len().saturating_sub(1));
+                if i + 1 < b.len() {
+                    let v = [0xFFFFu16, 0, 0x8000, 0x00FF][rng.below(4)];
+                    b[i..i + 2].copy_from_slice(&v.to_le_bytes());
+                }
+            }
+            _ => {
+                let at = rng.below(b.len());
+                let n = rng.below(16).min(b.len() - at.min(b.len()));
+                b.drain(at..at + n);
+            }
+        }
+    }
+    b
+}
+
+/// A valid uSD file using every type character and several event types.
+fn fuzz_base() -> Vec<u8> {
+    let vars = VarType::ALL.iter().enumerate().map(|(k, &ty)| Variable::new(format!("g.v{k}"), ty)).collect();
+    let spec = UsdLogSpec {
+        event_types: vec![
+            EventType { id: usd::FIXED_FREQUENCY_ID, name: usd::FIXED_FREQUENCY.into(), variables: vars },
+            EventType { id: 1, name: "takeoff".into(), variables: vec![] },
+            EventType { id: 9, name: "estPosition".into(), variables: vec![Variable::new("stateEstimate.x", VarType::F32)] },
+        ],
+        records: (0..12)
+            .map(|i| match i % 3 {
+                0 => RecordSpec { event_id: usd::FIXED_FREQUENCY_ID, timestamp_us: i * 1000, values: (0..8).map(|k| (k * i) as f64).collect() },
+                1 => RecordSpec { event_id: 1, timestamp_us: i * 1000, values: vec![] },
+                _ => RecordSpec { event_id: 9, timestamp_us: i * 1000, values: vec![i as f64 * 0.1] },
+            })
+            .collect(),
+    };
+    usd::write(&spec)
+}
+
+#[test]
+fn usd_parser_survives_2000_mutations() {
+    let base = fuzz_base();
+    assert!(usd::parse(&base).unwrap().truncation.is_complete());
+    let mut rng = Lcg(0x5EED_u64);
+    let (mut ok, mut err) = (0, 0);
+    let start = Instant::now();
+    for i in 0..2000 {
+        let input = mutate(&mut rng, &base);
+        let result = catch_unwind(AssertUnwindSafe(|| usd::parse(&input).map(|log| (log.truncation, log.records.len()))));
+        match result {
+            Err(_) => panic!("mutation {i} panicked: {input:02x?}"),
+            Ok(Ok((t, records))) => {
+                ok += 1;
+                assert_eq!(t.records_kept, records);
+                assert!(t.bytes_lost <= input.len());
+                // The importer on top must not panic either.
+                assert!(catch_unwind(AssertUnwindSafe(|| usd::import(&input, "m").is_ok())).is_ok(), "import panicked on mutation {i}");
+            }
+            Ok(Err(e)) => {
+                err += 1;
+                assert!(!e.to_string().is_empty());
+            }
+        }
+    }
+    let elapsed = start.elapsed();
+    assert!(elapsed < Duration::from_secs(1), "2000 parses took {elapsed:?}");
+    assert!(ok > 100 && err > 100, "mutations should exercise both outcomes: {ok} ok, {err} errors");
+}
+
+#[test]
+fn cfclient_parser_survives_2000_mutations() {
+    let base = std::fs::read(fixture("cfclient.csv")).unwrap();
+    let mut rng = Lcg(42);
+    let start = Instant::now();
+    for i in 0..2000 {
+        let input = mutate(&mut rng, &base);
+        assert!(catch_unwind(AssertUnwindSafe(|| wespr::logs::import_cfclient(&input, "m").is_ok())).is_ok(), "mutation {i} panicked");
+    }
+    assert!(start.elapsed() < Duration::from_secs(1), "{:?}", start.elapsed());
+}

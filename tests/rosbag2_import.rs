@@ -1,0 +1,380 @@
+//! rosbag2 (MCAP storage) import: bags written here with the `mcap` crate the way rosbag2's
+//! MCAP plugin writes them (profile "ros2", "ros2msg" schemas holding the message definition,
+//! "cdr" channels with QoS metadata), CDR payloads encoded by hand, values compared exactly.
+
+use std::collections::BTreeMap;
+use std::io::Cursor;
+
+use mcap::records::MessageHeader;
+use wespr::flight::Source;
+use wespr::logs::rosbag2;
+
+const POSE_STAMPED_DEF: &str = "# A Pose with reference coordinate frame and timestamp
+
+std_msgs/Header header
+Pose pose
+
+================================================================================
+MSG: geometry_msgs/Pose
+Point position
+Quaternion orientation
+
+================================================================================
+MSG: geometry_msgs/Point
+float64 x
+float64 y
+float64 z
+
+================================================================================
+MSG: geometry_msgs/Quaternion
+float64 x 0
+float64 y 0
+float64 z 0
+float64 w 1
+
+================================================================================
+MSG: std_msgs/Header
+builtin_interfaces/Time stamp
+string frame_id
+
+================================================================================
+MSG: builtin_interfaces/Time
+int32 sec
+uint32 nanosec
+";
+
+const ODOMETRY_DEF: &str = "# This represents an estimate of a position and velocity in free space.
+
+std_msgs/Header header
+string child_frame_id
+geometry_msgs/PoseWithCovariance pose
+geometry_msgs/TwistWithCovariance twist
+
+================================================================================
+MSG: geometry_msgs/PoseWithCovariance
+Pose pose
+float64[36] covariance
+
+================================================================================
+MSG: geometry_msgs/TwistWithCovariance
+Twist twist
+float64[36] covariance
+
+================================================================================
+MSG: geometry_msgs/Twist
+Vector3  linear
+Vector3  angular
+
+================================================================================
+MSG: geometry_msgs/Vector3
+float64 x
+float64 y
+float64 z
+";
+
+const QOS: &str = "- history: 3\n  depth: 0\n  reliability: 1\n  durability: 2\n  deadline:\n    sec: 9223372036\n    nsec: 854775807\n  lifespan:\n    sec: 9223372036\n    nsec: 854775807\n  liveliness: 1\n  liveliness_lease_duration:\n    sec: 9223372036\n    nsec: 854775807\n  avoid_ros_namespace_conventions: false\n";
+
+/// Hand-written CDR (XCDR1): 4-byte encapsulation header, alignment relative to its end.
+struct Cdr {
+    buf: Vec<u8>,
+    le: bool,
+}
+
+impl Cdr {
+    fn new(le: bool) -> Cdr {
+        Cdr { buf: vec![0x00, if le { 0x01 } else { 0x00 }, 0x00, 0x00], le }
+    }
+    fn align(&mut self, n: usize) {
+        while !(self.buf.len() - 4).is_multiple_of(n) {
+            self.buf.push(0);
+        }
+    }
+    fn i32(&mut self, v: i32) {
+        self.align(4);
+        self.buf.extend(if self.le { v.to_le_bytes() } else { v.to_be_bytes() });
+    }
+    fn u32(&mut self, v: u32) {
+        self.align(4);
+        self.buf.extend(if self.le { v.to_le_bytes() } else { v.to_be_bytes() });
+    }
+    fn f64(&mut self, v: f64) {
+        self.align(8);
+        self.buf.extend(if self.le { v.to_le_bytes() } else { v.to_be_bytes() });
+    }
+    fn string(&mut self, s: &str) {
+        self.u32(s.len() as u32 + 1);
+        self.buf.extend(s.as_bytes());
+        self.buf.push(0);
+    }
+    fn header(&mut self, sec: i32, nanosec: u32, frame: &str) {
+        self.i32(sec);
+        self.u32(nanosec);
+        self.string(frame);
+    }
+    fn pose(&mut self, p: [f64; 3], q: [f64; 4]) {
+        for v in p.into_iter().chain(q) {
+            self.f64(v);
+        }
+    }
+}
+
+fn pose_stamped(le: bool, sec: i32, nanosec: u32, p: [f64; 3], q: [f64; 4]) -> Vec<u8> {
+    let mut c = Cdr::new(le);
+    c.header(sec, nanosec, "world");
+    c.pose(p, q);
+    c.buf
+}
+
+fn odometry(le: bool, sec: i32, nanosec: u32, p: [f64; 3], q: [f64; 4], v: [f64; 3]) -> Vec<u8> {
+    let mut c = Cdr::new(le);
+    c.header(sec, nanosec, "world");
+    c.string("cf1");
+    c.pose(p, q);
+    for k in 0..36 {
+        c.f64(if k % 7 == 0 { 0.001 } else { 0.0 });
+    }
+    for x in v.into_iter().chain([0.1, -0.2, 0.3]) {
+        c.f64(x);
+    }
+    for k in 0..36 {
+        c.f64(if k % 7 == 0 { 0.01 } else { 0.0 });
+    }
+    c.buf
+}
+
+struct Topic {
+    name: &'static str,
+    schema: &'static str,
+    schema_encoding: &'static str,
+    definition: &'static str,
+    /// (log time ns, CDR payload)
+    messages: Vec<(u64, Vec<u8>)>,
+}
+
+fn topic(name: &'static str, schema: &'static str, definition: &'static str, messages: Vec<(u64, Vec<u8>)>) -> Topic {
+    Topic { name, schema, schema_encoding: "ros2msg", definition, messages }
+}
+
+/// A bag as rosbag2's MCAP plugin writes it; messages interleaved in log-time order.
+fn bag(topics: &[Topic], chunked: bool) -> Vec<u8> {
+    let options = mcap::WriteOptions::new().compression(None).profile("ros2").library("rosbag2 test").use_chunks(chunked);
+    let mut writer = options.create(Cursor::new(Vec::new())).unwrap();
+    let mut all = Vec::new();
+    for t in topics {
+        let schema = writer.add_schema(t.schema, t.schema_encoding, t.definition.as_bytes()).unwrap();
+        let metadata = BTreeMap::from([("offered_qos_profiles".to_string(), QOS.to_string())]);
+        let channel = writer.add_channel(schema, t.name, "cdr", &metadata).unwrap();
+        for (log_time, data) in &t.messages {
+            all.push((*log_time, channel, data.clone()));
+        }
+    }
+    all.sort_by_key(|(log_time, channel, _)| (*log_time, *channel));
+    for (sequence, (log_time, channel_id, data)) in (1..).zip(all) {
+        writer.write_to_known_channel(&MessageHeader { channel_id, sequence, log_time, publish_time: log_time }, &data).unwrap();
+    }
+    writer.finish().unwrap();
+    writer.into_inner().into_inner()
+}
+
+const SEC: i32 = 1_700_000_000;
+/// Receive times unrelated to the stamps, to show the stamps are used.
+const LOG0: u64 = 1_800_000_000_000_000_000;
+
+const QUATS: [[f64; 4]; 5] = [[0.0, 0.0, 0.0, 1.0], [0.0, 0.0, 0.6, 0.8], [0.5, 0.5, 0.5, 0.5], [0.0, 0.0, -0.6, 0.8], [0.6, 0.0, 0.0, 0.8]];
+
+fn position(k: usize) -> [f64; 3] {
+    [k as f64 * 0.25, -1.0 + k as f64 * 0.5, 0.3 + k as f64 * 0.125]
+}
+
+fn velocity(k: usize) -> [f64; 3] {
+    [0.1 * k as f64, -0.7, 1e-3 * k as f64]
+}
+
+/// Pose at stamps 5, 15, …, 45 ms past SEC; odometry at 0, 10, …, 40 ms.
+fn pose_topic(name: &'static str, le: bool) -> Topic {
+    let messages = (0..5).map(|k| (LOG0 + 7 * k as u64, pose_stamped(le, SEC, 5_000_000 + 10_000_000 * k as u32, position(k), QUATS[k]))).collect();
+    topic(name, "geometry_msgs/msg/PoseStamped", POSE_STAMPED_DEF, messages)
+}
+
+fn odom_topic(name: &'static str, le: bool) -> Topic {
+    let messages = (0..5)
+        .map(|k| (LOG0 + 3 * k as u64, odometry(le, SEC, 10_000_000 * k as u32, position(k).map(|x| x + 10.0), QUATS[4 - k], velocity(k))))
+        .collect();
+    topic(name, "nav_msgs/msg/Odometry", ODOMETRY_DEF, messages)
+}
+
+fn check_standard_flight(imported: &wespr::logs::Imported) {
+    let f = &imported.flight;
+    assert_eq!(f.pose.len(), 5);
+    assert_eq!(f.velocity.len(), 5);
+    let pose_t = [0.005, 0.015, 0.025, 0.035, 0.045];
+    let vel_t = [0.0, 0.01, 0.02, 0.03, 0.04];
+    for k in 0..5 {
+        let p = &f.pose[k];
+        assert_eq!(p.t, pose_t[k]);
+        assert_eq!(p.position.as_slice(), position(k).as_slice());
+        // nalgebra stores (i, j, k, w): ROS order (x, y, z, w), kept bit for bit.
+        assert_eq!(p.orientation.coords.as_slice(), QUATS[k].as_slice());
+        let v = &f.velocity[k];
+        assert_eq!(v.t, vel_t[k]);
+        assert_eq!(v.velocity.as_slice(), velocity(k).as_slice());
+    }
+    assert!(f.setpoint.is_empty() && f.motors.is_empty() && f.events.is_empty() && f.extra.is_empty());
+    assert_eq!((f.meta.planner, f.meta.condition, f.meta.trial), (None, None, None));
+}
+
+#[test]
+fn little_endian_pose_and_odometry() {
+    let bytes = bag(&[pose_topic("/cf1/pose", true), odom_topic("/cf1/odom", true)], true);
+    let imported = rosbag2::import(&bytes, "flight_01.mcap").unwrap();
+    check_standard_flight(&imported);
+    assert_eq!(
+        imported.flight.meta.source,
+        Source::Imported { file: "flight_01.mcap".into(), format: "rosbag2".into(), blake3: blake3::hash(&bytes).to_hex().to_string() }
+    );
+    let notes = imported.notes.join("\n");
+    assert!(notes.contains("pose from /cf1/pose"), "{notes}");
+    assert!(notes.contains("velocity from /cf1/odom") && notes.contains("world frame"), "{notes}");
+    assert!(!notes.contains("ignoring"), "{notes}");
+}
+
+#[test]
+fn big_endian_payloads_and_unchunked_bag() {
+    let bytes = bag(&[pose_topic("/cf1/pose", false), odom_topic("/cf1/odom", false)], false);
+    check_standard_flight(&rosbag2::import(&bytes, "be.mcap").unwrap());
+    // Mixed: one topic of each endianness in one bag.
+    let bytes = bag(&[pose_topic("/cf1/pose", true), odom_topic("/cf1/odom", false)], true);
+    check_standard_flight(&rosbag2::import(&bytes, "mixed.mcap").unwrap());
+}
+
+#[test]
+fn odometry_only_gives_pose_and_velocity() {
+    let bytes = bag(&[odom_topic("/cf1/odom", true)], true);
+    let imported = rosbag2::import(&bytes, "odom.mcap").unwrap();
+    let f = &imported.flight;
+    assert_eq!(f.pose.len(), 5);
+    for k in 0..5 {
+        assert_eq!(f.pose[k].t, f.velocity[k].t);
+        assert_eq!(f.pose[k].position.as_slice(), position(k).map(|x| x + 10.0).as_slice());
+        assert_eq!(f.pose[k].orientation.coords.as_slice(), QUATS[4 - k].as_slice());
+        assert_eq!(f.velocity[k].velocity.as_slice(), velocity(k).as_slice());
+    }
+    assert_eq!(f.pose[4].t, 0.04);
+    assert!(imported.notes.iter().any(|n| n.contains("pose from /cf1/odom pose.pose")), "{:?}", imported.notes);
+}
+
+#[test]
+fn pose_only_bag_has_no_velocity() {
+    let bytes = bag(&[pose_topic("/cf1/pose", true)], true);
+    let imported = rosbag2::import(&bytes, "pose.mcap").unwrap();
+    assert_eq!(imported.flight.pose.len(), 5);
+    // Relative to the first pose stamp now.
+    assert_eq!(imported.flight.pose[0].t, 0.0);
+    assert_eq!(imported.flight.pose[4].t, 0.04);
+    assert!(imported.flight.velocity.is_empty());
+    assert!(imported.notes.iter().any(|n| n.contains("no velocity")), "{:?}", imported.notes);
+}
+
+#[test]
+fn several_topics_first_by_name_others_noted() {
+    let mut other = pose_topic("/cf2/pose", true);
+    other.messages.truncate(2);
+    let mut other_odom = odom_topic("/cf3/odom", true);
+    other_odom.messages.truncate(1);
+    let bytes = bag(&[other, pose_topic("/cf1/pose", true), other_odom, odom_topic("/cf1/odom", true)], true);
+    let imported = rosbag2::import(&bytes, "swarm.mcap").unwrap();
+    check_standard_flight(&imported);
+    let notes = imported.notes.join("\n");
+    assert!(notes.contains("using /cf1/pose, ignoring /cf2/pose (2 messages)"), "{notes}");
+    assert!(notes.contains("using /cf1/odom, ignoring /cf3/odom (1 messages)"), "{notes}");
+}
+
+#[test]
+fn zero_stamp_falls_back_to_log_time() {
+    let messages = (0..3).map(|k| (1_000_000_000 + 20_000_000 * k as u64, pose_stamped(true, 0, 0, position(k), QUATS[k]))).collect();
+    let bytes = bag(&[topic("/cf1/pose", "geometry_msgs/msg/PoseStamped", POSE_STAMPED_DEF, messages)], true);
+    let imported = rosbag2::import(&bytes, "zero.mcap").unwrap();
+    let t: Vec<f64> = imported.flight.pose.iter().map(|p| p.t).collect();
+    assert_eq!(t, [0.0, 0.02, 0.04]);
+    assert!(imported.notes.iter().any(|n| n.contains("3 messages had a zero header stamp")), "{:?}", imported.notes);
+}
+
+#[test]
+fn non_unit_quaternion_is_normalized() {
+    let messages = vec![(1, pose_stamped(true, 1, 0, [0.0; 3], [0.0, 0.0, 0.0, 2.0]))];
+    let bytes = bag(&[topic("/cf1/pose", "geometry_msgs/msg/PoseStamped", POSE_STAMPED_DEF, messages)], true);
+    let imported = rosbag2::import(&bytes, "q.mcap").unwrap();
+    assert_eq!(imported.flight.pose[0].orientation.coords.as_slice(), [0.0, 0.0, 0.0, 1.0].as_slice());
+    assert!(imported.notes.iter().any(|n| n.contains("normalized 1")), "{:?}", imported.notes);
+}
+
+#[test]
+fn truncated_cdr_message_is_an_error_with_topic_index_and_offset() {
+    let mut t = pose_topic("/cf1/pose", true);
+    let full_len = t.messages[3].1.len();
+    t.messages[3].1.truncate(full_len - 4);
+    let bytes = bag(&[t, odom_topic("/cf1/odom", true)], true);
+    let err = format!("{:#}", rosbag2::import(&bytes, "cut.mcap").unwrap_err());
+    // The last float64 (orientation.w) starts 8 bytes before the end of the full message.
+    let offset = full_len - 8;
+    assert!(err.contains("topic /cf1/pose, message 3"), "{err}");
+    assert!(err.contains(&format!("byte offset {offset}")), "{err}");
+    assert!(err.contains("pose.orientation"), "{err}");
+
+    let mut t = odom_topic("/cf1/odom", false);
+    t.messages[0].1.truncate(3);
+    let err = format!("{:#}", rosbag2::import(&bag(&[t], true), "cut.mcap").unwrap_err());
+    assert!(err.contains("topic /cf1/odom, message 0") && err.contains("byte offset 0"), "{err}");
+}
+
+#[test]
+fn bag_without_pose_topics_lists_what_it_has() {
+    let rosout = topic("/rosout", "rcl_interfaces/msg/Log", "byte DEBUG=10\n", vec![(5, vec![0, 1, 0, 0, 1, 2, 3, 4])]);
+    let tf = topic("/tf", "tf2_msgs/msg/TFMessage", "geometry_msgs/TransformStamped[] transforms\n", vec![]);
+    // Right name, wrong schema encoding: not decodable as ros2msg/CDR.
+    let mut ros1 = pose_topic("/cf1/pose", true);
+    ros1.schema_encoding = "ros1msg";
+    let bytes = bag(&[rosout, tf, ros1], true);
+    let err = format!("{:#}", rosbag2::import(&bytes, "none.mcap").unwrap_err());
+    for needle in [
+        "/rosout (rcl_interfaces/msg/Log [ros2msg]",
+        "/tf (tf2_msgs/msg/TFMessage",
+        "/cf1/pose (geometry_msgs/msg/PoseStamped [ros1msg]",
+        "1 messages",
+        "5 messages",
+    ] {
+        assert!(err.contains(needle), "missing {needle:?} in: {err}");
+    }
+
+    let err = format!("{:#}", rosbag2::import(&bag(&[], true), "empty.mcap").unwrap_err());
+    assert!(err.contains("no channels"), "{err}");
+}
+
+#[test]
+fn topics_without_messages_are_an_error() {
+    let mut p = pose_topic("/cf1/pose", true);
+    p.messages.clear();
+    let err = format!("{:#}", rosbag2::import(&bag(&[p], true), "quiet.mcap").unwrap_err());
+    assert!(err.contains("no messages") && err.contains("/cf1/pose"), "{err}");
+}
+
+#[test]
+fn corrupt_mcap_is_an_error_not_a_panic() {
+    for chunked in [true, false] {
+        let bytes = bag(&[pose_topic("/cf1/pose", true), odom_topic("/cf1/odom", true)], chunked);
+        // Every truncation of the file.
+        for len in 0..bytes.len() {
+            assert!(rosbag2::import(&bytes[..len], "cut.mcap").is_err(), "truncated to {len} bytes was accepted");
+        }
+        // Every byte flipped: may or may not be detected (not everything is CRC-checked), must not panic.
+        for i in 0..bytes.len() {
+            for flip in [0x01, 0x80, 0xff] {
+                let mut b = bytes.clone();
+                b[i] ^= flip;
+                let _ = rosbag2::import(&b, "flip.mcap");
+            }
+        }
+    }
+    let err = format!("{:#}", rosbag2::import(b"definitely not an mcap file", "junk.mcap").unwrap_err());
+    assert!(err.contains("not an MCAP file"), "{err}");
+}
