@@ -3,7 +3,7 @@
 //! wind field — with the wespr metadata intact.
 //!
 //! Runs the real binary on pipelines/env2.toml into a temporary store, exports its field with
-//! `wespr export field env2:field --vtk`, writes an MCAP artifact with the library, and hands
+//! `wespr export field env2:field --vtk`, takes one of the run's simulated flights (MCAP), and hands
 //! the files (with the run's costmap and path) to tests/interop/read_artifacts.py.
 //!
 //! Python: `$WESPR_PYTHON` if set, else `<crate>/.venv/bin/python`, which needs the packages of
@@ -19,18 +19,14 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use semver::Version;
 use serde_json::{Value, json};
-use wespr::artifact::mcap::McapArtifactWriter;
-use wespr::artifact::{Artifact, ArtifactMeta, Lineage};
+use wespr::artifact::Artifact;
 use wespr::grid::OccupancyGrid;
 use wespr::plan::{CostMap, PlanSet};
 use wespr::scene::Scene;
 use wespr::wind::WindField;
 
 const MODULES: &str = "pyarrow, polars, duckdb, mcap, meshio, numpy";
-const POSE_MESSAGES: u64 = 100;
-const EVENT_MESSAGES: u64 = 3;
 
 fn manifest_dir() -> &'static Path {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -96,94 +92,23 @@ fn latest_artifact(store: &Path, pipeline: &str, stage: &str, file: &str) -> Pat
     path
 }
 
-fn pose_schema() -> Value {
-    // The shape of foxglove.PoseInFrame, so Foxglove shows the channel as a pose.
-    let xyz = |names: &[&str]| {
-        let props: serde_json::Map<_, _> = names.iter().map(|n| (n.to_string(), json!({"type": "number"}))).collect();
-        json!({"type": "object", "properties": props, "required": names})
-    };
-    json!({
-        "title": "foxglove.PoseInFrame",
-        "type": "object",
-        "properties": {
-            "timestamp": {
-                "type": "object",
-                "properties": {"sec": {"type": "integer", "minimum": 0}, "nsec": {"type": "integer", "minimum": 0}},
-                "required": ["sec", "nsec"]
-            },
-            "frame_id": {"type": "string"},
-            "pose": {
-                "type": "object",
-                "properties": {"position": xyz(&["x", "y", "z"]), "orientation": xyz(&["x", "y", "z", "w"])},
-                "required": ["position", "orientation"]
-            }
-        },
-        "required": ["timestamp", "frame_id", "pose"]
-    })
-}
-
-fn pose(k: u64) -> (u64, Value) {
-    let t_ns = k * 10_000_000; // 100 Hz
-    let s = k as f64 / POSE_MESSAGES as f64;
-    let yaw = std::f64::consts::FRAC_PI_2 * s;
-    let message = json!({
-        "timestamp": {"sec": t_ns / 1_000_000_000, "nsec": t_ns % 1_000_000_000},
-        "frame_id": "arena",
-        "pose": {
-            "position": {"x": 0.2 + 2.6 * s, "y": 0.9 + 0.5 * (std::f64::consts::PI * s).sin(), "z": 0.5},
-            "orientation": {"x": 0.0, "y": 0.0, "z": (yaw / 2.0).sin(), "w": (yaw / 2.0).cos()}
-        }
-    });
-    (t_ns, message)
-}
-
-fn event(k: u64) -> (u64, Value) {
-    let t_ns = k * 400_000_000;
-    let text = ["takeoff", "cruise", "land"][k as usize];
-    (t_ns, json!({"seq": k, "text": text}))
-}
-
-/// A flight-like MCAP artifact: /pose at 100 Hz and a few /events. Returns the expectations.
-fn write_mcap(path: &Path) -> Value {
-    let meta = ArtifactMeta {
-        schema: "wespr.interop".into(),
-        schema_version: Version::new(1, 0, 0),
-        lineage: Lineage::standalone("tests/interop.rs"),
-        attrs: json!({"pose_hz": 100, "frame_id": "arena"}),
-    };
-    let mut writer = McapArtifactWriter::create(path, &meta).expect("create the MCAP artifact");
-    let pose_channel = writer.json_channel("/pose", "foxglove.PoseInFrame", &pose_schema()).unwrap();
-    let event_schema = json!({
-        "title": "wespr.Event", "type": "object",
-        "properties": {"seq": {"type": "integer"}, "text": {"type": "string"}}, "required": ["seq", "text"]
-    });
-    let event_channel = writer.json_channel("/events", "wespr.Event", &event_schema).unwrap();
-    // Interleaved in log-time order, as a recorder would write them.
-    let mut messages: Vec<_> = (0..POSE_MESSAGES).map(|k| (pose(k), pose_channel)).collect();
-    messages.extend((0..EVENT_MESSAGES).map(|k| (event(k), event_channel)));
-    messages.sort_by_key(|((t, _), _)| *t);
-    for ((t, message), channel) in &messages {
-        writer.write_json(*channel, *t, message).unwrap();
+/// What the Python MCAP reader must find in a flight artifact, from wespr's own reading of it:
+/// per topic the message count, schema name, first and last message and log times.
+fn flight_expectations(path: &Path) -> Value {
+    let meta = wespr::artifact::mcap::read_meta(path).expect("wespr reads its flight's metadata");
+    let summary = wespr::artifact::mcap::summary(path).expect("wespr summarises its flight");
+    let messages = wespr::artifact::mcap::read_json_messages(path).expect("wespr reads its flight");
+    let mut topics = serde_json::Map::new();
+    for (topic, schema_name, count) in &summary.channels {
+        let on_topic: Vec<&(String, u64, Value)> = messages.iter().filter(|(t, _, _)| t == topic).collect();
+        let (first, last) = (on_topic[0], on_topic[on_topic.len() - 1]);
+        topics.insert(
+            topic.clone(),
+            json!({"count": count, "schema_name": schema_name, "first": first.2, "last": last.2, "first_log_time": first.1, "last_log_time": last.1}),
+        );
     }
-    writer.finish().expect("finish the MCAP artifact");
-
-    let last_pose = pose(POSE_MESSAGES - 1);
-    let last_event = event(EVENT_MESSAGES - 1);
-    json!({
-        "schema": meta.schema,
-        "schema_major": meta.schema_version.major,
-        "attrs": meta.attrs,
-        "topics": {
-            "/pose": {
-                "count": POSE_MESSAGES, "schema_name": "foxglove.PoseInFrame",
-                "first": pose(0).1, "last": last_pose.1, "first_log_time": 0, "last_log_time": last_pose.0
-            },
-            "/events": {
-                "count": EVENT_MESSAGES, "schema_name": "wespr.Event",
-                "first": event(0).1, "last": last_event.1, "first_log_time": 0, "last_log_time": last_event.0
-            }
-        }
-    })
+    assert!(topics.contains_key("/pose") && topics.contains_key("/events"), "a flight has poses and events: {:?}", topics.keys());
+    json!({"schema": meta.schema, "schema_major": meta.schema_version.major, "attrs": meta.attrs, "topics": topics})
 }
 
 #[test]
@@ -220,8 +145,9 @@ fn artifacts_open_in_pyarrow_polars_duckdb_mcap_and_meshio() {
     run_wespr(&store, &["export", "field", "env2:field", "--vtk", vtk_path.to_str().unwrap()]);
     assert!(vtk_path.is_file(), "`wespr export field env2:field` wrote no {}", vtk_path.display());
 
-    let mcap_path = tmp.path().join("flight.mcap");
-    let mcap_expect = write_mcap(&mcap_path);
+    // A simulated flight of the run: the canonical flight artifact, as Foxglove would open it.
+    let mcap_path = latest_artifact(&store, "env2", "fly", "wespr-wind-00.flight.mcap");
+    let mcap_expect = flight_expectations(&mcap_path);
     run_wespr(&store, &["inspect", mcap_path.to_str().unwrap()]);
 
     let expect = json!({
