@@ -515,6 +515,30 @@ fn zero_plan_iterations() {
 }
 
 #[test]
+fn zero_flight_trials() {
+    let pipeline = pipeline_with("[fly]\ntrials = 0\n");
+    let (_case, path, out) = run_pipeline(&pipeline);
+    let at = locate(&pipeline, "[fly]", "[fly]");
+    assert_fails_at(&out, &path, &pipeline, at, &["[fly] trials = 0 must be between 1 and 1000"]);
+}
+
+#[test]
+fn control_rate_not_dividing_the_integration_rate() {
+    let pipeline = pipeline_with("[fly]\ncontrol_hz = 300\n");
+    let (_case, path, out) = run_pipeline(&pipeline);
+    let at = locate(&pipeline, "[fly]", "[fly]");
+    assert_fails_at(&out, &path, &pipeline, at, &["[fly] control_hz = 300 must divide integration_hz = 1000"]);
+}
+
+#[test]
+fn replay_glob_matching_nothing() {
+    let pipeline = pipeline_with("[replay]\nlogs = \"flights/*.usd\"\n");
+    let (_case, path, out) = run_pipeline(&pipeline);
+    let at = locate(&pipeline, "[replay]", "[replay]");
+    assert_fails_at(&out, &path, &pipeline, at, &["[replay] logs = \"flights/*.usd\" matches no files"]);
+}
+
+#[test]
 fn start_within_buffer_of_tall_obstacle_fails_at_plan() {
     // 0.07 m west of the 0.25 m crate: valid scene, but inside the 0.05 + 0.05 m dilation.
     let case = Case::new();
