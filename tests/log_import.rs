@@ -79,11 +79,19 @@ fn assert_round_trip(original: &FlightLog, imported: &FlightLog) {
         assert!((a.yaw - b.yaw).abs() <= 1e-6 * b.yaw.abs().max(1.0), "yaw {} vs {}", a.yaw, b.yaw);
     }
     assert_eq!(imported.motors.len(), original.motors.len());
-    // motor.m* always import as "pwm": the uSD format has no unit (a limitation for "N").
+    // motor.m* import as "pwm", the unit the firmware logs; thrusts in newtons went out through
+    // the inverse thrust map, so they come back within one PWM step's worth of thrust.
     assert_eq!(imported.motor_unit, "pwm");
     for (a, b) in imported.motors.iter().zip(&original.motors) {
         assert!((a.t - b.t).abs() < 1e-9);
-        assert_eq!(a.motors, b.motors.map(if original.motor_unit == "pwm" { f64::round } else { f32_of }));
+        if original.motor_unit == "pwm" {
+            assert_eq!(a.motors, b.motors.map(f64::round));
+        } else {
+            for (pwm, newtons) in a.motors.iter().zip(b.motors) {
+                let back = wespr::flight::crazyflie::thrust_from_pwm(*pwm);
+                assert!((back - newtons).abs() < 5e-6 || (newtons <= 5.5e-4 && *pwm == 0.0), "{newtons} N → {pwm} → {back} N");
+            }
+        }
     }
     let kinds = |f: &FlightLog| f.events.iter().map(|e| (e.kind.clone(), (e.t * 1e6).round() as i64)).collect::<Vec<_>>();
     assert_eq!(kinds(imported), kinds(original));
@@ -99,7 +107,7 @@ fn usd_round_trip_through_a_file() {
         let spec = usd::from_flight(&original);
         assert_eq!(spec.validate(), Ok(()));
         let motor_type = spec.event_types[0].variables.iter().find(|v| v.name == "motor.m1").unwrap().ty;
-        assert_eq!(motor_type, if unit == "pwm" { VarType::U16 } else { VarType::F32 });
+        assert_eq!(motor_type, VarType::U16, "motors are logged as PWM, whatever the flight's unit");
         let bytes = usd::write(&spec);
         let path = dir.path().join(format!("log_{unit}"));
         std::fs::write(&path, &bytes).unwrap();

@@ -350,6 +350,9 @@ fn flights_exported_as_usd_logs_replay_to_the_same_metrics() {
         {
             assert!((a - b).abs() < 1e-5, "{}: replayed {a} vs simulated {b}", r.flight);
         }
+        // Energy from the logged PWM through the thrust map agrees with the simulated thrusts.
+        let (e_replay, e_sim) = (r.rotor_energy_j.unwrap(), sim.rotor_energy_j.unwrap());
+        assert!((e_replay - e_sim).abs() < 1e-3 * e_sim, "{}: energy {e_replay} vs {e_sim}", r.flight);
     }
     // An edited log makes the replay stale, with the reason.
     std::fs::write(logs.join("base-wind-00.usd"), b"\xBCbroken").unwrap();

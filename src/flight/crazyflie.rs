@@ -11,9 +11,21 @@ pub const ARM_LENGTH: f64 = 0.046;
 /// Yaw torque per newton of thrust, m: the ratio of the torque and thrust coefficients
 /// (Förster 2015, c = 0.005964552).
 pub const TORQUE_PER_THRUST: f64 = 0.005964552;
-/// Largest thrust of one motor, N: about 60 g of total thrust for the 7 × 16 mm motors with
-/// 47 mm propellers (Bitcraze: "max recommended payload 15 g" on 27 g; Förster's thrust map at full PWM).
-pub const MAX_MOTOR_THRUST: f64 = 0.147;
+/// Thrust of one motor, N, from its PWM command (0–65535): Förster 2015's static thrust map
+/// f = 2.130295e-11·pwm² + 1.032633e-6·pwm + 5.484560e-4 (§3.2), zero at zero command.
+pub fn thrust_from_pwm(pwm: f64) -> f64 {
+    if pwm <= 0.0 { 0.0 } else { 2.130295e-11 * pwm * pwm + 1.032633e-6 * pwm + 5.484560e-4 }
+}
+
+/// The PWM command that gives `thrust` newtons (the positive root of the thrust map), 0 below
+/// the map's offset.
+pub fn pwm_from_thrust(thrust: f64) -> f64 {
+    let (a, b, c) = (2.130295e-11, 1.032633e-6, 5.484560e-4 - thrust);
+    if c >= 0.0 { 0.0 } else { (-b + (b * b - 4.0 * a * c).sqrt()) / (2.0 * a) }
+}
+
+/// Largest thrust of one motor, N: the thrust map at full command (≈ 0.16 N; 65 g in all).
+pub const MAX_MOTOR_THRUST: f64 = 2.130295e-11 * 65535.0 * 65535.0 + 1.032633e-6 * 65535.0 + 5.484560e-4;
 /// First-order time constant of motor thrust, s: an estimate for the coreless brushed motors
 /// (the order of the values Crazyflie simulators use); not a measured figure.
 pub const MOTOR_TIME_CONSTANT: f64 = 0.03;
@@ -22,3 +34,19 @@ pub const MOTOR_TIME_CONSTANT: f64 = 0.03;
 /// ≈1520 rad/s at hover, over the 27 g of the identified vehicle.
 pub const DRAG_PER_MASS: [f64; 3] = [0.21, 0.21, 0.23];
 pub const GRAVITY: f64 = 9.81;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pwm_and_thrust_maps_invert_each_other() {
+        for pwm in [1000.0, 20000.0, 43000.0, 65535.0] {
+            assert!((pwm_from_thrust(thrust_from_pwm(pwm)) - pwm).abs() < 1e-6, "{pwm}");
+        }
+        // Hover: a quarter of the weight per motor needs about 38 000 of 65 535 (the firmware's
+        // take-off base thrust is of that order, ~36 000).
+        let hover = pwm_from_thrust(MASS * GRAVITY / 4.0);
+        assert!((35_000.0..41_000.0).contains(&hover), "{hover}");
+    }
+}

@@ -593,7 +593,7 @@ fn micros(t: f64) -> u64 {
 /// flight's non-empty streams — `stateEstimate.x/y/z`, `stateEstimate.qx/qy/qz/qw`,
 /// `stateEstimate.vx/vy/vz`, `ctrltarget.x/y/z/vx/vy/vz/ax/ay/az/yaw` (yaw in degrees) and
 /// `motor.m1..m4`, all f32 except motors as u16 (rounded, saturated) when `motor_unit` is
-/// "pwm" — with one record at each pose time (or, without poses, at the times of the first
+/// "pwm" or "N" (thrusts in newtons become PWM through the inverse of the Crazyflie thrust map) — with one record at each pose time (or, without poses, at the times of the first
 /// non-empty stream of velocity, setpoint, motors) holding each stream's sample nearest in time;
 /// and event types `takeoff` (id 1), `collision` (2), `landing` (3) without variables, one
 /// record per [`Event`]. Records are in time order; times are rounded to microseconds
@@ -617,8 +617,10 @@ pub fn from_flight(flight: &FlightLog) -> UsdLogSpec {
     if !set_t.is_empty() {
         variables.extend(f32_vars(&SETPOINT));
     }
+    // Motors go out as the PWM the firmware logs: simulated thrusts through the inverse thrust map.
+    let to_pwm = |f: f64| if flight.motor_unit == "N" { crate::flight::crazyflie::pwm_from_thrust(f) } else { f };
     if !mot_t.is_empty() {
-        let ty = if flight.motor_unit == MOTOR_UNIT { VarType::U16 } else { VarType::F32 };
+        let ty = if flight.motor_unit == MOTOR_UNIT || flight.motor_unit == "N" { VarType::U16 } else { VarType::F32 };
         variables.extend(MOTORS.iter().map(|n| Variable::new(*n, ty)));
     }
 
@@ -640,7 +642,7 @@ pub fn from_flight(flight: &FlightLog) -> UsdLogSpec {
                 values.push(s.yaw.to_degrees());
             }
             if !mot_t.is_empty() {
-                values.extend(flight.motors[nearest(&mot_t, t)].motors);
+                values.extend(flight.motors[nearest(&mot_t, t)].motors.map(to_pwm));
             }
             RecordSpec { event_id: FIXED_FREQUENCY_ID, timestamp_us: micros(t), values }
         })

@@ -46,7 +46,7 @@ pub struct FlightRow {
     /// Mean ‖jerk‖ of the flown positions: Savitzky–Golay cubic, 21 samples at 100 Hz.
     pub mean_jerk: f64,
     /// ∫ Σ motor thrust dt (N·s) and momentum-theory induced rotor energy (J), when the log
-    /// has motor thrusts in newtons.
+    /// has motor thrusts (newtons, or PWM through [`crate::flight::crazyflie::thrust_from_pwm`]).
     pub thrust_impulse_ns: Option<f64>,
     pub rotor_energy_j: Option<f64>,
 }
@@ -71,8 +71,12 @@ pub fn flight_row(name: &str, flight: &FlightLog, reference: &Track) -> Result<F
     let flown = flown_track(flight)?;
     let positions = flown.positions();
     let frechet = frechet_with_limit(reference.positions(), positions, FRECHET_POINTS).ok_or(MetricsError::Empty)?;
-    let thrust: Vec<(f64, [f64; 4])> = flight.motors.iter().map(|m| (m.t, m.motors)).collect();
-    let newtons = flight.motor_unit == "N" && thrust.len() >= 2;
+    let thrust: Vec<(f64, [f64; 4])> = match flight.motor_unit.as_str() {
+        "N" => flight.motors.iter().map(|m| (m.t, m.motors)).collect(),
+        "pwm" => flight.motors.iter().map(|m| (m.t, m.motors.map(crate::flight::crazyflie::thrust_from_pwm))).collect(),
+        _ => vec![],
+    };
+    let newtons = thrust.len() >= 2;
     Ok(FlightRow {
         flight: name.to_owned(),
         planner: flight.meta.planner,
@@ -238,6 +242,7 @@ pub fn summarise(flights: &[Flown]) -> Vec<SummaryRow> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::flight::crazyflie::thrust_from_pwm;
     use crate::flight::{FlightMeta, PoseSample, SetpointSample, Source};
     use nalgebra::UnitQuaternion;
 
@@ -256,6 +261,13 @@ mod tests {
 
     fn flown(log: &FlightLog, name: &str) -> Flown {
         Flown { row: flight_row(name, log, &setpoint_track(log).unwrap()).unwrap(), track: flown_track(log).unwrap() }
+    }
+
+    /// Förster's map at full command: 2.130295e-11·65535² + 1.032633e-6·65535 + 5.48456e-4.
+    #[test]
+    fn pwm_thrust_map_by_hand() {
+        assert!((thrust_from_pwm(65535.0) - 0.159715).abs() < 1e-6, "{}", thrust_from_pwm(65535.0));
+        assert_eq!(thrust_from_pwm(0.0), 0.0);
     }
 
     #[test]
