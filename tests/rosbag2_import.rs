@@ -8,6 +8,7 @@ use std::io::Cursor;
 use mcap::records::MessageHeader;
 use wespr::flight::Source;
 use wespr::logs::rosbag2;
+use wespr::logs::rosbag2::CdrWriter;
 
 const POSE_STAMPED_DEF: &str = "# A Pose with reference coordinate frame and timestamp
 
@@ -74,62 +75,30 @@ float64 z
 
 const QOS: &str = "- history: 3\n  depth: 0\n  reliability: 1\n  durability: 2\n  deadline:\n    sec: 9223372036\n    nsec: 854775807\n  lifespan:\n    sec: 9223372036\n    nsec: 854775807\n  liveliness: 1\n  liveliness_lease_duration:\n    sec: 9223372036\n    nsec: 854775807\n  avoid_ros_namespace_conventions: false\n";
 
-/// Hand-written CDR (XCDR1): 4-byte encapsulation header, alignment relative to its end.
-struct Cdr {
-    buf: Vec<u8>,
-    le: bool,
+fn header(c: &mut CdrWriter, sec: i32, nanosec: u32, frame: &str) {
+    c.i32(sec);
+    c.u32(nanosec);
+    c.string(frame);
 }
 
-impl Cdr {
-    fn new(le: bool) -> Cdr {
-        Cdr { buf: vec![0x00, if le { 0x01 } else { 0x00 }, 0x00, 0x00], le }
-    }
-    fn align(&mut self, n: usize) {
-        while !(self.buf.len() - 4).is_multiple_of(n) {
-            self.buf.push(0);
-        }
-    }
-    fn i32(&mut self, v: i32) {
-        self.align(4);
-        self.buf.extend(if self.le { v.to_le_bytes() } else { v.to_be_bytes() });
-    }
-    fn u32(&mut self, v: u32) {
-        self.align(4);
-        self.buf.extend(if self.le { v.to_le_bytes() } else { v.to_be_bytes() });
-    }
-    fn f64(&mut self, v: f64) {
-        self.align(8);
-        self.buf.extend(if self.le { v.to_le_bytes() } else { v.to_be_bytes() });
-    }
-    fn string(&mut self, s: &str) {
-        self.u32(s.len() as u32 + 1);
-        self.buf.extend(s.as_bytes());
-        self.buf.push(0);
-    }
-    fn header(&mut self, sec: i32, nanosec: u32, frame: &str) {
-        self.i32(sec);
-        self.u32(nanosec);
-        self.string(frame);
-    }
-    fn pose(&mut self, p: [f64; 3], q: [f64; 4]) {
-        for v in p.into_iter().chain(q) {
-            self.f64(v);
-        }
+fn pose(c: &mut CdrWriter, p: [f64; 3], q: [f64; 4]) {
+    for v in p.into_iter().chain(q) {
+        c.f64(v);
     }
 }
 
 fn pose_stamped(le: bool, sec: i32, nanosec: u32, p: [f64; 3], q: [f64; 4]) -> Vec<u8> {
-    let mut c = Cdr::new(le);
-    c.header(sec, nanosec, "world");
-    c.pose(p, q);
+    let mut c = CdrWriter::new(le);
+    header(&mut c, sec, nanosec, "world");
+    pose(&mut c, p, q);
     c.buf
 }
 
 fn odometry(le: bool, sec: i32, nanosec: u32, p: [f64; 3], q: [f64; 4], v: [f64; 3]) -> Vec<u8> {
-    let mut c = Cdr::new(le);
-    c.header(sec, nanosec, "world");
+    let mut c = CdrWriter::new(le);
+    header(&mut c, sec, nanosec, "world");
     c.string("cf1");
-    c.pose(p, q);
+    pose(&mut c, p, q);
     for k in 0..36 {
         c.f64(if k % 7 == 0 { 0.001 } else { 0.0 });
     }

@@ -553,46 +553,52 @@ fn decode_odometry(data: &[u8]) -> Result<OdometryMsg, CdrError> {
     Ok(OdometryMsg { header, child_frame_id, pose, twist_linear })
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
+/// Writes XCDR1 the way the reader expects it (alignment relative to the end of the 4-byte
+/// encapsulation header): builds bags for tests and tools.
+pub struct CdrWriter {
+    pub buf: Vec<u8>,
+    le: bool,
+}
 
-    /// A little CDR writer (alignment relative to the end of the encapsulation header).
-    struct Enc {
-        buf: Vec<u8>,
-        le: bool,
+impl CdrWriter {
+    pub fn new(little_endian: bool) -> CdrWriter {
+        CdrWriter { buf: vec![0x00, if little_endian { 0x01 } else { 0x00 }, 0x00, 0x00], le: little_endian }
     }
 
-    impl Enc {
-        fn new(le: bool) -> Enc {
-            Enc { buf: vec![0x00, if le { 0x01 } else { 0x00 }, 0x00, 0x00], le }
-        }
-        fn align(&mut self, n: usize) {
-            while !(self.buf.len() - 4).is_multiple_of(n) {
-                self.buf.push(0);
-            }
-        }
-        fn u32(&mut self, v: u32) {
-            self.align(4);
-            self.buf.extend(if self.le { v.to_le_bytes() } else { v.to_be_bytes() });
-        }
-        fn i32(&mut self, v: i32) {
-            self.align(4);
-            self.buf.extend(if self.le { v.to_le_bytes() } else { v.to_be_bytes() });
-        }
-        fn f64(&mut self, v: f64) {
-            self.align(8);
-            self.buf.extend(if self.le { v.to_le_bytes() } else { v.to_be_bytes() });
-        }
-        fn string(&mut self, s: &str) {
-            self.u32(s.len() as u32 + 1);
-            self.buf.extend(s.as_bytes());
+    fn align(&mut self, n: usize) {
+        while !(self.buf.len() - 4).is_multiple_of(n) {
             self.buf.push(0);
         }
     }
 
+    pub fn u32(&mut self, v: u32) {
+        self.align(4);
+        self.buf.extend(if self.le { v.to_le_bytes() } else { v.to_be_bytes() });
+    }
+
+    pub fn i32(&mut self, v: i32) {
+        self.align(4);
+        self.buf.extend(if self.le { v.to_le_bytes() } else { v.to_be_bytes() });
+    }
+
+    pub fn f64(&mut self, v: f64) {
+        self.align(8);
+        self.buf.extend(if self.le { v.to_le_bytes() } else { v.to_be_bytes() });
+    }
+
+    pub fn string(&mut self, s: &str) {
+        self.u32(s.len() as u32 + 1);
+        self.buf.extend(s.as_bytes());
+        self.buf.push(0);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
     fn pose_stamped(le: bool, frame: &str) -> Vec<u8> {
-        let mut e = Enc::new(le);
+        let mut e = CdrWriter::new(le);
         e.i32(-5);
         e.u32(123);
         e.string(frame);
@@ -617,7 +623,7 @@ mod tests {
     #[test]
     fn odometry_decodes_twist_after_covariance() {
         for le in [true, false] {
-            let mut e = Enc::new(le);
+            let mut e = CdrWriter::new(le);
             e.i32(7);
             e.u32(9);
             e.string("world");
