@@ -21,6 +21,7 @@ use std::process::Command;
 
 use serde_json::{Value, json};
 use wespr::artifact::Artifact;
+use wespr::artifact::metrics::{FlightMetrics, MetricsSummary};
 use wespr::grid::OccupancyGrid;
 use wespr::plan::{CostMap, PlanSet};
 use wespr::scene::Scene;
@@ -150,6 +151,17 @@ fn artifacts_open_in_pyarrow_polars_duckdb_mcap_and_meshio() {
     let mcap_expect = flight_expectations(&mcap_path);
     run_wespr(&store, &["inspect", mcap_path.to_str().unwrap()]);
 
+    let metrics_path = latest_artifact(&store, "env2", "metrics", FlightMetrics::FILE_NAME);
+    let summary_path = latest_artifact(&store, "env2", "metrics", MetricsSummary::FILE_NAME);
+    let flights = FlightMetrics::read(&metrics_path).expect("wespr reads its metrics").0.0;
+    let summary = MetricsSummary::read(&summary_path).expect("wespr reads its summary").0.0;
+    let mut mean_max_dev = serde_json::Map::new();
+    for f in &flights {
+        let key = format!("{}/{}", f.planner.map_or("null", |p| p.name()), f.condition.map_or("null", |c| c.name()));
+        let group: Vec<f64> = flights.iter().filter(|g| g.planner == f.planner && g.condition == f.condition).map(|g| g.max_dev_m).collect();
+        mean_max_dev.insert(key, json!(group.iter().sum::<f64>() / group.len() as f64));
+    }
+
     let expect = json!({
         "grid": {"nx": grid.nx, "ny": grid.ny, "solid_cells": grid.solid_count()},
         "field": {"nx": field.nx, "ny": field.ny, "solid_cells": field.solid.iter().filter(|&&s| s).count()},
@@ -165,6 +177,8 @@ fn artifacts_open_in_pyarrow_polars_duckdb_mcap_and_meshio() {
         },
         "path": {"samples": samples, "start": [scene.start.x, scene.start.y], "goal": [scene.goal.x, scene.goal.y]},
         "mcap": mcap_expect,
+        "metrics": {"flights": flights.len(), "collided": flights.iter().filter(|f| f.collided).count(), "mean_max_dev": mean_max_dev},
+        "summary": {"rows": summary.len()},
     });
     let expect_path = tmp.path().join("expect.json");
     std::fs::write(&expect_path, serde_json::to_vec_pretty(&expect).unwrap()).unwrap();
@@ -186,6 +200,10 @@ fn artifacts_open_in_pyarrow_polars_duckdb_mcap_and_meshio() {
         .arg(&costmap_path)
         .arg("--path")
         .arg(&plan_path)
+        .arg("--metrics")
+        .arg(&metrics_path)
+        .arg("--summary")
+        .arg(&summary_path)
         .arg("--expect")
         .arg(format!("@{}", expect_path.display()))
         .output()

@@ -529,6 +529,49 @@ def check_mcap(path: Path, expect: dict) -> str:
     return "mcap " + ", ".join(f"{t} {len(v)}" for t, v in sorted(seen.items()))
 
 
+METRIC_FLOATS = ["duration_s", "path_length_m", "max_dev_m", "p95_dev_m", "max_path_dev_m", "frechet_m", "frechet_bound_m", "mean_jerk"]
+
+
+def check_metrics(path: Path, expect: dict) -> str:
+    """The per-flight metrics table: types, one row per flight, and DuckDB agreeing with wespr."""
+    where = f"metrics {path.name} (pyarrow)"
+    table = pq.read_table(path)
+    check_wespr_meta(parquet_wespr_meta(path, table, where), where, "wespr.metrics")
+    want = {"flight": pa.string(), "planner": pa.string(), "condition": pa.string(), "trial": pa.uint32(), "collided": pa.bool_()}
+    want |= {c: pa.float64() for c in METRIC_FLOATS + ["rotor_energy_j"]}
+    for name, typ in want.items():
+        if check(name in table.schema.names, f"{where}: column {name!r} is missing (columns: {table.schema.names})"):
+            check(table.schema.field(name).type == typ, f"{where}: column {name!r} has type {table.schema.field(name).type}, expected {typ}")
+    check(table.num_rows == expect.get("flights"), f"{where}: {table.num_rows} rows, expected {expect.get('flights')} flights")
+    df = pl.read_parquet(path)
+    collided = df.filter(pl.col("collided")).height
+    check(collided == expect.get("collided"), f"metrics (polars): {collided} collided flights, expected {expect.get('collided')}")
+    con = duckdb.connect()
+    rows = con.execute("SELECT planner, condition, avg(max_dev_m), count(*) FROM read_parquet(?) GROUP BY ALL ORDER BY ALL", [str(path)]).fetchall()
+    for planner, condition, mean_max_dev, n in rows:
+        key = f"{planner}/{condition}"
+        want_mean = expect.get("mean_max_dev", {}).get(key)
+        check(want_mean is not None and abs(mean_max_dev - want_mean) < 1e-9,
+              f"metrics (DuckDB): mean max_dev_m of {key} = {mean_max_dev}, expected {want_mean}")
+    return f"metrics {table.num_rows} flights"
+
+
+def check_summary(path: Path, expect: dict) -> str:
+    """The aggregate table: its columns, and polars finding every kind of figure in it."""
+    where = f"summary {path.name} (pyarrow)"
+    table = pq.read_table(path)
+    check_wespr_meta(parquet_wespr_meta(path, table, where), where, "wespr.metrics_summary")
+    for name in ["kind", "planner", "condition", "metric"]:
+        check(name in table.schema.names and table.schema.field(name).type == pa.string(), f"{where}: {name} is not a string column")
+    for name in ["mean", "sd", "ci95_lo", "ci95_hi"]:
+        check(name in table.schema.names and table.schema.field(name).type == pa.float64(), f"{where}: {name} is not a float64 column")
+    kinds = set(pl.read_parquet(path)["kind"].unique().to_list())
+    want = {"trials", "displacement", "reduction", "penalty_ratio_of_means", "penalty_mean_of_paired_ratios"}
+    check(kinds == want, f"summary (polars): kinds {sorted(kinds)}, expected {sorted(want)}")
+    check(table.num_rows == expect.get("rows"), f"{where}: {table.num_rows} rows, expected {expect.get('rows')}")
+    return f"summary {table.num_rows} rows"
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--grid", type=Path, help="a wespr.grid Parquet file")
@@ -538,6 +581,8 @@ def main() -> int:
     ap.add_argument("--vtk", type=Path, help="the field's `wespr export field --vtk` file (needs --field)")
     ap.add_argument("--costmap", type=Path, help="a wespr.costmap Parquet file")
     ap.add_argument("--path", type=Path, help="a wespr.path Parquet file")
+    ap.add_argument("--metrics", type=Path, help="a wespr.metrics Parquet file")
+    ap.add_argument("--summary", type=Path, help="a wespr.metrics_summary Parquet file")
     ap.add_argument("--expect", default="{}", help="expected values: a JSON object, or @FILE")
     args = ap.parse_args()
     text = Path(args.expect[1:]).read_text() if args.expect.startswith("@") else args.expect
@@ -558,6 +603,8 @@ def main() -> int:
         (args.mcap, check_mcap, "mcap"),
         (args.costmap, check_costmap, "costmap"),
         (args.path, check_path, "path"),
+        (args.metrics, check_metrics, "metrics"),
+        (args.summary, check_summary, "summary"),
     )
     for path, fn, key in checks:
         if path is None:
