@@ -21,9 +21,15 @@ lint:
     cargo fmt --all -- --check
     cargo clippy --all-targets --locked -- -D warnings
 
-# Benchmarks (release mode).
+# Benchmarks (release mode): the rasteriser, the wind solver (MLUPS), planning per part.
 bench:
     cargo bench --locked
+    cargo run --release --locked -- bench lbm
+    cargo run --release --locked -- bench plan
+
+# Fuzz the binary log parsers (needs nightly and cargo-fuzz).
+fuzz target="usd":
+    cd fuzz && cargo +nightly fuzz run {{target}}
 
 # Rebuild the reports of every environment.
 report:
