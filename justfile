@@ -29,7 +29,7 @@ bench:
 
 # Fuzz the binary log parsers (needs nightly and cargo-fuzz).
 fuzz target="usd":
-    cd fuzz && cargo +nightly fuzz run {{target}}
+    cargo +nightly fuzz run {{target}}
 
 # Rebuild the reports of every environment.
 report:
