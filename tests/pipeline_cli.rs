@@ -302,12 +302,18 @@ fn dag_and_inspect_describe_the_pipeline_and_its_artifacts() {
 }
 
 #[test]
-fn the_committed_pipelines_load_and_run() {
+fn the_committed_pipelines_load_and_run_with_base_paths_near_the_originals() {
+    // Base path lengths of the original experiment (SPEC §7, real flights): E1 2.785 m,
+    // E2 3.326 m, E3 2.878 m. The environments are laid out to come within 10 %.
     let s = Sandbox::new();
-    for env in ["env1", "env2", "env3"] {
+    for (env, original) in [("env1", 2.785), ("env2", 3.326), ("env3", 2.878)] {
         let pipeline = Path::new(ROOT).join("pipelines").join(format!("{env}.toml"));
         let run = s.ok(&["run", pipeline.to_str().unwrap()]);
         assert!(run.contains(&format!("{env}: 7 stages")), "{run}");
+        let key = s.open_store().latest_run(env).unwrap().unwrap().stage("plan").unwrap().key.clone();
+        let plans = PlanSet::read(&s.open_store().file(&key, PlanSet::FILE_NAME)).unwrap().0;
+        let base = plans.get(wespr::plan::Planner::Base).unwrap().summary.length_m;
+        assert!((base - original).abs() < 0.1 * original, "{env}: Base path {base:.3} m vs the original's {original} m");
     }
 }
 
