@@ -334,6 +334,12 @@ fn flights_exported_as_usd_logs_replay_to_the_same_metrics() {
     // `wespr import` reads one back into a flight file, labelled from its name.
     let imported = s.ok(&["import", logs.join("base-wind-00.usd").to_str().unwrap(), "--out", s.dir.path().join("imported").to_str().unwrap()]);
     assert!(imported.contains("base-wind-00.flight.mcap"), "{imported}");
+    // A wespr flight file imports as it is (it is MCAP, but not a ROS bag).
+    let flight_file = s.dir.path().join("imported/base-wind-00.flight.mcap");
+    let again = s.ok(&["import", flight_file.to_str().unwrap(), "--out", s.dir.path().join("again").to_str().unwrap()]);
+    assert!(again.contains("a wespr flight file"), "{again}");
+    let read = |p: &Path| wespr::flight::FlightLog::read(p).unwrap().0;
+    assert_eq!(read(&s.dir.path().join("again/base-wind-00.flight.mcap")), read(&flight_file));
 
     let replay = s.dir.path().join("replay.toml");
     let pipeline = std::fs::read_to_string(s.pipeline()).unwrap().replace("name = \"env2\"", "name = \"env2_replay\"");

@@ -142,6 +142,12 @@ pub fn import_bytes(bytes: &[u8], file_name: &str, format: Format) -> anyhow::Re
 /// The flight's source records the file name (not the whole path) and the hash of its bytes.
 /// Errors are [`ImportError`]s, prefixed with the path.
 pub fn import_file(path: &Path, format: Option<Format>) -> anyhow::Result<Imported> {
+    // A wespr flight file (MCAP too, like a ROS bag) is already what an import produces.
+    if format.is_none() && is_wespr_flight(path) {
+        use crate::artifact::Artifact;
+        let (flight, _) = FlightLog::read(path)?;
+        return Ok(Imported { flight, notes: vec!["a wespr flight file: read as it is".into()] });
+    }
     let fail = |format, error| ImportError { path: path.to_path_buf(), format, error };
     let bytes = std::fs::read(path).map_err(|e| fail(format, anyhow::Error::new(e).context("cannot read the file")))?;
     let format = match format.or_else(|| Format::guess(path, &bytes[..bytes.len().min(64)])) {
@@ -150,6 +156,12 @@ pub fn import_file(path: &Path, format: Option<Format>) -> anyhow::Result<Import
     };
     let file_name = path.file_name().map_or_else(|| path.to_string_lossy(), |n| n.to_string_lossy());
     import_bytes(&bytes, &file_name, format).map_err(|e| fail(Some(format), e).into())
+}
+
+/// Whether `path` is a wespr flight artifact (`*.flight.mcap` with its wespr metadata).
+fn is_wespr_flight(path: &Path) -> bool {
+    use crate::artifact::Artifact;
+    path.to_string_lossy().ends_with(FlightLog::FILE_NAME) && crate::artifact::read_meta(path).is_ok_and(|m| m.schema == FlightLog::SCHEMA)
 }
 
 /// (planner, condition, trial) from a file stem like `base-wind-03`.

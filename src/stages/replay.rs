@@ -7,9 +7,7 @@ use anyhow::{Context, Result, bail};
 use serde::Deserialize;
 use serde_json::{Value, json};
 
-use crate::artifact::Artifact;
 use crate::dag::{Stage, StageContext};
-use crate::flight::FlightLog;
 use crate::logs::{Format, import_labelled};
 
 /// `[replay]` in a pipeline.
@@ -87,15 +85,10 @@ impl Stage for ReplayStage {
             if blake3::hash(&bytes).to_hex().as_str() != hash {
                 bail!("replay: {} changed since the pipeline was loaded; run again", path.display());
             }
-            let flight = if is_wespr_flight(path) {
-                FlightLog::read(path)?.0
-            } else {
-                let (flight, notes) = import_labelled(path, self.source.format, None, None, None)?;
-                for note in notes {
-                    tracing::info!("replay: {}: {note}", path.display());
-                }
-                flight
-            };
+            let (flight, notes) = import_labelled(path, self.source.format, None, None, None)?;
+            for note in notes {
+                tracing::info!("replay: {}: {note}", path.display());
+            }
             let stem = path.file_name().and_then(|n| n.to_str()).map(|n| n.split('.').next().unwrap_or(n).to_owned()).unwrap_or_default();
             let name = match (flight.meta.planner, flight.meta.condition, flight.meta.trial) {
                 (Some(p), Some(c), Some(k)) => crate::stages::fly::flight_name(p, c, k),
@@ -110,9 +103,4 @@ impl Stage for ReplayStage {
         bar.finish_and_clear();
         Ok(())
     }
-}
-
-/// A wespr flight artifact (rather than a ROS bag, which is MCAP too).
-fn is_wespr_flight(path: &Path) -> bool {
-    path.to_string_lossy().ends_with(FlightLog::FILE_NAME) && crate::artifact::read_meta(path).is_ok_and(|m| m.schema == FlightLog::SCHEMA)
 }
