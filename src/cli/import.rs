@@ -8,7 +8,7 @@ use clap::Args;
 
 use crate::artifact::{Artifact, Lineage};
 use crate::flight::{Condition, FlightLog};
-use crate::logs::{Format, import_labelled};
+use crate::logs::{Format, file_stem, import_labelled};
 use crate::plan::Planner;
 
 #[derive(Debug, Args)]
@@ -51,10 +51,15 @@ pub fn import(args: &ImportArgs, quiet: bool) -> Result<()> {
     std::fs::create_dir_all(&args.out).with_context(|| format!("cannot create {}", args.out.display()))?;
     let mut failures = 0;
     for path in &args.files {
-        match import_labelled(path, args.format, args.planner, args.condition, args.trial) {
+        let imported = std::fs::read(path)
+            .with_context(|| format!("{}: cannot read the file", path.display()))
+            .and_then(|bytes| import_labelled(path, &bytes, args.format, args.planner, args.condition, args.trial));
+        match imported {
             Ok((flight, notes)) => {
-                let stem =
-                    path.file_name().and_then(|n| n.to_str()).map(|n| n.split('.').next().unwrap_or(n).to_owned()).unwrap_or_else(|| "flight".into());
+                let stem = match file_stem(path) {
+                    "" => "flight",
+                    stem => stem,
+                };
                 let out = args.out.join(format!("{stem}.{}", FlightLog::FILE_NAME));
                 let tmp = args.out.join(format!(".{stem}.{}.tmp", FlightLog::FILE_NAME));
                 flight.write(&tmp, &Lineage::standalone("import"))?;

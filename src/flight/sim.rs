@@ -12,6 +12,7 @@ use serde::{Deserialize, Serialize};
 use super::controller::{Estimate, LeeGains, Setpoint, lee};
 use super::crazyflie::{ARM_LENGTH, DRAG_PER_MASS, GRAVITY, INERTIA, MASS, MAX_MOTOR_THRUST, MOTOR_TIME_CONSTANT, TORQUE_PER_THRUST};
 use super::log::{Condition, Event, EventKind, FlightLog, FlightMeta, MotorSample, PoseSample, SetpointSample, Source, VelocitySample};
+use crate::config::checks::{non_negative, positive};
 use crate::plan::{PlannedPath, Sample};
 use crate::scene::Scene;
 use crate::wind::WindField;
@@ -67,16 +68,12 @@ impl FlyParams {
         if self.trials == 0 || self.trials > 1000 {
             return Err(format!("trials = {} must be between 1 and 1000", self.trials));
         }
-        for (name, value) in [
+        positive(&[
             ("integration_hz", self.integration_hz),
             ("control_hz", self.control_hz),
             ("log_hz", self.log_hz),
             ("gust_correlation_s", self.gust_correlation_s),
-        ] {
-            if !(value.is_finite() && value > 0.0) {
-                return Err(format!("{name} = {value} must be a finite number > 0"));
-            }
-        }
+        ])?;
         if self.integration_hz < 500.0 {
             return Err(format!("integration_hz = {} must be ≥ 500 (the motor and attitude dynamics need it)", self.integration_hz));
         }
@@ -86,17 +83,13 @@ impl FlyParams {
                 return Err(format!("{name} = {rate} must divide integration_hz = {}", self.integration_hz));
             }
         }
-        for (name, value) in [
+        non_negative(&[
             ("position_noise_m", self.position_noise_m),
             ("velocity_noise_mps", self.velocity_noise_mps),
             ("estimate_drift_m_per_sqrt_s", self.estimate_drift_m_per_sqrt_s),
             ("gust_scale", self.gust_scale),
             ("settle_s", self.settle_s),
-        ] {
-            if !(value.is_finite() && value >= 0.0) {
-                return Err(format!("{name} = {value} must be a finite number ≥ 0"));
-            }
-        }
+        ])?;
         Ok(())
     }
 }

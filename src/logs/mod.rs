@@ -141,21 +141,35 @@ pub fn import_bytes(bytes: &[u8], file_name: &str, format: Format) -> anyhow::Re
 /// Read and import the file at `path`, as `format` or, if `None`, as [`Format::guess`] says.
 /// The flight's source records the file name (not the whole path) and the hash of its bytes.
 /// Errors are [`ImportError`]s, prefixed with the path.
+/// A wespr flight file (MCAP too, like a ROS bag) is read as it is.
 pub fn import_file(path: &Path, format: Option<Format>) -> anyhow::Result<Imported> {
-    // A wespr flight file (MCAP too, like a ROS bag) is already what an import produces.
+    let bytes = std::fs::read(path).map_err(|e| ImportError {
+        path: path.to_path_buf(),
+        format,
+        error: anyhow::Error::new(e).context("cannot read the file"),
+    })?;
+    import_read(path, &bytes, format)
+}
+
+/// [`import_file`] for a file whose bytes the caller has already read (and checked).
+pub fn import_read(path: &Path, bytes: &[u8], format: Option<Format>) -> anyhow::Result<Imported> {
     if format.is_none() && is_wespr_flight(path) {
         use crate::artifact::Artifact;
         let (flight, _) = FlightLog::read(path)?;
         return Ok(Imported { flight, notes: vec!["a wespr flight file: read as it is".into()] });
     }
     let fail = |format, error| ImportError { path: path.to_path_buf(), format, error };
-    let bytes = std::fs::read(path).map_err(|e| fail(format, anyhow::Error::new(e).context("cannot read the file")))?;
     let format = match format.or_else(|| Format::guess(path, &bytes[..bytes.len().min(64)])) {
         Some(f) => f,
         None => return Err(fail(None, anyhow::anyhow!("cannot tell the log format: pass one of {}", names())).into()),
     };
     let file_name = path.file_name().map_or_else(|| path.to_string_lossy(), |n| n.to_string_lossy());
-    import_bytes(&bytes, &file_name, format).map_err(|e| fail(Some(format), e).into())
+    import_bytes(bytes, &file_name, format).map_err(|e| fail(Some(format), e).into())
+}
+
+/// A log file's name up to its first dot: `base-wind-03` for `base-wind-03.flight.mcap`.
+pub fn file_stem(path: &Path) -> &str {
+    path.file_name().and_then(|n| n.to_str()).map(|n| n.split('.').next().unwrap_or(n)).unwrap_or_default()
 }
 
 /// Whether `path` is a wespr flight artifact (`*.flight.mcap` with its wespr metadata).
@@ -173,18 +187,18 @@ pub fn labels_from_stem(stem: &str) -> Option<(Planner, Condition, u32)> {
     Some((planner, condition, trial))
 }
 
-/// Imports `path` and labels it: flags first, then the file stem, then what the log said.
+/// Imports `path` (its `bytes`) and labels it: flags first, then the file stem, then what the log said.
 pub fn import_labelled(
     path: &Path,
+    bytes: &[u8],
     format: Option<Format>,
     planner: Option<Planner>,
     condition: Option<Condition>,
     trial: Option<u32>,
 ) -> anyhow::Result<(FlightLog, Vec<String>)> {
-    let imported = import_file(path, format)?;
+    let imported = import_read(path, bytes, format)?;
     let mut flight = imported.flight;
-    let stem = path.file_name().and_then(|n| n.to_str()).map(|n| n.split('.').next().unwrap_or(n)).unwrap_or_default();
-    let from_stem = labels_from_stem(stem);
+    let from_stem = labels_from_stem(file_stem(path));
     let meta = &mut flight.meta;
     meta.planner = planner.or(from_stem.map(|l| l.0)).or(meta.planner);
     meta.condition = condition.or(from_stem.map(|l| l.1)).or(meta.condition);

@@ -66,8 +66,8 @@ pub fn setpoint_track(flight: &FlightLog) -> Option<Track> {
     track_of(flight.setpoint.iter().map(|s| (s.t, s.position))).ok()
 }
 
-/// Metrics of one flight against `reference`.
-pub fn flight_row(name: &str, flight: &FlightLog, reference: &Track) -> Result<FlightRow, MetricsError> {
+/// Metrics of one flight against `reference`, with its flown track for the aggregates.
+pub fn measure(name: &str, flight: &FlightLog, reference: &Track) -> Result<Flown, MetricsError> {
     let flown = flown_track(flight)?;
     let positions = flown.positions();
     let frechet = frechet_with_limit(reference.positions(), positions, FRECHET_POINTS).ok_or(MetricsError::Empty)?;
@@ -77,7 +77,7 @@ pub fn flight_row(name: &str, flight: &FlightLog, reference: &Track) -> Result<F
         _ => vec![],
     };
     let newtons = thrust.len() >= 2;
-    Ok(FlightRow {
+    let row = FlightRow {
         flight: name.to_owned(),
         planner: flight.meta.planner,
         condition: flight.meta.condition,
@@ -99,7 +99,8 @@ pub fn flight_row(name: &str, flight: &FlightLog, reference: &Track) -> Result<F
         mean_jerk: mean_jerk(&flown, &JerkParams::default())?,
         thrust_impulse_ns: if newtons { Some(thrust_impulse(&thrust)?) } else { None },
         rotor_energy_j: if newtons { Some(rotor_energy(&thrust, &RotorModel::default())?) } else { None },
-    })
+    };
+    Ok(Flown { row, track: flown })
 }
 
 /// One aggregate figure. `kind` says which: "trials" (a metric over one planner's flights in one
@@ -260,7 +261,7 @@ mod tests {
     }
 
     fn flown(log: &FlightLog, name: &str) -> Flown {
-        Flown { row: flight_row(name, log, &setpoint_track(log).unwrap()).unwrap(), track: flown_track(log).unwrap() }
+        measure(name, log, &setpoint_track(log).unwrap()).unwrap()
     }
 
     /// Förster's map at full command: 2.130295e-11·65535² + 1.032633e-6·65535 + 5.48456e-4.

@@ -63,7 +63,7 @@ const DIRECTION_FLOOR: f64 = 0.05;
 
 impl CostParams {
     pub fn validate(&self, scene: &Scene) -> Result<(), String> {
-        for (name, value) in [
+        crate::config::checks::non_negative(&[
             ("resolution_m", self.resolution_m),
             ("buffer_m", self.buffer_m),
             ("w_speed", self.w_speed),
@@ -72,11 +72,7 @@ impl CostParams {
             ("w_turbulence", self.w_turbulence),
             ("smoothing_sigma_m", self.smoothing_sigma_m),
             ("against_flow_factor", self.against_flow_factor),
-        ] {
-            if !(value.is_finite() && value >= 0.0) {
-                return Err(format!("{name} = {value} must be a finite number ≥ 0"));
-            }
-        }
+        ])?;
         if self.resolution_m <= 0.0
             || cells_along(scene.arena.x, self.resolution_m).is_none()
             || cells_along(scene.arena.y, self.resolution_m).is_none()

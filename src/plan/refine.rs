@@ -89,7 +89,7 @@ impl Default for PlanParams {
 
 impl PlanParams {
     pub fn validate(&self) -> Result<(), String> {
-        for (name, value) in [
+        crate::config::checks::non_negative(&[
             ("lambda_path", self.lambda_path),
             ("lambda_snap", self.lambda_snap),
             ("lambda_thrust", self.lambda_thrust),
@@ -97,22 +97,14 @@ impl PlanParams {
             ("lambda_time", self.lambda_time),
             ("drag_per_mass", self.drag_per_mass),
             ("tolerance", self.tolerance),
-        ] {
-            if !(value.is_finite() && value >= 0.0) {
-                return Err(format!("{name} = {value} must be a finite number ≥ 0"));
-            }
-        }
-        for (name, value) in [
+        ])?;
+        crate::config::checks::positive(&[
             ("control_spacing_m", self.control_spacing_m),
             ("box_half_m", self.box_half_m),
             ("v_max", self.v_max),
             ("a_max", self.a_max),
             ("sample_hz", self.sample_hz),
-        ] {
-            if !(value.is_finite() && value > 0.0) {
-                return Err(format!("{name} = {value} must be a finite number > 0"));
-            }
-        }
+        ])?;
         if self.lambda_path <= 0.0 {
             return Err("lambda_path must be > 0: it is what ties the curve to the A* path".into());
         }

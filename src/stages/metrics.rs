@@ -8,7 +8,7 @@ use crate::artifact::metrics::{FlightMetrics, MetricsSummary};
 use crate::dag::{Stage, StageContext};
 use crate::flight::FlightLog;
 use crate::metrics::Track;
-use crate::metrics::experiment::{Flown, flight_row, flown_track, setpoint_track, summarise};
+use crate::metrics::experiment::{Flown, measure, setpoint_track, summarise};
 use crate::plan::PlanSet;
 use crate::scene::Scene;
 
@@ -50,8 +50,7 @@ impl Stage for MetricsStage {
                     None => planned_track(&plans, flight, scene.h_min)
                         .with_context(|| format!("metrics: flight {name} has no setpoints and no planner to compare with"))?,
                 };
-                let row = flight_row(name, flight, &reference).with_context(|| format!("metrics: flight {name}"))?;
-                Ok(Flown { row, track: flown_track(flight)? })
+                measure(name, flight, &reference).with_context(|| format!("metrics: flight {name}"))
             })
             .collect::<Result<_>>()?;
         let summary = summarise(&flown);

@@ -8,7 +8,7 @@ use serde::Deserialize;
 use serde_json::{Value, json};
 
 use crate::dag::{Stage, StageContext};
-use crate::logs::{Format, import_labelled};
+use crate::logs::{Format, file_stem, import_labelled};
 
 /// `[replay]` in a pipeline.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
@@ -85,14 +85,13 @@ impl Stage for ReplayStage {
             if blake3::hash(&bytes).to_hex().as_str() != hash {
                 bail!("replay: {} changed since the pipeline was loaded; run again", path.display());
             }
-            let (flight, notes) = import_labelled(path, self.source.format, None, None, None)?;
+            let (flight, notes) = import_labelled(path, &bytes, self.source.format, None, None, None)?;
             for note in notes {
                 tracing::info!("replay: {}: {note}", path.display());
             }
-            let stem = path.file_name().and_then(|n| n.to_str()).map(|n| n.split('.').next().unwrap_or(n).to_owned()).unwrap_or_default();
             let name = match (flight.meta.planner, flight.meta.condition, flight.meta.trial) {
                 (Some(p), Some(c), Some(k)) => crate::stages::fly::flight_name(p, c, k),
-                _ => stem,
+                _ => file_stem(path).to_owned(),
             };
             if !names.insert(name.clone()) {
                 bail!("replay: two logs are both flight {name}; name each file <planner>-<condition>-<trial> once");
