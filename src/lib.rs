@@ -13,6 +13,7 @@ pub mod logging;
 pub mod logs;
 pub mod metrics;
 pub mod plan;
+pub mod report;
 pub mod scene;
 pub mod stages;
 pub mod store;

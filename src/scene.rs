@@ -94,16 +94,25 @@ impl FanSetting {
         }
     }
 
-    /// The speed measured closest to the fan (0.5 m), which the inlet is set to until the
-    /// field stage calibrates against the whole profile.
-    pub fn nearest_measured_speed(self) -> f64 {
-        let (_, low, high) = MEASURED_FAN_SPEEDS[0];
+    /// The inlet speed at which the field stage's free jet best reproduces this setting's
+    /// measured profile (least squares over the four probes of [`MEASURED_FAN_SPEEDS`]), with the
+    /// lattice of the committed pipelines: 1 cm cells, u_lb 0.1, TRT, Re 15.625 on L = 0.4 m.
+    /// From `wespr calibrate-fan --setting high --fit-re` (best Re of 3.9–250 an octave apart:
+    /// RMS error 0.14 m/s; at the original's Re 250 the best inlet leaves 1.28 m/s, because a
+    /// laminar 2D jet barely decays) and `wespr calibrate-fan --setting low --re 15.625`
+    /// (RMS 0.36 m/s). The low Re is an eddy viscosity: it stands in for the 3D turbulent mixing
+    /// that makes a real fan's jet decay, which a 2D lattice at Re 250 does not resolve.
+    pub fn calibrated_inlet_speed(self) -> f64 {
         match self {
-            FanSetting::Low => low,
-            FanSetting::High => high,
+            FanSetting::Low => 6.513,
+            FanSetting::High => 8.845,
         }
     }
 }
+
+/// The Reynolds number the calibrated inlet speeds were fitted at (see
+/// [`FanSetting::calibrated_inlet_speed`]); the committed pipelines' `[field] re`.
+pub const CALIBRATED_RE: f64 = 15.625;
 
 impl Scene {
     /// Obstacles tall enough to block flight at `h_min`.

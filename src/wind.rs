@@ -4,7 +4,7 @@
 use nalgebra::Point2;
 use serde::{Deserialize, Serialize};
 
-use crate::grid::GridFrame;
+use crate::grid::{GridFrame, OccupancyGrid};
 use crate::lbm::LatticeParams;
 
 /// Row-major from the south row, like [`crate::grid::OccupancyGrid`].
@@ -36,6 +36,40 @@ impl WindField {
     pub fn wind_at(&self, p: nalgebra::Point2<f64>) -> nalgebra::Vector2<f64> {
         let frame = self.frame();
         nalgebra::Vector2::new(frame.bilinear(&self.ux, p), frame.bilinear(&self.uy, p))
+    }
+
+    /// An analytic field on `grid`: velocity `wind(cell centre)` in free cells, still air in
+    /// walls, no fluctuation. For tests and what-if studies that need a known flow.
+    pub fn constructed(grid: &OccupancyGrid, wind: impl Fn(Point2<f64>) -> nalgebra::Vector2<f64>) -> WindField {
+        let frame = grid.frame();
+        let n = frame.cells();
+        let (mut ux, mut uy) = (vec![0.0f32; n], vec![0.0f32; n]);
+        for k in (0..n).filter(|&k| !grid.solid[k]) {
+            let u = wind(frame.centre(k % frame.nx, k / frame.nx));
+            (ux[k], uy[k]) = (u.x as f32, u.y as f32);
+        }
+        let speed = ux.iter().zip(&uy).map(|(x, y)| x.hypot(*y)).collect();
+        WindField {
+            nx: frame.nx,
+            ny: frame.ny,
+            resolution: frame.resolution,
+            origin: frame.origin,
+            solid: grid.solid.clone(),
+            ux,
+            uy,
+            speed,
+            rms: vec![0.0; n],
+            density: vec![1.0; n],
+            info: FieldInfo {
+                solver: "constructed".into(),
+                lattice: LatticeParams::new(crate::lbm::Collision::Trt, 0.1, 100.0, 40.0, 3.0 / 16.0).expect("valid lattice"),
+                metres_per_second_per_lattice: 1.0,
+                steps: 0,
+                residual: 0.0,
+                converged: true,
+                wall_s: 0.0,
+            },
+        }
     }
 }
 

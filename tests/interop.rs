@@ -119,7 +119,8 @@ fn artifacts_open_in_pyarrow_polars_duckdb_mcap_and_meshio() {
     let tmp = tempfile::tempdir().unwrap();
     let store = tmp.path().join("store");
     let pipeline = manifest_dir().join("pipelines/env2.toml");
-    run_wespr(&store, &["run", pipeline.to_str().unwrap()]);
+    let reports = tmp.path().join("reports");
+    run_wespr(&store, &["run", pipeline.to_str().unwrap(), "--reports", reports.to_str().unwrap()]);
 
     let grid_path = latest_artifact(&store, "env2", "grid", OccupancyGrid::FILE_NAME);
     let scene_path = latest_artifact(&store, "env2", "scene", Scene::FILE_NAME);

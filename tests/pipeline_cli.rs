@@ -114,7 +114,7 @@ fn unchanged_pipeline_is_all_cached_and_one_parameter_reruns_only_its_stage() {
     assert_eq!((outcome(&first, "scene"), outcome(&first, "grid"), outcome(&first, "field")), ("ran", "ran", "ran"));
     let second = s.run();
     assert_eq!((outcome(&second, "scene"), outcome(&second, "grid"), outcome(&second, "field")), ("cached", "cached", "cached"));
-    assert!(second.contains("0 ran, 7 cached"), "{second}");
+    assert!(second.contains("0 ran, 8 cached"), "{second}");
 
     s.set_resolution("0.02");
     let status = s.status();
@@ -144,7 +144,7 @@ fn a_scene_edit_reruns_the_scene_and_everything_downstream_and_status_says_why()
     assert_eq!((outcome(&run, "scene"), outcome(&run, "grid"), outcome(&run, "field")), ("ran", "ran", "ran"));
     // Comments and layout are not part of the scene: editing them reruns nothing.
     s.edit_scene("# Environment 2", "#   Environment 2 (reworded)");
-    assert!(s.run().contains("0 ran, 7 cached"));
+    assert!(s.run().contains("0 ran, 8 cached"));
 }
 
 #[test]
@@ -185,7 +185,7 @@ fn killing_a_run_mid_write_leaves_the_store_consistent() {
     }
     assert!(killed_mid_run >= 3, "only {killed_mid_run} kills landed mid-run; the test lost its point");
     let run = s.ok(&["run", "--only", "grid", s.pipeline().to_str().unwrap()]);
-    assert!(run.contains("env2: 7 stages"), "{run}");
+    assert!(run.contains("env2: 8 stages"), "{run}");
     s.assert_store_consistent();
     let tmp_left = std::fs::read_dir(s.store().join("tmp")).unwrap().count();
     assert_eq!(tmp_left, 0, "the next run cleans what the killed ones left");
@@ -202,8 +202,8 @@ fn concurrent_runs_take_turns_and_agree() {
         assert!(child.wait().unwrap().success());
     }
     s.assert_store_consistent();
-    assert_eq!(s.open_store().keys().unwrap().len(), 7, "one entry per stage, however many runs raced");
-    assert!(s.run().contains("0 ran, 7 cached"));
+    assert_eq!(s.open_store().keys().unwrap().len(), 8, "one entry per stage, however many runs raced");
+    assert!(s.run().contains("0 ran, 8 cached"));
 }
 
 #[test]
@@ -213,21 +213,21 @@ fn gc_keeps_what_the_latest_run_references() {
     let old_grid = s.latest_key("grid");
     s.set_resolution("0.02");
     s.run();
-    assert_eq!(s.open_store().keys().unwrap().len(), 13, "scene + two each of grid, field, costmap, plan, fly, metrics");
+    assert_eq!(s.open_store().keys().unwrap().len(), 15, "scene + two each of grid, field, costmap, plan, fly, metrics, report");
 
     let dry = s.ok(&["gc", "--dry-run"]);
-    assert!(dry.contains(&format!("would remove {}", &old_grid[..12])) && dry.contains("would remove 6 artifacts"), "{dry}");
-    assert_eq!(s.open_store().keys().unwrap().len(), 13);
+    assert!(dry.contains(&format!("would remove {}", &old_grid[..12])) && dry.contains("would remove 7 artifacts"), "{dry}");
+    assert_eq!(s.open_store().keys().unwrap().len(), 15);
 
     let gc = s.ok(&["gc"]);
-    assert!(gc.contains("removed 6 artifacts"), "{gc}");
+    assert!(gc.contains("removed 7 artifacts"), "{gc}");
     let keys = s.open_store().keys().unwrap();
     assert_eq!(keys, {
-        let mut k: Vec<String> = ["scene", "grid", "field", "costmap", "plan", "fly", "metrics"].iter().map(|stage| s.latest_key(stage)).collect();
+        let mut k: Vec<String> = ["scene", "grid", "field", "costmap", "plan", "fly", "metrics", "report"].iter().map(|stage| s.latest_key(stage)).collect();
         k.sort();
         k
     });
-    assert!(s.run().contains("0 ran, 7 cached"));
+    assert!(s.run().contains("0 ran, 8 cached"));
     // The removed grid is recomputed, with the reason, when asked for again.
     s.set_resolution("0.01");
     assert!(s.status().contains("parameter resolution_m changed 0.02 → 0.01"));
@@ -237,7 +237,7 @@ fn gc_keeps_what_the_latest_run_references() {
 fn only_runs_a_stage_and_what_it_needs_and_dry_run_writes_nothing() {
     let s = Sandbox::new();
     let dry = s.ok(&["run", "--dry-run", s.pipeline().to_str().unwrap()]);
-    assert!(dry.contains("scene      would run") && dry.contains("field      would run"), "{dry}");
+    assert!(dry.contains("scene        would run") && dry.contains("field        would run"), "{dry}");
     assert!(s.open_store().keys().unwrap().is_empty() && s.open_store().latest_run("env2").unwrap().is_none());
 
     let only = s.ok(&["run", "--only", "scene", s.pipeline().to_str().unwrap()]);
@@ -281,7 +281,7 @@ fn dag_and_inspect_describe_the_pipeline_and_its_artifacts() {
     let p = s.pipeline();
     assert_eq!(
         s.ok(&["dag", p.to_str().unwrap(), "--format", "mermaid"]),
-        "flowchart LR\n  scene[\"scene v1.0.0\"]\n  grid[\"grid v1.0.0\"]\n  field[\"field v1.0.0\"]\n  costmap[\"costmap v1.0.0\"]\n  plan[\"plan v1.0.0\"]\n  fly[\"fly v1.0.0\"]\n  metrics[\"metrics v1.0.0\"]\n  scene --> grid\n  scene --> field\n  grid --> field\n  scene --> costmap\n  field --> costmap\n  scene --> plan\n  field --> plan\n  costmap --> plan\n  scene --> fly\n  field --> fly\n  plan --> fly\n  scene --> metrics\n  plan --> metrics\n  fly --> metrics\n"
+        "flowchart LR\n  scene[\"scene v1.0.0\"]\n  grid[\"grid v1.0.0\"]\n  field[\"field v1.0.0\"]\n  costmap[\"costmap v1.0.0\"]\n  plan[\"plan v1.0.0\"]\n  fly[\"fly v1.0.0\"]\n  metrics[\"metrics v1.0.0\"]\n  report[\"report v1.0.0\"]\n  scene --> grid\n  scene --> field\n  grid --> field\n  scene --> costmap\n  field --> costmap\n  scene --> plan\n  field --> plan\n  costmap --> plan\n  scene --> fly\n  field --> fly\n  plan --> fly\n  scene --> metrics\n  plan --> metrics\n  fly --> metrics\n  scene --> report\n  grid --> report\n  field --> report\n  costmap --> report\n  plan --> report\n  fly --> report\n  metrics --> report\n"
     );
     assert!(s.ok(&["dag", p.to_str().unwrap(), "--format", "dot"]).contains("\"scene\" -> \"grid\";"));
     s.run();
@@ -306,10 +306,13 @@ fn the_committed_pipelines_load_and_run_with_base_paths_near_the_originals() {
     // Base path lengths of the original experiment (SPEC §7, real flights): E1 2.785 m,
     // E2 3.326 m, E3 2.878 m. The environments are laid out to come within 10 %.
     let s = Sandbox::new();
+    let reports = s.dir.path().join("reports");
     for (env, original) in [("env1", 2.785), ("env2", 3.326), ("env3", 2.878)] {
         let pipeline = Path::new(ROOT).join("pipelines").join(format!("{env}.toml"));
-        let run = s.ok(&["run", pipeline.to_str().unwrap()]);
-        assert!(run.contains(&format!("{env}: 7 stages")), "{run}");
+        // The fans' inlet speeds are calibrated at this Re (FanSetting::calibrated_inlet_speed).
+        assert_eq!(wespr::config::Pipeline::load(&pipeline).unwrap().field.re, wespr::scene::CALIBRATED_RE, "{env}");
+        let run = s.ok(&["run", pipeline.to_str().unwrap(), "--reports", reports.to_str().unwrap()]);
+        assert!(run.contains(&format!("{env}: 8 stages")), "{run}");
         let key = s.open_store().latest_run(env).unwrap().unwrap().stage("plan").unwrap().key.clone();
         let plans = PlanSet::read(&s.open_store().file(&key, PlanSet::FILE_NAME)).unwrap().0;
         let base = plans.get(wespr::plan::Planner::Base).unwrap().summary.length_m;
@@ -370,4 +373,129 @@ fn flights_exported_as_usd_logs_replay_to_the_same_metrics() {
     std::fs::write(logs.join("base-wind-00.usd"), b"\xBCbroken").unwrap();
     let status = s.ok(&["status", replay.to_str().unwrap()]);
     assert!(status.contains("replay") && status.contains("stale"), "{status}");
+}
+
+fn report_files(dir: &Path) -> Vec<(String, Vec<u8>)> {
+    let mut files: Vec<(String, Vec<u8>)> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .map(|p| (p.file_name().unwrap().to_string_lossy().into_owned(), std::fs::read(&p).unwrap()))
+        .collect();
+    files.sort();
+    files
+}
+
+/// The report is published beside the pipeline (reports/<name>/), rebuilt only when an input
+/// changes, repaired when a published file is edited or deleted, and byte-identical when
+/// computed again from scratch.
+#[test]
+fn the_report_is_published_rebuilt_only_on_change_and_reproducible() {
+    let s = Sandbox::new();
+    let first = s.run();
+    assert!(outcome(&first, "report") == "ran", "{first}");
+    let dir = s.dir.path().join("reports/env2");
+    let files = report_files(&dir);
+    let names: Vec<&str> = files.iter().map(|(n, _)| n.as_str()).collect();
+    for expected in [
+        "README.md",
+        "comparison.md",
+        "comparison.csv",
+        "comparison.tex",
+        "penalty.md",
+        "paths.tex",
+        "wind_field.png",
+        "wind_field.svg",
+        "cost_map.png",
+        "flights_wind.svg",
+        "jerk.png",
+        "penalties.svg",
+        "env2.rrd",
+    ] {
+        assert!(names.contains(&expected), "no {expected} in {names:?}");
+    }
+    let readme = String::from_utf8(files.iter().find(|(n, _)| n == "README.md").unwrap().1.clone()).unwrap();
+    assert!(readme.contains("| env2 | Max Dev | Base |") && readme.contains("![wind_field](wind_field.png)"), "{readme}");
+
+    // Nothing changed: the report is cached and every published file is left alone.
+    let again = s.run();
+    assert_eq!(outcome(&again, "report"), "cached", "{again}");
+    assert!(again.contains("0 written"), "{again}");
+    // A deleted or edited file comes back; a stale report file goes; the user's own files stay.
+    std::fs::remove_file(dir.join("jerk.png")).unwrap();
+    std::fs::write(dir.join("comparison.md"), "edited").unwrap();
+    std::fs::write(dir.join("old-figure.png"), "stale").unwrap();
+    std::fs::write(dir.join("notes.txt"), "mine").unwrap();
+    let repaired = s.run();
+    assert!(repaired.contains("2 written") && repaired.contains("1 removed"), "{repaired}");
+    assert!(dir.join("notes.txt").exists() && !dir.join("old-figure.png").exists());
+    std::fs::remove_file(dir.join("notes.txt")).unwrap();
+    assert_eq!(report_files(&dir), files);
+
+    // From an empty store, the tables and figures are the same bytes (the recording carries
+    // wall-clock times, so it is left out).
+    let other = tempfile::tempdir().unwrap();
+    let mut cmd = s.command(&["run", s.pipeline().to_str().unwrap(), "--reports", other.path().to_str().unwrap()]);
+    cmd.arg("--store").arg(other.path().join("store"));
+    assert!(cmd.output().unwrap().status.success());
+    let deterministic = |f: &[(String, Vec<u8>)]| f.iter().filter(|(n, _)| !n.ends_with(".rrd")).cloned().collect::<Vec<_>>();
+    assert_eq!(deterministic(&report_files(&other.path().join("env2"))), deterministic(&files));
+
+    // A changed input reruns the report.
+    s.edit_scene("position = [1.50, 0.0]", "position = [1.45, 0.0]");
+    assert_eq!(outcome(&s.run(), "report"), "ran");
+}
+
+/// A suite runs each pipeline, then tabulates them together with a row over all of them, and
+/// indexes every report; rerun unchanged, it recomputes nothing.
+#[test]
+fn a_suite_reports_across_its_pipelines() {
+    let s = Sandbox::new();
+    let twin = std::fs::read_to_string(s.pipeline()).unwrap().replace("name = \"env2\"", "name = \"twin\"");
+    std::fs::write(s.dir.path().join("twin.toml"), twin).unwrap();
+    let suite = s.dir.path().join("all.toml");
+    std::fs::write(&suite, "name = \"all\"\npipelines = [\"env2.toml\", \"twin.toml\"]\n[report]\ndir = \"reports\"\n").unwrap();
+    let run = s.ok(&["run", suite.to_str().unwrap()]);
+    assert!(run.contains("env2: 8 stages") && run.contains("twin: 8 stages") && run.contains("all: 1 stages"), "{run}");
+    let reports = s.dir.path().join("reports");
+    let comparison = std::fs::read_to_string(reports.join("all/comparison.md")).unwrap();
+    assert!(comparison.contains("| env2 | Max Dev | Base |") && comparison.contains("| twin | Max Dev | Base |"), "{comparison}");
+    assert!(comparison.contains("| mean of environments | Max Dev | Base |"), "{comparison}");
+    assert!(reports.join("all/penalties.png").exists() && reports.join("twin/README.md").exists());
+    let index = std::fs::read_to_string(reports.join("README.md")).unwrap();
+    assert!(index.contains("[env2](env2/README.md)") && index.contains("[all](all/README.md)"), "{index}");
+    let again = s.ok(&["run", suite.to_str().unwrap()]);
+    assert!(!again.contains(" ran "), "{again}");
+    // `wespr report` is the same run.
+    let report = s.ok(&["report", suite.to_str().unwrap()]);
+    assert!(report.contains("all: 1 stages, 0 ran"), "{report}");
+    // A suite naming a pipeline twice, or tabulating one it does not run, is refused.
+    std::fs::write(&suite, "name = \"all\"\npipelines = [\"env2.toml\"]\ntables = [\"env9\"]\n[report]\ndir = \"reports\"\n").unwrap();
+    let bad = s.wespr(&["run", suite.to_str().unwrap()]);
+    assert!(!bad.status.success() && String::from_utf8_lossy(&bad.stderr).contains("\"env9\", which is not one of its pipelines"));
+}
+
+/// `wespr replay` runs the pipeline on recorded logs under its own name: the simulated run's
+/// report stays, and the replay's report says how far the logs' setpoints are from the
+/// recomputed paths (zero here: the code that planned them is the code that recomputes them).
+#[test]
+fn wespr_replay_reports_the_logs_against_the_recomputed_paths() {
+    let s = Sandbox::new();
+    s.run();
+    let logs = s.dir.path().join("logs");
+    s.ok(&["export", "usd", "env2:fly", "--out-dir", logs.to_str().unwrap()]);
+    assert_eq!(std::fs::read_dir(&logs).unwrap().count(), 20);
+    let pattern = format!("{}/*.usd", logs.display());
+    let run = s.ok(&["replay", s.pipeline().to_str().unwrap(), "--logs", &pattern]);
+    assert!(run.contains("env2-replay: 8 stages") && outcome(&run, "replay") == "ran", "{run}");
+    assert_eq!(outcome(&run, "field"), "cached", "the field is the simulated run's: {run}");
+    let check = std::fs::read_to_string(s.dir.path().join("reports/env2-replay/replay_check.csv")).unwrap();
+    let rows: Vec<&str> = check.lines().skip(1).collect();
+    assert_eq!(rows.len(), 20, "{check}");
+    for row in rows {
+        let max: f64 = row.split(',').nth(2).unwrap().parse().unwrap();
+        assert!(max < 1e-4, "setpoints differ from the recomputed path by {max} m: {row}");
+    }
+    assert!(s.dir.path().join("reports/env2/README.md").exists());
+    let missing = s.wespr(&["replay", s.pipeline().to_str().unwrap(), "--logs", "nowhere/*.usd"]);
+    assert!(!missing.status.success() && String::from_utf8_lossy(&missing.stderr).contains("matches no files"));
 }

@@ -10,6 +10,7 @@ pub mod mcap;
 pub mod metrics;
 pub mod parquet;
 pub mod path;
+pub mod report;
 pub mod scene;
 
 use std::collections::BTreeMap;

@@ -30,6 +30,7 @@ enum ExportCommand {
 
 const USD_EXAMPLES: &str = "Examples:\n  \
     wespr export usd env2:fly --flight base-wind-03 --out base-wind-03.usd   one simulated flight\n  \
+    wespr export usd env2:fly --out-dir datasets/env2/flights                every flight, as <name>.usd\n  \
     wespr export usd flights/run.flight.mcap --out run.usd                 an imported flight\n\n\
     The log has a fixedFrequency event with stateEstimate.x/y/z, qx/qy/qz/qw, vx/vy/vz, ctrltarget.* and\n\
     motor.m1..m4 at the pose timestamps, and takeoff/collision/landing events; `wespr import` reads it back.";
@@ -43,8 +44,11 @@ struct UsdArgs {
     #[arg(long)]
     flight: Option<String>,
     /// The uSD log to write.
-    #[arg(long, value_name = "OUT")]
-    out: PathBuf,
+    #[arg(long, value_name = "OUT", required_unless_present = "out_dir")]
+    out: Option<PathBuf>,
+    /// Write every flight of the entry into DIR as <flight>.usd instead.
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["out", "flight"])]
+    out_dir: Option<PathBuf>,
 }
 
 const FIELD_ABOUT: &str = "Write a wind field (a wespr.field artifact, the output of the field stage) as a legacy \
@@ -76,18 +80,24 @@ struct FieldArgs {
 pub fn export(store_path: &Path, args: &ExportArgs, quiet: bool) -> Result<()> {
     match &args.what {
         ExportCommand::Usd(a) => {
-            let source = flight_file(store_path, &a.artifact, a.flight.as_deref())?;
-            let (flight, _) = FlightLog::read(&source)?;
-            let bytes = crate::logs::usd::write(&crate::logs::usd::from_flight(&flight));
-            crate::store::write_atomic(&a.out, &bytes).with_context(|| format!("cannot write the uSD log {}", a.out.display()))?;
-            if !quiet {
-                println!(
-                    "wrote {} ({} records, {:.1} kB) from {}",
-                    a.out.display(),
-                    flight.pose.len() + flight.events.len(),
-                    bytes.len() as f64 / 1e3,
-                    source.display()
-                );
+            let jobs: Vec<(PathBuf, PathBuf)> = match (&a.out, &a.out_dir) {
+                (Some(out), _) => vec![(flight_file(store_path, &a.artifact, a.flight.as_deref())?, out.clone())],
+                (None, Some(dir)) => flight_files(store_path, &a.artifact)?.into_iter().map(|(name, file)| (file, dir.join(format!("{name}.usd")))).collect(),
+                (None, None) => bail!("name the log to write with --out FILE, or a directory with --out-dir DIR"),
+            };
+            for (source, out) in jobs {
+                let (flight, _) = FlightLog::read(&source)?;
+                let bytes = crate::logs::usd::write(&crate::logs::usd::from_flight(&flight));
+                crate::store::write_atomic(&out, &bytes).with_context(|| format!("cannot write the uSD log {}", out.display()))?;
+                if !quiet {
+                    println!(
+                        "wrote {} ({} records, {:.1} kB) from {}",
+                        out.display(),
+                        flight.pose.len() + flight.events.len(),
+                        bytes.len() as f64 / 1e3,
+                        source.display()
+                    );
+                }
             }
             Ok(())
         }
@@ -102,21 +112,33 @@ pub fn export(store_path: &Path, args: &ExportArgs, quiet: bool) -> Result<()> {
     }
 }
 
-/// The flight file `target` (and `flight`, for a stage entry holding several) names.
-fn flight_file(store_path: &Path, target: &str, flight: Option<&str>) -> Result<PathBuf> {
+/// Every flight file `target` names, by flight name (a file: its stem).
+fn flight_files(store_path: &Path, target: &str) -> Result<Vec<(String, PathBuf)>> {
     let (store, key) = match resolve(store_path, target)? {
-        Resolved::File(path) => return Ok(path),
+        Resolved::File(path) => return Ok(vec![(crate::logs::file_stem(&path).to_owned(), path)]),
         Resolved::Entry { store, key } => (store, key),
     };
     let manifest = verified_manifest(&store, &key)?;
     let suffix = format!(".{}", FlightLog::FILE_NAME);
-    let names: Vec<&str> = manifest.files.iter().filter_map(|f| f.name.strip_suffix(&suffix)).collect();
-    match (flight, names.as_slice()) {
-        (_, []) => bail!("{target} (stage {}) holds no flights: name a fly or replay stage", manifest.stage),
-        (None, [only]) => Ok(store.file(&key, &format!("{only}{suffix}"))),
+    let files: Vec<(String, PathBuf)> =
+        manifest.files.iter().filter_map(|f| f.name.strip_suffix(&suffix)).map(|n| (n.to_owned(), store.file(&key, &format!("{n}{suffix}")))).collect();
+    if files.is_empty() {
+        bail!("{target} (stage {}) holds no flights: name a fly or replay stage", manifest.stage);
+    }
+    Ok(files)
+}
+
+/// The flight file `target` (and `flight`, for a stage entry holding several) names.
+fn flight_file(store_path: &Path, target: &str, flight: Option<&str>) -> Result<PathBuf> {
+    let files = flight_files(store_path, target)?;
+    let names: Vec<&str> = files.iter().map(|(n, _)| n.as_str()).collect();
+    match (flight, files.as_slice()) {
+        (None, [(_, only)]) => Ok(only.clone()),
         (None, _) => bail!("{target} holds {} flights; pick one with --flight (e.g. {})", names.len(), names[..names.len().min(4)].join(", ")),
-        (Some(name), _) if names.contains(&name) => Ok(store.file(&key, &format!("{name}{suffix}"))),
-        (Some(name), _) => bail!("{target} has no flight {name:?}; it has {}", names.join(", ")),
+        (Some(name), _) => match files.iter().find(|(n, _)| n == name) {
+            Some((_, file)) => Ok(file.clone()),
+            None => bail!("{target} has no flight {name:?}; it has {}", names.join(", ")),
+        },
     }
 }
 

@@ -8,6 +8,7 @@ mod import;
 mod inspect;
 mod run;
 mod validate;
+mod view;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -46,8 +47,16 @@ pub struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
-    /// Run a pipeline, recomputing only stages whose inputs or parameters changed.
+    /// Run a pipeline, recomputing only stages whose inputs or parameters changed, and publish
+    /// its report; or run a suite (pipelines/all.toml): each of its pipelines, then the tables
+    /// across environments.
     Run(run::RunArgs),
+    /// Run the suite of every environment and rebuild reports/ (same as `wespr run pipelines/all.toml`).
+    Report(run::ReportArgs),
+    /// Replay recorded flight logs through a pipeline: recompute the field and both paths with the
+    /// current code, compare each log's setpoints with them, and rebuild metrics and the report
+    /// (under <pipeline name>-replay, beside the simulated run's).
+    Replay(run::ReplayArgs),
     /// Show each stage as fresh or stale, and why.
     Status {
         /// Pipeline file (TOML).
@@ -85,6 +94,8 @@ enum Command {
     /// --fit-re add one simulation per outlet width and Reynolds number of a small grid and keep
     /// the one with the lowest RMS error.
     CalibrateFan(calibrate::CalibrateArgs),
+    /// Open an environment's Rerun recording (reports/<name>/<name>.rrd) in the Rerun viewer.
+    View(view::ViewArgs),
     /// Remove artifacts that no pipeline's latest run references, and leftovers of crashed runs.
     Gc {
         /// List what would be removed, remove nothing.
@@ -125,6 +136,8 @@ pub fn main() -> ExitCode {
 fn dispatch(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Run(args) => run::run(&cli.store, &args, cli.quiet),
+        Command::Report(args) => run::report(&cli.store, &args, cli.quiet),
+        Command::Replay(args) => run::replay(&cli.store, &args, cli.quiet),
         Command::Status { pipeline } => run::status(&cli.store, &pipeline),
         Command::Dag { pipeline, format } => {
             let (pipeline, dag) = load(&pipeline)?;
@@ -143,6 +156,7 @@ fn dispatch(cli: Cli) -> Result<()> {
         Command::Bench(args) => bench::bench(&args),
         Command::CalibrateFan(args) => calibrate::calibrate_fan(&args),
         Command::Validate(args) => validate::validate(&args),
+        Command::View(args) => view::view(&args),
     }
 }
 

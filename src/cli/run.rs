@@ -1,87 +1,223 @@
-//! `wespr run` and `wespr status`.
+//! `wespr run`, `wespr replay` and `wespr status`.
 
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 
 use super::{load, short};
+use crate::config::Pipeline;
+use crate::config::suite::Suite;
+use crate::dag::Dag;
 use crate::dag::freshness::Plan;
 use crate::dag::runner::{Action, RunOptions, actions};
+use crate::stages::replay::ReplayDoc;
+use crate::stages::report::publish;
+use crate::stages::suite_report::{EnvKeys, SuiteReportStage, report_index};
 use crate::store::Store;
-use crate::store::runs::Outcome;
+use crate::store::runs::{Outcome, RunRecord};
 
 #[derive(Debug, clap::Args)]
 pub struct RunArgs {
-    /// Pipeline file (TOML), e.g. pipelines/env2.toml.
+    /// Pipeline file (TOML), e.g. pipelines/env2.toml, or a suite of pipelines (pipelines/all.toml).
     pipeline: PathBuf,
-    /// Rerun stages even if fresh (with --only: just that stage).
-    #[arg(long)]
-    force: bool,
     /// Print what would run and why; change nothing.
     #[arg(long)]
     dry_run: bool,
     /// Run STAGE and the stale stages it needs, nothing downstream.
     #[arg(long, value_name = "STAGE")]
     only: Option<String>,
+    #[command(flatten)]
+    common: CommonArgs,
+}
+
+/// Options `run` and `replay` share.
+#[derive(Debug, clap::Args)]
+pub struct CommonArgs {
+    /// Rerun stages even if fresh (with --only: just that stage).
+    #[arg(long)]
+    force: bool,
     /// Stages and threads at once [default: number of CPUs].
     #[arg(short, long, value_name = "N", value_parser = clap::value_parser!(u16).range(1..))]
     jobs: Option<u16>,
+    /// Publish reports under DIR/<pipeline>/ instead of the pipeline's [report] dir.
+    #[arg(long, value_name = "DIR", env = "WESPR_REPORTS")]
+    reports: Option<PathBuf>,
+}
+
+#[derive(Debug, clap::Args)]
+pub struct ReplayArgs {
+    /// Pipeline whose scene and parameters recompute the field and paths, e.g. pipelines/env2.toml.
+    pipeline: PathBuf,
+    /// Recorded logs (a glob, relative to the current directory), named
+    /// <planner>-<condition>-<trial> (e.g. base-wind-03.usd) unless the logs say.
+    #[arg(long, value_name = "GLOB")]
+    logs: String,
+    /// usd, cfclient-csv, mocap-csv or rosbag2 [default: guessed per file].
+    #[arg(long, value_name = "FORMAT")]
+    format: Option<String>,
+    /// Name of the replay's runs and report [default: <pipeline name>-replay].
+    #[arg(long, value_name = "NAME")]
+    name: Option<String>,
+    #[command(flatten)]
+    common: CommonArgs,
+}
+
+#[derive(Debug, clap::Args)]
+pub struct ReportArgs {
+    /// The suite to run.
+    #[arg(default_value = "pipelines/all.toml")]
+    suite: PathBuf,
+    #[command(flatten)]
+    common: CommonArgs,
 }
 
 pub fn run(store_path: &Path, args: &RunArgs, quiet: bool) -> Result<()> {
-    let (pipeline, dag) = load(&args.pipeline)?;
-    let jobs = args.jobs.map(usize::from).unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    with_job(store_path, &args.common, args.only.clone(), args.dry_run, quiet, |job| run_file(job, &args.pipeline))
+}
+
+pub fn report(store_path: &Path, args: &ReportArgs, quiet: bool) -> Result<()> {
+    if !Suite::is_suite(&args.suite) {
+        anyhow::bail!("{} is not a suite file (one that lists `pipelines = [...]`); for one pipeline use `wespr run`", args.suite.display());
+    }
+    with_job(store_path, &args.common, None, false, quiet, |job| run_file(job, &args.suite))
+}
+
+fn run_file(job: &Job, path: &Path) -> Result<()> {
+    if Suite::is_suite(path) {
+        return run_suite(job, &Suite::load(path)?);
+    }
+    let (pipeline, dag) = load(path)?;
+    job.run(&pipeline, dag, path).map(|_| ())
+}
+
+/// The pipeline with its flights taken from `--logs` instead of the simulator, under its own
+/// name so the simulated run's records and report stay as they are.
+pub fn replay(store_path: &Path, args: &ReplayArgs, quiet: bool) -> Result<()> {
+    let mut pipeline = Pipeline::load(&args.pipeline)?;
+    let doc = ReplayDoc { logs: args.logs.clone(), format: args.format.clone() };
+    pipeline.replay = Some(doc.resolve(Path::new(".")).map_err(|m| anyhow::anyhow!("--logs: {m}"))?);
+    let name = args.name.clone().unwrap_or_else(|| format!("{}-replay", pipeline.name));
+    if !crate::config::is_valid_name(&name) {
+        anyhow::bail!("--name {name:?} must be non-empty letters, digits, '-' or '_'");
+    }
+    pipeline.report_dir = pipeline.report_dir.with_file_name(&name);
+    pipeline.name = name;
+    let dag = Dag::new(crate::stages::for_pipeline(&pipeline))?;
+    with_job(store_path, &args.common, None, false, quiet, |job| job.run(&pipeline, dag, &args.pipeline).map(|_| ()))
+}
+
+fn with_job(store_path: &Path, common: &CommonArgs, only: Option<String>, dry_run: bool, quiet: bool, f: impl FnOnce(&Job) -> Result<()>) -> Result<()> {
+    let jobs = common.jobs.map(usize::from).unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
     // The global pool serves the threads inside stages; sizing it is what keeps --jobs honest.
     let _ = rayon::ThreadPoolBuilder::new().num_threads(jobs).build_global();
-    let opts = RunOptions { force: args.force, only: args.only.clone(), jobs };
+    let opts = RunOptions { force: common.force, only, jobs };
     let store = Store::open(store_path)?;
-    let _lock = if args.dry_run { None } else { Some(store.lock()?) };
-    if !args.dry_run {
+    let _lock = if dry_run { None } else { Some(store.lock()?) };
+    if !dry_run {
         let leftovers = store.clean_tmp()?;
         if leftovers > 0 {
             tracing::warn!("removed {leftovers} unfinished entries left by an interrupted run");
         }
     }
-    let latest = store.latest_run(&pipeline.name)?;
-    let mut plan = Plan::new(&dag, &store, latest.as_ref());
-    let actions = actions(&dag, &mut plan, &opts)?;
+    f(&Job { store: &store, opts: &opts, dry_run, reports: common.reports.as_deref(), quiet })
+}
 
-    if args.dry_run {
-        println!("{} ({}): dry run, nothing is written", pipeline.name, args.pipeline.display());
-        for (p, a) in plan.stages.iter().zip(&actions) {
-            let (verb, why) = match a {
-                Action::Run => ("would run", p.why()),
-                Action::Cached => ("cached", p.why()),
-                Action::Skip => ("skip", "not needed by --only".to_string()),
-            };
-            println!("  {:<10} {verb:<10} {}  {why}", p.name, short(&p.key));
+/// What every pipeline of one `wespr run` shares.
+struct Job<'a> {
+    store: &'a Store,
+    opts: &'a RunOptions,
+    dry_run: bool,
+    reports: Option<&'a Path>,
+    quiet: bool,
+}
+
+impl Job<'_> {
+    /// Runs one pipeline's DAG and publishes its report; None on a dry run.
+    fn run(&self, pipeline: &Pipeline, dag: Dag, file: &Path) -> Result<Option<RunRecord>> {
+        let report_dir = self.reports.map_or_else(|| pipeline.report_dir.clone(), |d| d.join(&pipeline.name));
+        self.run_dag(&pipeline.name, &dag, file, &report_dir)
+    }
+
+    fn run_dag(&self, name: &str, dag: &Dag, file: &Path, report_dir: &Path) -> Result<Option<RunRecord>> {
+        let latest = self.store.latest_run(name)?;
+        let mut plan = Plan::new(dag, self.store, latest.as_ref());
+        let actions = actions(dag, &mut plan, self.opts)?;
+        if self.dry_run {
+            println!("{name} ({}): dry run, nothing is written", file.display());
+            for (p, a) in plan.stages.iter().zip(&actions) {
+                let (verb, why) = match a {
+                    Action::Run => ("would run", p.why()),
+                    Action::Cached => ("cached", p.why()),
+                    Action::Skip => ("skip", "not needed by --only".to_string()),
+                };
+                println!("  {:<12} {verb:<10} {}  {why}", p.name, short(&p.key));
+            }
+            return Ok(None);
         }
-        return Ok(());
-    }
-
-    let record = crate::dag::run(&pipeline.name, &pipeline.path, &dag, &store, &plan, &actions, jobs)
-        .with_context(|| format!("{}: run failed", args.pipeline.display()))?;
-    if quiet {
-        return Ok(());
-    }
-    let count = |o: Outcome| record.stages.iter().filter(|s| s.outcome == o).count();
-    println!(
-        "{}: {} stages, {} ran, {} cached in {:.2} s (store {})",
-        pipeline.name,
-        record.stages.len(),
-        count(Outcome::Ran),
-        count(Outcome::Cached),
-        record.seconds,
-        store.root().display()
-    );
-    for (s, p) in record.stages.iter().zip(&plan.stages) {
-        let detail = match s.outcome {
-            Outcome::Ran => format!("{:.2} s  {}", s.seconds, p.why()),
-            _ => String::new(),
+        let record = crate::dag::run(name, file, dag, self.store, &plan, &actions, self.opts.jobs)
+            .with_context(|| format!("{}: run failed", file.display()))?;
+        let published = match record.stages.iter().find(|s| s.stage.ends_with("report")) {
+            Some(s) if matches!(s.outcome, Outcome::Ran | Outcome::Cached) => Some(publish(self.store, &s.key, report_dir)?),
+            _ => None,
         };
-        println!("  {:<10} {:<8} {}  {detail}", s.stage, format!("{:?}", s.outcome).to_lowercase(), short(&s.key));
+        if !self.quiet {
+            let count = |o: Outcome| record.stages.iter().filter(|s| s.outcome == o).count();
+            println!(
+                "{name}: {} stages, {} ran, {} cached in {:.2} s (store {})",
+                record.stages.len(),
+                count(Outcome::Ran),
+                count(Outcome::Cached),
+                record.seconds,
+                self.store.root().display()
+            );
+            for (s, p) in record.stages.iter().zip(&plan.stages) {
+                let detail = match s.outcome {
+                    Outcome::Ran => format!("{:.2} s  {}", s.seconds, p.why()),
+                    _ => String::new(),
+                };
+                println!("  {:<12} {:<8} {}  {detail}", s.stage, format!("{:?}", s.outcome).to_lowercase(), short(&s.key));
+            }
+            if let Some(p) = published {
+                println!("  report: {} ({} written, {} unchanged, {} removed)", p.dir.display(), p.written, p.unchanged, p.removed);
+            }
+        }
+        Ok(Some(record))
     }
-    Ok(())
+}
+
+/// Each pipeline of the suite, then the cross-environment report over the latest artifacts of
+/// those it tabulates, and the index of every report.
+fn run_suite(job: &Job, suite: &Suite) -> Result<()> {
+    let mut loaded = Vec::new();
+    for file in &suite.pipelines {
+        let (pipeline, dag) = load(file)?;
+        if loaded.iter().any(|(p, _, _): &(Pipeline, _, _)| p.name == pipeline.name) {
+            anyhow::bail!("{}: two pipelines are named {:?}; their run records would collide", suite.path.display(), pipeline.name);
+        }
+        loaded.push((pipeline, dag, file));
+    }
+    let names: Vec<String> = loaded.iter().map(|(p, _, _)| p.name.clone()).collect();
+    let tabulated: Vec<String> = suite.tables.clone().unwrap_or_else(|| names.clone());
+    if let Some(missing) = tabulated.iter().find(|t| !names.contains(t)) {
+        anyhow::bail!("{}: tables names {missing:?}, which is not one of its pipelines ({})", suite.path.display(), names.join(", "));
+    }
+    let mut envs = Vec::new();
+    for (pipeline, dag, file) in loaded {
+        let record = job.run(&pipeline, dag, file)?;
+        if let Some(record) = record.filter(|_| tabulated.contains(&pipeline.name)) {
+            let key = |stage: &str| record.stage(stage).map(|s| s.key.clone()).with_context(|| format!("{}: no {stage} stage", pipeline.name));
+            envs.push(EnvKeys { pipeline: pipeline.name.clone(), metrics: key("metrics")?, plan: key("plan")? });
+        }
+    }
+    if job.dry_run {
+        return Ok(());
+    }
+    envs.sort_by_key(|e| tabulated.iter().position(|t| *t == e.pipeline));
+    let reports = job.reports.map_or_else(|| suite.report_root.clone(), Path::to_owned);
+    let index = report_index(&names, &suite.name);
+    let dag = Dag::new(vec![Box::new(SuiteReportStage { suite: suite.name.clone(), envs })])?;
+    job.run_dag(&suite.name, &dag, &suite.path, &reports.join(&suite.name))?;
+    crate::store::write_atomic(&reports.join("README.md"), index.as_bytes())
 }
 
 pub fn status(store_path: &Path, pipeline_path: &Path) -> Result<()> {

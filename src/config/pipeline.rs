@@ -31,6 +31,16 @@ struct PipelineDoc {
     fly: Option<Spanned<FlyParams>>,
     #[serde(default)]
     replay: Option<Spanned<ReplayDoc>>,
+    #[serde(default)]
+    report: Option<ReportDoc>,
+}
+
+/// `[report]`: where the report stage's files are published.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ReportDoc {
+    /// Directory holding one folder per pipeline, relative to the pipeline file.
+    dir: Spanned<String>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -56,6 +66,9 @@ pub struct Pipeline {
     pub fly: FlyParams,
     /// Recorded flights to use instead of the simulator, when `[replay]` is given.
     pub replay: Option<ReplaySource>,
+    /// Where the report is published: `<[report] dir>/<name>/`, the directory relative to the
+    /// pipeline file (default: `reports/` beside it).
+    pub report_dir: PathBuf,
 }
 
 impl Pipeline {
@@ -63,7 +76,7 @@ impl Pipeline {
         let src = SourceFile::read(path)?;
         let doc: PipelineDoc = src.parse()?;
         let name = doc.name.get_ref().clone();
-        if name.is_empty() || !name.chars().all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_') {
+        if !super::is_valid_name(&name) {
             return Err(src.error(Some(doc.name.span()), format!("pipeline name {name:?} must be non-empty letters, digits, '-' or '_'")));
         }
         let source = doc.scene.get_ref();
@@ -104,7 +117,16 @@ impl Pipeline {
             }
             None => None,
         };
-        Ok(Pipeline { name, path: path.to_owned(), scene, scene_source, grid, field, costmap, plan, fly, replay })
+        let pipeline_dir = path.parent().unwrap_or(Path::new("."));
+        let report_root = match &doc.report {
+            Some(r) if r.dir.get_ref().trim().is_empty() => {
+                return Err(src.error(Some(r.dir.span()), "[report] dir is empty; name a directory, e.g. dir = \"../reports\""));
+            }
+            Some(r) => pipeline_dir.join(r.dir.get_ref()),
+            None => pipeline_dir.join("reports"),
+        };
+        let report_dir = report_root.join(&name);
+        Ok(Pipeline { name, path: path.to_owned(), scene, scene_source, grid, field, costmap, plan, fly, replay, report_dir })
     }
 }
 

@@ -236,7 +236,7 @@ impl SceneDoc {
                             format!("unknown fan speed {s:?}: give a speed in m/s (a number) or a measured setting, one of {:?}", FanSetting::NAMES),
                         )
                     })?;
-                    (setting.nearest_measured_speed(), Some(setting))
+                    (setting.calibrated_inlet_speed(), Some(setting))
                 }
             };
             let name = unique(&doc.name, format!("fan{}", k + 1), f.span())?;

@@ -40,6 +40,12 @@ impl StageContext<'_> {
         Ok(artifact)
     }
 
+    /// Reads the artifact of store entry `key`, for a stage that names its inputs by key in its
+    /// parameters (a suite's report) instead of by upstream stage.
+    pub fn entry<A: Artifact>(&self, key: &str) -> Result<A> {
+        Ok(A::read(&self.store.file(key, A::FILE_NAME))?.0)
+    }
+
     /// Writes this stage's artifact; lineage is filled in here, not by the stage.
     pub fn write<A: Artifact>(&self, artifact: &A) -> Result<()> {
         artifact.write(&self.out_dir.join(A::FILE_NAME), &self.lineage)
@@ -48,6 +54,15 @@ impl StageContext<'_> {
     /// Writes one of several artifacts of a kind as `<name>.<FILE_NAME>` (a stage's flights).
     pub fn write_named<A: Artifact>(&self, artifact: &A, name: &str) -> Result<()> {
         artifact.write(&self.out_dir.join(format!("{name}.{}", A::FILE_NAME)), &self.lineage)
+    }
+
+    /// Writes a plain file beside this stage's artifact, which indexes it (a report's figures).
+    pub fn write_file(&self, name: &str, bytes: &[u8]) -> Result<()> {
+        let plain = !name.is_empty() && !name.starts_with('.') && !name.contains(['/', '\\']) && name != "manifest.json";
+        if !plain || name.ends_with(".parquet") || name.ends_with(".mcap") {
+            anyhow::bail!("stage {} may not write a file named {name:?}", self.lineage.producer);
+        }
+        std::fs::write(self.out_dir.join(name), bytes).with_context(|| format!("cannot write {name}"))
     }
 
     /// Every artifact of kind `A` that upstream stage `stage` wrote with [`Self::write_named`],

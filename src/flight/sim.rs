@@ -173,7 +173,7 @@ fn rk4(s: &State, command: &Vector4<f64>, wind: &Vector3<f64>, alloc: &Matrix4<f
 
 /// The path's setpoint at `t` (linear between samples; the goal, at rest, after the end), at
 /// the flight altitude.
-fn setpoint_at(samples: &[Sample], t: f64, altitude: f64) -> Setpoint {
+pub(crate) fn setpoint_at(samples: &[Sample], t: f64, altitude: f64) -> Setpoint {
     let k = samples.partition_point(|s| s.t <= t);
     let lift = |v: Vector2<f64>, z: f64| Vector3::new(v.x, v.y, z);
     if k >= samples.len() {

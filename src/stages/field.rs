@@ -13,7 +13,8 @@ use crate::lbm::{Collision, Control, LatticeParams, solve};
 use crate::scene::Scene;
 use crate::wind::{FieldInfo, WindField};
 
-/// `[field]` in a pipeline. Defaults follow the original (Re 250) and SPEC §3.
+/// `[field]` in a pipeline. Defaults follow SPEC §3, but for Re: the fan calibration's
+/// ([`crate::scene::CALIBRATED_RE`]) rather than the original's 250.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct FieldParams {
@@ -37,7 +38,7 @@ impl Default for FieldParams {
     fn default() -> Self {
         let control = Control::default();
         FieldParams {
-            re: 250.0,
+            re: crate::scene::CALIBRATED_RE,
             u_lb: 0.1,
             reference_length_m: 0.4,
             collision: Collision::Trt,

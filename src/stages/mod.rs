@@ -7,7 +7,9 @@ pub mod grid;
 pub mod metrics;
 pub mod plan;
 pub mod replay;
+pub mod report;
 pub mod scene;
+pub mod suite_report;
 
 use crate::config::Pipeline;
 use crate::dag::Stage;
@@ -21,15 +23,17 @@ pub fn for_pipeline(pipeline: &Pipeline) -> Vec<Box<dyn Stage>> {
         Box::new(costmap::CostmapStage { params: pipeline.costmap.clone() }),
         Box::new(plan::PlanStage { params: pipeline.plan.clone() }),
     ];
-    match &pipeline.replay {
+    let flights_from = match &pipeline.replay {
         Some(source) => {
             stages.push(Box::new(replay::ReplayStage { source: source.clone() }));
-            stages.push(Box::new(metrics::MetricsStage { source: "replay" }));
+            "replay"
         }
         None => {
             stages.push(Box::new(fly::FlyStage { params: pipeline.fly.clone() }));
-            stages.push(Box::new(metrics::MetricsStage { source: "fly" }));
+            "fly"
         }
-    }
+    };
+    stages.push(Box::new(metrics::MetricsStage { source: flights_from }));
+    stages.push(Box::new(report::ReportStage { pipeline: pipeline.name.clone(), flights_from }));
     stages
 }

@@ -4,9 +4,8 @@
 use nalgebra::{Point2, Vector2};
 use wespr::geometry::Polygon;
 use wespr::grid::rasterise;
-use wespr::lbm::{Collision, LatticeParams};
 use wespr::scene::{Obstacle, Scene};
-use wespr::wind::{FieldInfo, WindField};
+use wespr::wind::WindField;
 
 pub const RES: f64 = 0.01;
 
@@ -35,36 +34,5 @@ pub fn scene(start: [f64; 2], goal: [f64; 2], boxes: &[([f64; 2], [f64; 2])]) ->
 /// A field on the scene's 1 cm grid with velocity `wind(x, y)` in free cells.
 pub fn field(scene: &Scene, wind: impl Fn(f64, f64) -> Vector2<f64>) -> WindField {
     let (nx, ny) = ((scene.arena.x / RES).round() as usize, (scene.arena.y / RES).round() as usize);
-    let grid = rasterise(scene, RES, (nx, ny), &|| {});
-    let frame = grid.frame();
-    let (mut ux, mut uy) = (vec![0.0f32; nx * ny], vec![0.0f32; nx * ny]);
-    for k in 0..nx * ny {
-        if !grid.solid[k] {
-            let c = frame.centre(k % nx, k / nx);
-            let u = wind(c.x, c.y);
-            (ux[k], uy[k]) = (u.x as f32, u.y as f32);
-        }
-    }
-    let speed = ux.iter().zip(&uy).map(|(x, y)| x.hypot(*y)).collect();
-    WindField {
-        nx,
-        ny,
-        resolution: RES,
-        origin: Point2::origin(),
-        solid: grid.solid,
-        ux,
-        uy,
-        speed,
-        rms: vec![0.0; nx * ny],
-        density: vec![1.0; nx * ny],
-        info: FieldInfo {
-            solver: "constructed".into(),
-            lattice: LatticeParams::new(Collision::Trt, 0.1, 100.0, 40.0, 3.0 / 16.0).unwrap(),
-            metres_per_second_per_lattice: 1.0,
-            steps: 0,
-            residual: 0.0,
-            converged: true,
-            wall_s: 0.0,
-        },
-    }
+    WindField::constructed(&rasterise(scene, RES, (nx, ny), &|| {}), |p| wind(p.x, p.y))
 }

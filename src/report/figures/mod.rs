@@ -1,0 +1,370 @@
+//! The report's figures, each rendered twice from one drawing function generic over the plotters
+//! backend: SVG for documents, PNG for quick viewing. Rendering is deterministic (fixed order,
+//! no clocks, no PNG time chunk) so a report's bytes depend on its data alone.
+
+mod env;
+mod map;
+mod penalty;
+mod style;
+
+use anyhow::{Context, bail, ensure};
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use rayon::prelude::*;
+
+use crate::flight::Condition;
+use crate::plan::Planner;
+use crate::report::{EnvData, ReportFile};
+
+/// One bar of a penalty chart: an environment's wind-induced penalty of one metric and planner.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PenaltyBar {
+    pub env: String,
+    pub planner: Planner,
+    /// "max_dev_m", "p95_dev_m" or "frechet_m" (others are shown by their raw name).
+    pub metric: String,
+    pub percent: f64,
+    /// 95 % interval of `percent`, when the summary has one.
+    pub ci95: Option<(f64, f64)>,
+}
+
+/// One environment's figures, each as `NAME.svg` then `NAME.png`, in this order: `wind_field`,
+/// `cost_map`, `flights_no_wind`, `flights_wind`, `jerk`, `penalties`. Missing layers (no flights,
+/// one planner, NaN values) are left out of a figure; grids whose sizes disagree are an error.
+pub fn environment_figures(env: &EnvData) -> anyhow::Result<Vec<ReportFile>> {
+    check(env)?;
+    let figures = [
+        Figure::WindField(env),
+        Figure::CostMap(env),
+        Figure::Flights(env, Condition::NoWind),
+        Figure::Flights(env, Condition::Wind),
+        Figure::Jerk(env),
+        Figure::Penalties { title: penalty::title(Some(&env.pipeline)), bars: env::penalty_bars(env) },
+    ];
+    render_all(&figures)
+}
+
+/// The grouped penalty bars (Base and WESPR side by side per environment × metric) as
+/// `penalties.svg` and `penalties.png`. Fails when no bar has a finite value.
+pub fn penalty_chart(bars: &[PenaltyBar]) -> anyhow::Result<Vec<ReportFile>> {
+    ensure!(bars.iter().any(|b| b.percent.is_finite()), "the penalty chart needs at least one bar with a finite value ({} given)", bars.len());
+    let single = bars.first().map(|b| b.env.as_str()).filter(|first| bars.iter().all(|b| b.env == *first));
+    render_all(&[Figure::Penalties { title: penalty::title(single), bars: bars.to_vec() }])
+}
+
+/// Grids the figures index: their value arrays must match their frames.
+fn check(env: &EnvData) -> anyhow::Result<()> {
+    let arena = env.scene.arena;
+    ensure!(
+        arena.x > 0.0 && arena.y > 0.0 && arena.x.is_finite() && arena.y.is_finite(),
+        "arena {} × {} m is not a positive finite size",
+        arena.x,
+        arena.y
+    );
+    let f = &env.field;
+    let cells = f.nx * f.ny;
+    ensure!(
+        cells > 0 && f.resolution > 0.0 && f.resolution.is_finite(),
+        "the wind field grid is empty ({} × {} cells of {} m)",
+        f.nx,
+        f.ny,
+        f.resolution
+    );
+    for (name, len) in [("speed", f.speed.len()), ("ux", f.ux.len()), ("uy", f.uy.len()), ("solid", f.solid.len())] {
+        ensure!(len == cells, "the wind field's {name} has {len} values for {} × {} cells", f.nx, f.ny);
+    }
+    let c = &env.costmap;
+    let cells = c.frame.cells();
+    ensure!(cells > 0 && c.frame.resolution > 0.0 && c.frame.resolution.is_finite(), "the cost map grid is empty");
+    for (name, len) in [("wespr", c.wespr.len()), ("obstacle", c.obstacle.len())] {
+        ensure!(len == cells, "the cost map's {name} has {len} values for {} × {} cells", c.frame.nx, c.frame.ny);
+    }
+    Ok(())
+}
+
+/// Which file a drawing is for: the colour maps are an image in the PNG and merged rectangles in the SVG.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Target {
+    Svg,
+    Png,
+}
+
+enum Figure<'a> {
+    WindField(&'a EnvData),
+    CostMap(&'a EnvData),
+    Flights(&'a EnvData, Condition),
+    Jerk(&'a EnvData),
+    Penalties { title: String, bars: Vec<PenaltyBar> },
+}
+
+impl Figure<'_> {
+    fn name(&self) -> &'static str {
+        match self {
+            Figure::WindField(_) => "wind_field",
+            Figure::CostMap(_) => "cost_map",
+            Figure::Flights(_, Condition::NoWind) => "flights_no_wind",
+            Figure::Flights(_, Condition::Wind) => "flights_wind",
+            Figure::Jerk(_) => "jerk",
+            Figure::Penalties { .. } => "penalties",
+        }
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, target: Target) -> DrawResult<(), DB> {
+        match self {
+            Figure::WindField(env) => env::wind_field(root, env, target),
+            Figure::CostMap(env) => env::cost_map(root, env, target),
+            Figure::Flights(env, condition) => env::flights(root, env, *condition, target),
+            Figure::Jerk(env) => env::jerk(root, env),
+            Figure::Penalties { title, bars } => penalty::draw_penalties(root, title, bars),
+        }
+    }
+}
+
+/// Every figure in both formats, in parallel; the output order is the input order.
+fn render_all(figures: &[Figure]) -> anyhow::Result<Vec<ReportFile>> {
+    register_font()?;
+    let jobs: Vec<(&Figure, Target)> = figures.iter().flat_map(|f| [(f, Target::Svg), (f, Target::Png)]).collect();
+    jobs.par_iter()
+        .map(|&(figure, target)| {
+            let (name, extension) = (figure.name(), if target == Target::Svg { "svg" } else { "png" });
+            let bytes = match target {
+                Target::Svg => render_svg(figure),
+                Target::Png => render_png(figure),
+            };
+            Ok(ReportFile::new(format!("{name}.{extension}"), bytes.with_context(|| format!("drawing {name}.{extension}"))?))
+        })
+        .collect()
+}
+
+fn render_svg(figure: &Figure) -> anyhow::Result<Vec<u8>> {
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, style::SIZE).into_drawing_area();
+        figure.draw(&root, Target::Svg)?;
+        root.present()?;
+    }
+    Ok(svg.into_bytes())
+}
+
+fn render_png(figure: &Figure) -> anyhow::Result<Vec<u8>> {
+    let (w, h) = style::SIZE;
+    let mut rgb = vec![0u8; w as usize * h as usize * 3];
+    {
+        let root = BitMapBackend::with_buffer(&mut rgb, (w, h)).into_drawing_area();
+        figure.draw(&root, Target::Png)?;
+        root.present()?;
+    }
+    let mut out = Vec::new();
+    // No time, text or gamma chunks: the bytes are a function of the pixels.
+    let mut encoder = png::Encoder::new(&mut out, w, h);
+    encoder.set_color(png::ColorType::Rgb);
+    encoder.set_depth(png::BitDepth::Eight);
+    encoder.set_compression(png::Compression::Fast);
+    let mut writer = encoder.write_header()?;
+    writer.write_image_data(&rgb)?;
+    writer.finish()?;
+    Ok(out)
+}
+
+/// Plotters without system fonts needs one registered before any text is measured or drawn.
+fn register_font() -> anyhow::Result<()> {
+    static REGISTERED: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    let ok = *REGISTERED.get_or_init(|| plotters::style::register_font("sans-serif", FontStyle::Normal, epaint_default_fonts::UBUNTU_LIGHT).is_ok());
+    if !ok {
+        bail!("the embedded Ubuntu Light font did not load");
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::map::MapLayout;
+    use super::style::{LEGEND_H, OBSTACLE, SIZE, TITLE_H, planner_colour};
+    use super::*;
+    use crate::report::sample_env;
+    use nalgebra::Point2;
+
+    const NAMES: [&str; 6] = ["wind_field", "cost_map", "flights_no_wind", "flights_wind", "jerk", "penalties"];
+
+    struct Image {
+        w: usize,
+        h: usize,
+        rgb: Vec<u8>,
+    }
+
+    impl Image {
+        fn decode(bytes: &[u8]) -> Image {
+            let mut reader = png::Decoder::new(std::io::Cursor::new(bytes)).read_info().expect("the PNG decodes");
+            let mut rgb = vec![0; reader.output_buffer_size().expect("size fits")];
+            let info = reader.next_frame(&mut rgb).expect("one frame");
+            assert_eq!((info.color_type, info.bit_depth), (png::ColorType::Rgb, png::BitDepth::Eight));
+            Image { w: info.width as usize, h: info.height as usize, rgb }
+        }
+
+        fn at(&self, x: usize, y: usize) -> RGBColor {
+            let k = 3 * (y * self.w + x);
+            RGBColor(self.rgb[k], self.rgb[k + 1], self.rgb[k + 2])
+        }
+
+        /// Whether `colour` occurs within `r` pixels of (x, y).
+        fn near(&self, (x, y): (usize, usize), r: usize, colour: RGBColor) -> bool {
+            (y.saturating_sub(r)..=(y + r).min(self.h - 1))
+                .any(|yy| (x.saturating_sub(r)..=(x + r).min(self.w - 1)).any(|xx| self.at(xx, yy) == colour))
+        }
+
+        /// Topmost and bottommost rows below the legend holding `colour`.
+        fn rows_of(&self, colour: RGBColor) -> Option<(usize, usize)> {
+            let rows: Vec<usize> = ((TITLE_H + LEGEND_H) as usize..self.h).filter(|&y| (0..self.w).any(|x| self.at(x, y) == colour)).collect();
+            Some((*rows.first()?, *rows.last()?))
+        }
+    }
+
+    /// The pixel a map point lands on, from the layout the map figures share.
+    fn map_pixel(p: Point2<f64>) -> (usize, usize) {
+        let arena = sample_env().scene.arena;
+        let layout = MapLayout::new(arena, (SIZE.0, SIZE.1 - TITLE_H - LEGEND_H));
+        let x = layout.left as f64 + p.x / arena.x * (layout.width - 1) as f64;
+        let y = (TITLE_H + LEGEND_H + layout.top) as f64 + (1.0 - p.y / arena.y) * (layout.height - 1) as f64;
+        (x.round() as usize, y.round() as usize)
+    }
+
+    fn file<'a>(files: &'a [ReportFile], name: &str) -> &'a [u8] {
+        &files.iter().find(|f| f.name == name).unwrap_or_else(|| panic!("{name} is rendered")).bytes
+    }
+
+    #[test]
+    fn every_figure_is_rendered_in_order_in_both_formats() {
+        let files = environment_figures(sample_env()).unwrap();
+        let expected: Vec<String> = NAMES.iter().flat_map(|n| [format!("{n}.svg"), format!("{n}.png")]).collect();
+        assert_eq!(files.iter().map(|f| f.name.clone()).collect::<Vec<_>>(), expected);
+        for name in NAMES {
+            let image = Image::decode(file(&files, &format!("{name}.png")));
+            assert_eq!((image.w, image.h), (SIZE.0 as usize, SIZE.1 as usize), "{name}");
+            assert!(image.rgb.chunks_exact(3).any(|p| p != &image.rgb[..3]), "{name}.png is a single colour");
+            let svg = std::str::from_utf8(file(&files, &format!("{name}.svg"))).unwrap();
+            assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"), "{name}.svg");
+            assert!(svg.contains("Base") && svg.contains("WESPR"), "{name}.svg names both planners");
+            assert!(svg.len() < 1_500_000, "{name}.svg is {} bytes", svg.len());
+            let labels: &[&str] = match name {
+                "wind_field" | "flights_no_wind" | "flights_wind" => &["x (m)", "y (m)", "wind speed (m/s)"],
+                "cost_map" => &["x (m)", "y (m)", ">\ncost\n<"],
+                "jerk" => &["arc length s (m)", "|jerk| (m/s³)"],
+                _ => &["wind-induced penalty (%)"],
+            };
+            for label in labels {
+                assert!(svg.contains(label), "{name}.svg lacks {label:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn rendering_is_byte_identical() {
+        assert!(environment_figures(sample_env()).unwrap() == environment_figures(sample_env()).unwrap());
+    }
+
+    #[test]
+    fn paths_and_obstacles_land_where_the_data_puts_them() {
+        let env = sample_env();
+        let files = environment_figures(env).unwrap();
+        let image = Image::decode(file(&files, "wind_field.png"));
+        let (base, wespr) = (env.plans.get(Planner::Base).unwrap(), env.plans.get(Planner::Wespr).unwrap());
+        // A Base sample away from the WESPR path and from the start and goal markers.
+        let far = |p: Point2<f64>, q: Point2<f64>| (p - q).norm() > 0.08;
+        let sample = base
+            .samples
+            .iter()
+            .map(|s| s.position)
+            .find(|&p| wespr.samples.iter().all(|w| far(p, w.position)) && far(p, env.scene.start) && far(p, env.scene.goal))
+            .expect("the paths part somewhere");
+        assert!(
+            image.near(map_pixel(sample), 1, planner_colour(Planner::Base)),
+            "{:?} at {sample}",
+            image.at(map_pixel(sample).0, map_pixel(sample).1)
+        );
+        let obstacle = env.scene.blocking_obstacles().next().expect("env2 has obstacles").footprint.centroid();
+        assert_eq!(image.at(map_pixel(obstacle).0, map_pixel(obstacle).1), OBSTACLE);
+        // The cost map shows the dilated obstacles grey and the paths on top too.
+        let costs = Image::decode(file(&files, "cost_map.png"));
+        assert!(costs.near(map_pixel(sample), 1, planner_colour(Planner::Base)));
+    }
+
+    fn bar(planner: Planner, percent: f64, ci95: Option<(f64, f64)>) -> PenaltyBar {
+        PenaltyBar { env: "envX".into(), planner, metric: "max_dev_m".into(), percent, ci95 }
+    }
+
+    #[test]
+    fn penalty_bars_reach_their_values() {
+        let (base, wespr) = (planner_colour(Planner::Base), planner_colour(Planner::Wespr));
+        let files = penalty_chart(&[bar(Planner::Base, 50.0, Some((40.0, 60.0))), bar(Planner::Wespr, 20.0, None)]).unwrap();
+        assert_eq!(files.iter().map(|f| f.name.as_str()).collect::<Vec<_>>(), ["penalties.svg", "penalties.png"]);
+        let image = Image::decode(&files[1].bytes);
+        let ((base_top, base_bottom), (wespr_top, wespr_bottom)) = (image.rows_of(base).unwrap(), image.rows_of(wespr).unwrap());
+        assert!(base_top + 50 < wespr_top, "base {base_top}, wespr {wespr_top}");
+        assert!(base_bottom.abs_diff(wespr_bottom) <= 2, "both rise from the zero line: {base_bottom} {wespr_bottom}");
+        // 50 % against 20 %: the heights above the zero line scale with the values.
+        let ratio = (base_bottom - base_top) as f64 / (wespr_bottom - wespr_top) as f64;
+        assert!((ratio - 2.5).abs() < 0.1, "{ratio}");
+
+        let image = Image::decode(&penalty_chart(&[bar(Planner::Base, 50.0, None), bar(Planner::Wespr, -30.0, None)]).unwrap()[1].bytes);
+        let ((_, zero), (top, bottom)) = (image.rows_of(base).unwrap(), image.rows_of(wespr).unwrap());
+        assert!(top.abs_diff(zero) <= 5 && bottom > zero + 50, "a negative bar hangs below the zero line: zero {zero}, wespr {top}..{bottom}");
+    }
+
+    #[test]
+    fn odd_inputs_are_errors_or_gaps_never_panics() {
+        assert!(penalty_chart(&[]).is_err());
+        assert!(penalty_chart(&[bar(Planner::Base, f64::NAN, None)]).is_err());
+        let mut env = sample_env().clone();
+        env.flights.clear();
+        env.summary.clear();
+        env.plans.paths.retain(|p| p.planner == Planner::Base);
+        env.plans.paths[0].samples[3].position.x = f64::NAN;
+        env.field.speed[10] = f32::NAN;
+        env.costmap.wespr[10] = f32::INFINITY;
+        assert_eq!(environment_figures(&env).unwrap().len(), 12);
+        env.field.speed.pop();
+        let error = environment_figures(&env).unwrap_err().to_string();
+        assert!(error.contains("speed"), "{error}");
+    }
+
+    /// `cargo test --release --lib report::figures::tests::render_time -- --ignored --nocapture`
+    #[test]
+    #[ignore = "a measurement, not a check"]
+    fn render_time() {
+        let env = sample_env();
+        environment_figures(env).unwrap();
+        let runs = 10;
+        let start = std::time::Instant::now();
+        for _ in 0..runs {
+            environment_figures(env).unwrap();
+        }
+        println!("environment_figures: {:.1} ms per environment", start.elapsed().as_secs_f64() * 1e3 / runs as f64);
+        for f in environment_figures(env).unwrap() {
+            println!("{:>22} {:>9} bytes", f.name, f.bytes.len());
+        }
+    }
+}
+#[cfg(test)]
+mod dump_tmp {
+    #[test]
+    fn dump() {
+        let dir = std::path::Path::new("/tmp/figs-out");
+        std::fs::create_dir_all(dir).unwrap();
+        for f in super::environment_figures(crate::report::sample_env()).unwrap() {
+            std::fs::write(dir.join(&f.name), &f.bytes).unwrap();
+        }
+        use crate::plan::Planner::*;
+        let mut bars = vec![];
+        for (e, env) in ["env1", "env2", "env3"].iter().enumerate() {
+            for (m, metric) in ["max_dev_m", "p95_dev_m", "frechet_m"].iter().enumerate() {
+                for (p, planner) in [Base, Wespr].iter().enumerate() {
+                    let v = 40.0 - 25.0 * p as f64 + 10.0 * m as f64 - 20.0 * e as f64;
+                    bars.push(super::PenaltyBar { env: env.to_string(), planner: *planner, metric: metric.to_string(), percent: v, ci95: Some((v - 8.0, v + 12.0)) });
+                }
+            }
+        }
+        for f in super::penalty_chart(&bars).unwrap() {
+            std::fs::write(dir.join(format!("cross_{}", f.name)), &f.bytes).unwrap();
+        }
+    }
+}

@@ -1,0 +1,141 @@
+//! Wind-induced penalty bars: one group per environment and metric, Base and WESPR side by side.
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
+
+use super::PenaltyBar;
+use super::style::{Entry, INK, Swatch, font, frame, legend, planner_colour, planner_label, tick_label};
+use crate::plan::Planner;
+
+/// The chart's title: one environment's, or the cross-environment one.
+pub(super) fn title(env: Option<&str>) -> String {
+    match env {
+        Some(env) => format!("{env}: wind-induced penalty, fans on vs off (ratio of means)"),
+        None => "Wind-induced penalty by environment, fans on vs off (ratio of means)".to_string(),
+    }
+}
+
+/// The metric's long and short names; the short one is used when groups are narrow.
+fn metric_labels(metric: &str) -> (&str, &str) {
+    match metric {
+        "max_dev_m" => ("max deviation", "max dev."),
+        "p95_dev_m" => ("95th-percentile deviation", "p95 dev."),
+        "frechet_m" => ("Fréchet distance", "Fréchet"),
+        other => (other, other),
+    }
+}
+
+/// Each bar's slot inside its group's unit interval on the x axis, by planner.
+fn slot(planner: Planner) -> (f64, f64) {
+    match planner {
+        Planner::Base => (0.14, 0.49),
+        Planner::Wespr => (0.51, 0.86),
+    }
+}
+
+/// Draws the bars with finite values; groups appear in the order of their first bar.
+pub(super) fn draw_penalties<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, title: &str, bars: &[PenaltyBar]) -> DrawResult<(), DB> {
+    let frame = frame(root, title)?;
+    let bars: Vec<&PenaltyBar> = bars.iter().filter(|b| b.percent.is_finite()).collect();
+    if bars.is_empty() {
+        let (w, h) = frame.body.dim_in_pixel();
+        let centre = Pos::new(HPos::Center, VPos::Center);
+        return frame.body.draw_text("no paired fans-on / fans-off trials to compare", &font(24.0).pos(centre), (w as i32 / 2, h as i32 / 2));
+    }
+    let mut groups: Vec<(&str, &str)> = Vec::new();
+    for b in &bars {
+        if !groups.contains(&(b.env.as_str(), b.metric.as_str())) {
+            groups.push((&b.env, &b.metric));
+        }
+    }
+    let several_envs = groups.iter().any(|g| g.0 != groups[0].0);
+    let interval = |b: &PenaltyBar| b.ci95.filter(|(lo, hi)| lo.is_finite() && hi.is_finite());
+    let (mut lo, mut hi) = (0.0f64, 0.0f64);
+    for b in &bars {
+        for v in [Some(b.percent), interval(b).map(|c| c.0), interval(b).map(|c| c.1)].into_iter().flatten() {
+            (lo, hi) = (lo.min(v), hi.max(v));
+        }
+    }
+    let pad = 0.08 * (hi - lo).max(1.0);
+    let (lo, hi) = (lo - pad, hi + pad);
+    let n = groups.len() as f64;
+    let mut chart = ChartBuilder::on(&frame.body)
+        .margin_left(12)
+        .margin_right(24)
+        .margin_top(8)
+        .margin_bottom(8)
+        .x_label_area_size(if several_envs { 64 } else { 40 })
+        .y_label_area_size(86)
+        .build_cartesian_2d(0.0..n, lo..hi)?;
+    let ticks = |v: &f64| tick_label(*v, hi - lo);
+    chart
+        .configure_mesh()
+        .disable_x_mesh()
+        .x_labels(0)
+        .bold_line_style(RGBColor(215, 215, 215))
+        .light_line_style(RGBColor(240, 240, 240))
+        .max_light_lines(2)
+        .y_label_formatter(&ticks)
+        .label_style(font(16.0))
+        .axis_desc_style(font(19.0))
+        .y_desc("wind-induced penalty (%)")
+        .draw()?;
+    let plot = chart.plotting_area();
+    for b in &bars {
+        let Some(g) = groups.iter().position(|&g| g == (b.env.as_str(), b.metric.as_str())) else { continue };
+        let (x0, x1) = slot(b.planner);
+        let (x0, x1) = (g as f64 + x0, g as f64 + x1);
+        plot.draw(&Rectangle::new([(x0, b.percent), (x1, 0.0)], planner_colour(b.planner).filled()))?;
+        let xm = (x0 + x1) / 2.0;
+        if let Some((c0, c1)) = interval(b) {
+            let cap = 0.06;
+            for segment in [[(xm, c0), (xm, c1)], [(xm - cap, c0), (xm + cap, c0)], [(xm - cap, c1), (xm + cap, c1)]] {
+                plot.draw(&PathElement::new(segment.to_vec(), INK.stroke_width(2)))?;
+            }
+        }
+        // The value just beyond the bar's end (or its interval's), outside the bar.
+        let (end, anchor, nudge) = match interval(b) {
+            Some((_, c1)) if b.percent >= 0.0 => (c1.max(b.percent), VPos::Bottom, -4),
+            Some((c0, _)) => (c0.min(b.percent), VPos::Top, 4),
+            None if b.percent >= 0.0 => (b.percent, VPos::Bottom, -4),
+            None => (b.percent, VPos::Top, 4),
+        };
+        let style = font(15.0).pos(Pos::new(HPos::Center, anchor));
+        plot.draw(&(EmptyElement::at((xm, end)) + Text::new(format!("{:+.1} %", b.percent), (0, nudge), style)))?;
+    }
+    plot.draw(&PathElement::new(vec![(0.0, 0.0), (n, 0.0)], INK.stroke_width(2)))?;
+    // Group labels under the axis, in screen pixels: data coordinates would be clamped to the plot.
+    let (xs, ys) = plot.get_pixel_range();
+    let screen = root.use_screen_coord();
+    let below = font(17.0).pos(Pos::new(HPos::Center, VPos::Top));
+    let group_w = xs.len() as f64 / n;
+    for (g, (_, metric)) in groups.iter().enumerate() {
+        let (px, _) = plot.map_coordinate(&(g as f64 + 0.5, lo));
+        let (long, short) = metric_labels(metric);
+        let fits = screen.estimate_text_size(long, &below)?.0 as f64 <= group_w - 8.0;
+        screen.draw_text(if fits { long } else { short }, &below, (px, ys.end + 10))?;
+    }
+    if several_envs {
+        // One name under each run of an environment's groups, runs separated by a rule.
+        let mut start = 0;
+        while start < groups.len() {
+            let end = start + groups[start..].iter().take_while(|g| g.0 == groups[start].0).count();
+            let (px, _) = plot.map_coordinate(&((start + end) as f64 / 2.0, lo));
+            screen.draw_text(groups[start].0, &below, (px, ys.end + 34))?;
+            if start > 0 {
+                plot.draw(&PathElement::new(vec![(start as f64, lo), (start as f64, hi)], RGBColor(150, 150, 150).stroke_width(1)))?;
+            }
+            start = end;
+        }
+    }
+    let mut entries: Vec<Entry> = Planner::ALL
+        .into_iter()
+        .filter(|p| bars.iter().any(|b| b.planner == *p))
+        .map(|p| Entry::new(Swatch::Fill(planner_colour(p)), planner_label(p)))
+        .collect();
+    if bars.iter().any(|b| interval(b).is_some()) {
+        entries.push(Entry::new(Swatch::Line { colour: INK.to_rgba(), width: 2, cased: false }, "95 % bootstrap interval"));
+    }
+    legend(&frame.legend, &entries, 98)
+}

@@ -1,0 +1,109 @@
+//! What the `report` stage makes of one environment's artifacts (tables, figures, the Rerun
+//! recording) and of several environments together (the cross-environment tables and the
+//! penalty chart). Everything here is pure: data in, bytes out; the stage does the I/O.
+
+pub mod figures;
+pub mod original;
+pub mod recording;
+pub mod table;
+pub mod tables;
+
+use crate::flight::FlightLog;
+use crate::grid::OccupancyGrid;
+use crate::metrics::experiment::{FlightRow, SummaryRow};
+use crate::plan::{CostMap, PlanSet};
+use crate::scene::Scene;
+use crate::wind::WindField;
+
+/// Everything one environment's report is drawn from, as the upstream stages wrote it.
+#[derive(Debug, Clone)]
+pub struct EnvData {
+    /// The pipeline's name ("env2"): titles and file names.
+    pub pipeline: String,
+    pub scene: Scene,
+    pub grid: OccupancyGrid,
+    pub field: WindField,
+    pub costmap: CostMap,
+    pub plans: PlanSet,
+    /// Every flight by name (`<planner>-<condition>-<trial>`), in name order.
+    pub flights: Vec<(String, FlightLog)>,
+    pub metrics: Vec<FlightRow>,
+    pub summary: Vec<SummaryRow>,
+}
+
+impl EnvData {
+    pub fn results(&self) -> tables::EnvResults<'_> {
+        tables::EnvResults { env: &self.pipeline, summary: &self.summary, flights: &self.metrics, plans: &self.plans }
+    }
+}
+
+/// One rendered file of a report: its name inside `reports/<pipeline>/` and its bytes.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ReportFile {
+    pub name: String,
+    pub bytes: Vec<u8>,
+}
+
+impl ReportFile {
+    pub fn new(name: impl Into<String>, bytes: impl Into<Vec<u8>>) -> ReportFile {
+        ReportFile { name: name.into(), bytes: bytes.into() }
+    }
+}
+
+/// A small but complete environment for the renderers' tests: env2's scene under a constructed
+/// wind field (a 1 m/s jet northward through the gap, calm elsewhere), both planners' paths and
+/// two simulated trials per planner and condition.
+#[cfg(test)]
+pub(crate) fn sample_env() -> &'static EnvData {
+    use std::sync::OnceLock;
+    static ENV: OnceLock<EnvData> = OnceLock::new();
+    ENV.get_or_init(|| {
+        use crate::flight::Condition;
+        use crate::flight::sim::{FlyParams, fly};
+        use crate::metrics::experiment::{measure, setpoint_track, summarise};
+        use crate::plan::{Planner, World, build_cost_map, plan};
+
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("pipelines/env2.toml");
+        let pipeline = crate::config::Pipeline::load(&path).expect("the committed env2 pipeline loads");
+        let scene = pipeline.scene;
+        let res = pipeline.grid.resolution_m;
+        let (nx, ny) = ((scene.arena.x / res).round() as usize, (scene.arena.y / res).round() as usize);
+        let grid = crate::grid::rasterise(&scene, res, (nx, ny), &|| {});
+        let frame = grid.frame();
+        let mut field = WindField::constructed(&grid, |p| {
+            let jet = (-((p.x - 1.5) / 0.2).powi(2)).exp();
+            nalgebra::Vector2::new(0.0, jet)
+        });
+        for k in 0..frame.cells() {
+            field.rms[k] = 0.1 * field.speed[k];
+        }
+        let costmap = build_cost_map(&scene, &field, &pipeline.costmap);
+        let world = World { scene: &scene, field: &field, costmap: &costmap };
+        let plans = PlanSet { paths: Planner::ALL.iter().map(|&p| plan(&world, p, &pipeline.plan).expect("env2 plans")).collect() };
+        let fly_params = FlyParams { trials: 2, ..pipeline.fly };
+        let mut flights = Vec::new();
+        for path in &plans.paths {
+            for condition in Condition::ALL {
+                for trial in 0..fly_params.trials {
+                    let wind = (condition == Condition::Wind).then_some(&field);
+                    let name = crate::stages::fly::flight_name(path.planner, condition, trial);
+                    flights.push((name, fly(&scene, path, wind, &fly_params, trial)));
+                }
+            }
+        }
+        flights.sort_by(|a, b| a.0.cmp(&b.0));
+        let flown: Vec<_> = flights.iter().map(|(n, f)| measure(n, f, &setpoint_track(f).expect("setpoints")).expect("measurable")).collect();
+        let summary = summarise(&flown);
+        EnvData {
+            pipeline: "env2".into(),
+            scene,
+            grid,
+            field,
+            costmap,
+            plans,
+            flights,
+            metrics: flown.into_iter().map(|f| f.row).collect(),
+            summary,
+        }
+    })
+}

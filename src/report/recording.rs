@@ -1,0 +1,554 @@
+//! The Rerun recording of one environment (`reports/<pipeline>/<pipeline>.rrd`, opened by `wespr view`):
+//! the maps, obstacles and planned paths as static data, every flight on the `time` timeline, and a
+//! default layout with one tab per map beside the flight plots.
+//!
+//! Everything spatial lives in one metric 3D space, `world` (metres, z up), because the flights are
+//! 3D and the rasters are `GridMap`s: 0.36's archetype for a raster placed in scene units (cell size
+//! and lower-left corner), drawn by the 3D view. (An `Image` under a scaling `Transform3D` is drawn
+//! only in 2D views, or in 3D under a pinhole, so it could not share a view with the flights.) The
+//! maps are slices at the flight altitude `h_min`, so they and the planned paths lie at z = `h_min`,
+//! where the drone flies; obstacles are outlined as prisms from the floor to their height.
+//!
+//! ```text
+//! world                        view coordinates (right-handed, z up)
+//! world/arena                  arena outline at the flight altitude
+//! world/occupancy              GridMap of the occupancy grid (ROS values 0 / 100, RViz map colours)
+//! world/wind/speed             GridMap of the mean wind speed (viridis over 0 … max m/s; walls grey)
+//! world/wind/arrows            Arrows3D of the mean wind on a 10 cm lattice (longest = 9 cm)
+//! world/wind/rms               GridMap of the RMS fluctuation (viridis over 0 … max m/s)
+//! world/cost/{base,wespr}      GridMaps of both cost maps (one viridis range; dilated obstacles grey)
+//! world/obstacles/<name>       LineStrips3D prism of each obstacle
+//! world/fans/<name>            Arrows3D: outlet and jet direction, labelled with the speed
+//! world/start_goal             Points3D, labelled
+//! world/paths/<planner>/astar  LineStrips3D of the A* cell centres (thin)
+//! world/paths/<planner>/bezier LineStrips3D of the refined curve's samples (thick)
+//! world/flights/<name>/track   LineStrips3D of the whole flown track (static)
+//! world/flights/<name>/pose    Points3D on `time`, the drone's radius
+//! world/flights/<name>/setpoint  Points3D on `time`
+//! plots/deviation/<name>       Scalars on `time`: ‖p − setpoint‖, m
+//! plots/setpoint_speed/<name>  Scalars on `time`: ‖setpoint velocity‖, m/s
+//! events/<name>                TextLog on `time`: take-off, collisions (WARN), landing
+//! ```
+//!
+//! The plots are grouped by quantity, not by flight, so one time-series view per quantity can
+//! select its subtree (entity queries match subtrees, not a wildcard in the middle of a path).
+//! Base flights are orange, WESPR flights blue; flights without wind are drawn lighter.
+//!
+//! Rasters are coloured here (RGBA) rather than sent as floats with a viewer colormap: `GridMap`
+//! has no value range, so how the viewer would stretch floats is unspecified, while baked colours
+//! look the same in every viewer; the ranges are in the view names.
+//!
+//! The data is deterministic, the bytes are not: row and chunk ids are time-based random ids, and
+//! the blueprint (its store id, view and container ids) is random too. Nothing carries wall-clock
+//! time: all data is static or sent as columns, which inject no `log_time`, and with an explicit
+//! recording id the SDK sends no start time.
+
+use anyhow::{Context, Result, ensure};
+use nalgebra::{Point2, Vector3};
+use rerun::blueprint::{
+    Blueprint, BlueprintActivation, ContainerLike, Horizontal, Spatial3DView, Tabs, TextLogView, TimePanel, TimeSeriesView, Vertical,
+};
+use rerun::components::Colormap;
+use rerun::{
+    Arrows3D, ChannelDatatype, ColorModel, EntityPath, EntityPathPart, GridMap, ImageFormat, LineStrip3D, LineStrips3D, Points3D, RecordingStream,
+    RecordingStreamBuilder, Scalars, SeriesLines, TextLog, TimeColumn, ViewCoordinates,
+};
+
+use super::EnvData;
+use crate::flight::{Condition, EventKind, FlightLog};
+use crate::grid::GridFrame;
+use crate::metrics::Track;
+use crate::metrics::experiment::{flown_track, setpoint_track};
+use crate::plan::Planner;
+
+const APP_ID: &str = "wespr";
+const TIMELINE: &str = "time";
+/// Flights are logged at most this often: simulated logs are 100 Hz, motion capture may be denser.
+const MAX_RATE_HZ: f64 = 100.0;
+/// Wind arrows every this many metres.
+const ARROW_SPACING_M: f64 = 0.1;
+/// Arrows slower than this fraction of the fastest are left out: they would be dots.
+const ARROW_MIN_FRACTION: f64 = 0.01;
+/// Cells the planner or the flow cannot enter.
+const BLOCKED: [u8; 4] = [90, 90, 90, 255];
+
+/// The whole environment as a Rerun recording (.rrd bytes), application id "wespr", recording id
+/// `wespr-<pipeline>`. Kept in memory so the report stage writes the file atomically.
+pub fn recording(env: &EnvData) -> Result<Vec<u8>> {
+    let (rec, storage) = RecordingStreamBuilder::new(APP_ID)
+        .recording_id(format!("wespr-{}", env.pipeline))
+        // Ignore the RERUN=off environment variable: a report is a file, not live logging.
+        .enabled(true)
+        .memory()
+        .context("open an in-memory Rerun recording")?;
+    let layout = Layout::of(env);
+    // Active as well as default: the viewer otherwise keeps a layout it stored for "wespr" earlier.
+    layout.blueprint().send(&rec, BlueprintActivation { make_active: true, make_default: true })?;
+    rec.send_recording_name(format!("wespr {}", env.pipeline))?;
+    log_world(&rec, env, &layout)?;
+    for (name, flight) in &env.flights {
+        log_flight(&rec, env, name, flight).with_context(|| format!("flight {name}"))?;
+    }
+    storage.drain_as_bytes().context("encode the Rerun recording")
+}
+
+/// An entity path from parts, escaped: obstacle and flight names come from files.
+fn entity(parts: &[&str]) -> EntityPath {
+    EntityPath::new(parts.iter().map(|p| EntityPathPart::new(*p)).collect())
+}
+
+/// The colour ranges the rasters share with the view names that state them.
+struct Layout {
+    speed: (f64, f64),
+    rms: (f64, f64),
+    cost: (f64, f64),
+}
+
+impl Layout {
+    fn of(env: &EnvData) -> Layout {
+        let field = &env.field;
+        let free = |values: &[f32], blocked: &[bool]| -> Vec<f64> {
+            values.iter().zip(blocked).filter(|(v, b)| !**b && v.is_finite()).map(|(v, _)| *v as f64).collect()
+        };
+        let upto_max = |values: Vec<f64>| (0.0, values.into_iter().fold(0.0, f64::max));
+        let costs: Vec<f64> = [&env.costmap.base, &env.costmap.wespr].into_iter().flat_map(|c| free(c, &env.costmap.obstacle)).collect();
+        let lo = costs.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = costs.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        Layout {
+            speed: upto_max(free(&field.speed, &field.solid)),
+            rms: upto_max(free(&field.rms, &field.solid)),
+            cost: if lo.is_finite() { (lo, hi) } else { (0.0, 0.0) },
+        }
+    }
+
+    /// Maps in tabs (each map with the obstacles, paths and flights over it), the plots beside.
+    fn blueprint(&self) -> Blueprint {
+        let overlay = [
+            "+ /world",
+            "+ /world/arena",
+            "+ /world/obstacles/**",
+            "+ /world/fans/**",
+            "+ /world/start_goal",
+            "+ /world/paths/**",
+            "+ /world/flights/**",
+        ];
+        let map = |name: String, maps: &[&str]| -> ContainerLike {
+            let contents = overlay.iter().map(|q| q.to_string()).chain(maps.iter().map(|m| format!("+ /world/{m}")));
+            Spatial3DView::new(name).with_origin("/world").with_contents(contents).into()
+        };
+        let tabs = Tabs::new([
+            map(format!("Wind speed (viridis {:.2}–{:.2} m/s)", self.speed.0, self.speed.1), &["wind/speed", "wind/arrows"]),
+            map(format!("Wind RMS (viridis {:.2}–{:.2} m/s)", self.rms.0, self.rms.1), &["wind/rms", "wind/arrows"]),
+            map(format!("Cost: Base (viridis {:.2}–{:.2})", self.cost.0, self.cost.1), &["cost/base"]),
+            map(format!("Cost: WESPR (viridis {:.2}–{:.2})", self.cost.0, self.cost.1), &["cost/wespr"]),
+            map("Occupancy".into(), &["occupancy"]),
+        ]);
+        let plots = Vertical::new([
+            TimeSeriesView::new("Tracking deviation ‖p − setpoint‖ (m)").with_origin("/plots/deviation").into(),
+            TimeSeriesView::new("Setpoint speed (m/s)").with_origin("/plots/setpoint_speed").into(),
+            TextLogView::new("Flight events").with_origin("/events").into(),
+        ]);
+        Blueprint::new(Horizontal::new([tabs.into(), plots.into()]).with_column_shares(vec![2.0, 1.0]))
+            .with_time_panel(TimePanel::new().with_timeline(TIMELINE))
+    }
+}
+
+fn log_world(rec: &RecordingStream, env: &EnvData, layout: &Layout) -> Result<()> {
+    let scene = &env.scene;
+    let z = scene.h_min as f32;
+    let at = |p: Point2<f64>| [p.x as f32, p.y as f32, z];
+    rec.log_static("world", &ViewCoordinates::RIGHT_HAND_Z_UP())?;
+
+    let (w, h) = (scene.arena.x as f32, scene.arena.y as f32);
+    let outline = LineStrip3D::from_iter([[0.0, 0.0, z], [w, 0.0, z], [w, h, z], [0.0, h, z], [0.0, 0.0, z]]);
+    rec.log_static("world/arena", &LineStrips3D::new([outline]).with_colors([[160, 160, 160]]).with_radii([0.003_f32]))?;
+
+    let grid = &env.grid;
+    let occupancy: Vec<u8> = grid.solid.iter().map(|&s| if s { 100 } else { 0 }).collect();
+    let occupancy = grid_map(&grid.frame(), z, occupancy, ColorModel::L).context("occupancy grid")?.with_colormap(Colormap::RvizMap);
+    rec.log_static("world/occupancy", &occupancy)?;
+
+    let field = &env.field;
+    let frame = field.frame();
+    let speed = coloured(&frame, &field.speed, &field.solid, layout.speed).context("wind speed")?;
+    rec.log_static("world/wind/speed", &grid_map(&frame, z, speed, ColorModel::RGBA).context("wind speed")?)?;
+    let rms = coloured(&frame, &field.rms, &field.solid, layout.rms).context("wind RMS")?;
+    rec.log_static("world/wind/rms", &grid_map(&frame, z, rms, ColorModel::RGBA).context("wind RMS")?)?;
+    rec.log_static("world/wind/arrows", &wind_arrows(env, layout.speed.1))?;
+
+    let costmap = &env.costmap;
+    for (name, values) in [("base", &costmap.base), ("wespr", &costmap.wespr)] {
+        let rgba = coloured(&costmap.frame, values, &costmap.obstacle, layout.cost).with_context(|| format!("{name} cost map"))?;
+        rec.log_static(
+            entity(&["world", "cost", name]),
+            &grid_map(&costmap.frame, z, rgba, ColorModel::RGBA).with_context(|| format!("{name} cost map"))?,
+        )?;
+    }
+
+    for obstacle in &scene.obstacles {
+        let top = obstacle.height as f32;
+        let ring = |z: f32| {
+            LineStrip3D::from_iter(
+                obstacle.footprint.vertices().iter().chain(obstacle.footprint.vertices().first()).map(|v| [v.x as f32, v.y as f32, z]),
+            )
+        };
+        let edges =
+            obstacle.footprint.vertices().iter().map(|v| LineStrip3D::from_iter([[v.x as f32, v.y as f32, 0.0], [v.x as f32, v.y as f32, top]]));
+        let strips: Vec<LineStrip3D> = [ring(0.0), ring(top)].into_iter().chain(edges).collect();
+        let n = strips.len();
+        let labels = std::iter::once(obstacle.name.clone()).chain(std::iter::repeat_n(String::new(), n - 1));
+        rec.log_static(
+            entity(&["world", "obstacles", &obstacle.name]),
+            &LineStrips3D::new(strips).with_colors([[200, 200, 200]]).with_radii([0.004_f32]).with_labels(labels),
+        )?;
+    }
+    for fan in &scene.fans {
+        let jet = fan.direction * 0.25;
+        rec.log_static(
+            entity(&["world", "fans", &fan.name]),
+            &Arrows3D::from_vectors([[jet.x as f32, jet.y as f32, 0.0]])
+                .with_origins([at(fan.position)])
+                .with_colors([[0, 200, 220]])
+                .with_radii([0.01_f32])
+                .with_labels([format!("{} {:.2} m/s", fan.name, fan.speed_mps)]),
+        )?;
+    }
+    rec.log_static(
+        "world/start_goal",
+        &Points3D::new([at(scene.start), at(scene.goal)])
+            .with_colors([[40, 200, 80], [220, 50, 50]])
+            .with_radii([0.03_f32])
+            .with_labels(["start", "goal"]),
+    )?;
+
+    for path in &env.plans.paths {
+        let colour = planner_colour(Some(path.planner));
+        let astar = LineStrip3D::from_iter(path.astar.iter().map(|&p| at(p)));
+        rec.log_static(
+            entity(&["world", "paths", path.planner.name(), "astar"]),
+            &LineStrips3D::new([astar]).with_colors([[colour[0], colour[1], colour[2], 150]]).with_radii([0.004_f32]),
+        )?;
+        let curve = LineStrip3D::from_iter(path.samples.iter().map(|s| at(s.position)));
+        rec.log_static(
+            entity(&["world", "paths", path.planner.name(), "bezier"]),
+            &LineStrips3D::new([curve]).with_colors([colour]).with_radii([0.008_f32]).with_labels([path.planner.name()]),
+        )?;
+    }
+    Ok(())
+}
+
+/// A raster on `frame` as a `GridMap` at height `z`. Rerun reads image rows top first, the grid is
+/// stored from the south row: rows are reversed here so that the south row lies at the grid origin.
+fn grid_map(frame: &GridFrame, z: f32, pixels: Vec<u8>, model: ColorModel) -> Result<GridMap> {
+    let channels = model.num_channels();
+    let row = frame.nx * channels;
+    ensure!(pixels.len() == frame.cells() * channels, "{} values for a {} × {} grid of {channels} channel(s)", pixels.len(), frame.nx, frame.ny);
+    let top_first: Vec<u8> = pixels.chunks_exact(row.max(1)).rev().flatten().copied().collect();
+    let format = ImageFormat::from_color_model([frame.nx as u32, frame.ny as u32], model, ChannelDatatype::U8);
+    Ok(GridMap::new(top_first, format, frame.resolution as f32).with_translation([frame.origin.x as f32, frame.origin.y as f32, z]))
+}
+
+/// RGBA pixels of `values` (per cell, south row first) in viridis over `range`; blocked cells grey.
+fn coloured(frame: &GridFrame, values: &[f32], blocked: &[bool], (lo, hi): (f64, f64)) -> Result<Vec<u8>> {
+    ensure!(
+        values.len() == frame.cells() && blocked.len() == frame.cells(),
+        "{} values and {} mask cells for a {} × {} grid",
+        values.len(),
+        blocked.len(),
+        frame.nx,
+        frame.ny
+    );
+    let span = if hi > lo { hi - lo } else { 1.0 };
+    Ok(values
+        .iter()
+        .zip(blocked)
+        .flat_map(|(&v, &is_blocked)| {
+            if is_blocked {
+                BLOCKED
+            } else {
+                let [r, g, b] = viridis((v as f64 - lo) / span);
+                [r, g, b, 255]
+            }
+        })
+        .collect())
+}
+
+/// Viridis (matplotlib) sampled at nine even stops, linearly interpolated: perceptually uniform and
+/// readable with colour-blindness. Out-of-range and NaN values take the nearest end.
+fn viridis(t: f64) -> [u8; 3] {
+    const STOPS: [[u8; 3]; 9] =
+        [[68, 1, 84], [71, 45, 123], [59, 82, 139], [44, 114, 142], [33, 145, 140], [40, 174, 128], [94, 201, 98], [173, 220, 48], [253, 231, 37]];
+    let x = if t.is_nan() { 0.0 } else { t.clamp(0.0, 1.0) } * (STOPS.len() - 1) as f64;
+    let k = (x as usize).min(STOPS.len() - 2);
+    let f = x - k as f64;
+    std::array::from_fn(|c| (STOPS[k][c] as f64 * (1.0 - f) + STOPS[k + 1][c] as f64 * f).round() as u8)
+}
+
+/// The mean wind on a lattice every [`ARROW_SPACING_M`], arrows scaled so the fastest spans 90 % of
+/// the spacing; cells in walls and near-calm cells are left out.
+fn wind_arrows(env: &EnvData, max_speed: f64) -> Arrows3D {
+    let field = &env.field;
+    let frame = field.frame();
+    let stride = ((ARROW_SPACING_M / frame.resolution).round() as usize).max(1);
+    let spacing = stride as f64 * frame.resolution;
+    let scale = if max_speed > 0.0 { 0.9 * spacing / max_speed } else { 0.0 };
+    let z = env.scene.h_min as f32;
+    let (mut origins, mut vectors) = (Vec::new(), Vec::new());
+    for j in (stride / 2..frame.ny).step_by(stride) {
+        for i in (stride / 2..frame.nx).step_by(stride) {
+            let k = j * frame.nx + i;
+            let (Some(&ux), Some(&uy), Some(&speed)) = (field.ux.get(k), field.uy.get(k), field.speed.get(k)) else { continue };
+            if field.solid.get(k).copied().unwrap_or(true) || !(speed as f64 > ARROW_MIN_FRACTION * max_speed) {
+                continue;
+            }
+            let c = frame.centre(i, j);
+            origins.push([c.x as f32, c.y as f32, z]);
+            vectors.push([(ux as f64 * scale) as f32, (uy as f64 * scale) as f32, 0.0]);
+        }
+    }
+    Arrows3D::from_vectors(vectors).with_origins(origins).with_colors([[255, 255, 255]]).with_radii([0.002_f32])
+}
+
+fn planner_colour(planner: Option<Planner>) -> [u8; 3] {
+    match planner {
+        Some(Planner::Base) => [240, 130, 20],
+        Some(Planner::Wespr) => [30, 110, 230],
+        None => [150, 150, 150],
+    }
+}
+
+/// The planner's colour, halfway to white without wind, so the paired trials tell apart.
+fn flight_colour(flight: &FlightLog) -> [u8; 3] {
+    let c = planner_colour(flight.meta.planner);
+    match flight.meta.condition {
+        Some(Condition::NoWind) => c.map(|v| ((v as u16 + 255) / 2) as u8),
+        _ => c,
+    }
+}
+
+/// Indices of samples at least `min_dt` apart, the first kept: at most 1/`min_dt` a second. The
+/// tolerance keeps every sample of a log written at exactly that rate despite rounding.
+fn thin(times: &[f64], min_dt: f64) -> Vec<usize> {
+    let mut kept = Vec::with_capacity(times.len());
+    let mut last = f64::NEG_INFINITY;
+    for (i, &t) in times.iter().enumerate() {
+        if t - last >= min_dt * (1.0 - 1e-6) {
+            kept.push(i);
+            last = t;
+        }
+    }
+    kept
+}
+
+fn log_flight(rec: &RecordingStream, env: &EnvData, name: &str, flight: &FlightLog) -> Result<()> {
+    let flown = flown_track(flight).context("pose stream")?;
+    let kept = thin(flown.times(), 1.0 / MAX_RATE_HZ);
+    let times: Vec<f64> = kept.iter().map(|&i| flown.times()[i]).collect();
+    let positions: Vec<Vector3<f64>> = kept.iter().map(|&i| flown.positions()[i]).collect();
+    let xyz = |p: &Vector3<f64>| [p.x as f32, p.y as f32, p.z as f32];
+    let time = || [TimeColumn::new_duration_secs(TIMELINE, times.iter().copied())];
+    let colour = flight_colour(flight);
+
+    let track = LineStrip3D::from_iter(positions.iter().map(xyz));
+    rec.log_static(entity(&["world", "flights", name, "track"]), &LineStrips3D::new([track]).with_colors([colour]).with_radii([0.003_f32]))?;
+    let pose = entity(&["world", "flights", name, "pose"]);
+    rec.log_static(pose.clone(), &Points3D::update_fields().with_colors([colour]).with_radii([env.scene.drone_radius as f32]))?;
+    rec.send_columns(pose, time(), Points3D::update_fields().with_positions(positions.iter().map(xyz)).columns_of_unit_batches()?)?;
+
+    // A flight without setpoints (motion capture) has no deviation to plot.
+    if let Some(reference) = setpoint_track(flight) {
+        let setpoints: Vec<Vector3<f64>> = times.iter().map(|&t| reference.position_at(t)).collect();
+        let setpoint = entity(&["world", "flights", name, "setpoint"]);
+        rec.log_static(setpoint.clone(), &Points3D::update_fields().with_colors([[255, 255, 255]]).with_radii([0.01_f32]))?;
+        rec.send_columns(setpoint, time(), Points3D::update_fields().with_positions(setpoints.iter().map(xyz)).columns_of_unit_batches()?)?;
+
+        // The deviation exactly as the metrics define it (setpoint interpolated at the pose time).
+        let deviation: Vec<f64> = positions.iter().zip(&setpoints).map(|(p, s)| (p - s).norm()).collect();
+        // Velocities interpolate like positions; the setpoint times are already validated.
+        let velocity = Track::new(flight.setpoint.iter().map(|s| s.t).collect(), flight.setpoint.iter().map(|s| s.velocity).collect())
+            .context("setpoint velocities")?;
+        let speed: Vec<f64> = times.iter().map(|&t| velocity.position_at(t).norm()).collect();
+        for (quantity, values) in [("deviation", deviation), ("setpoint_speed", speed)] {
+            let series = entity(&["plots", quantity, name]);
+            rec.log_static(series.clone(), &SeriesLines::new().with_names([name]).with_colors([colour]))?;
+            rec.send_columns(series, time(), Scalars::new(values).columns_of_unit_batches()?)?;
+        }
+    }
+
+    if !flight.events.is_empty() {
+        let texts = flight.events.iter().map(|e| if e.detail.is_empty() { format!("{:?}", e.kind) } else { format!("{:?}: {}", e.kind, e.detail) });
+        let levels = flight.events.iter().map(|e| if e.kind == EventKind::Collision { "WARN" } else { "INFO" });
+        rec.send_columns(
+            entity(&["events", name]),
+            [TimeColumn::new_duration_secs(TIMELINE, flight.events.iter().map(|e| e.t))],
+            TextLog::update_fields().with_many_text(texts).with_many_level(levels).columns_of_unit_batches()?,
+        )?;
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use std::collections::BTreeMap;
+    use std::io::Write;
+    use std::path::PathBuf;
+    use std::process::Command;
+
+    use rerun::external::re_log_encoding::DecoderApp;
+    use rerun::log::{Chunk, LogMsg};
+
+    use super::*;
+    use crate::report::sample_env;
+
+    /// Rows per entity of the recording store (blueprint left out): (static rows, rows on `time`).
+    /// The decoder is compiled in through rerun's own chunk store dependency.
+    fn decode(bytes: &[u8]) -> BTreeMap<String, (usize, usize)> {
+        let mut rows: BTreeMap<String, (usize, usize)> = BTreeMap::new();
+        for msg in DecoderApp::decode_lazy(bytes) {
+            let msg = msg.expect("the recording decodes");
+            if let LogMsg::ArrowMsg(store, arrow) = msg
+                && store.kind() == rerun::StoreKind::Recording
+            {
+                let chunk = Chunk::from_arrow_msg(&arrow).expect("a valid chunk");
+                let entry = rows.entry(chunk.entity_path().to_string()).or_default();
+                if chunk.is_static() {
+                    entry.0 += chunk.num_rows();
+                } else {
+                    entry.1 += chunk.num_rows();
+                }
+            }
+        }
+        rows
+    }
+
+    #[test]
+    fn recording_is_an_rrd_with_the_documented_entities() {
+        let env = sample_env();
+        let bytes = recording(env).unwrap();
+        assert_eq!(&bytes[..4], b"RRF2", "an RRD stream starts with its FourCC");
+        let rows = decode(&bytes);
+        for path in [
+            "/world",
+            "/world/arena",
+            "/world/occupancy",
+            "/world/wind/speed",
+            "/world/wind/arrows",
+            "/world/wind/rms",
+            "/world/cost/base",
+            "/world/cost/wespr",
+            "/world/obstacles/box_west",
+            "/world/fans/fan_south",
+            "/world/start_goal",
+            "/world/paths/base/astar",
+            "/world/paths/base/bezier",
+            "/world/paths/wespr/astar",
+            "/world/paths/wespr/bezier",
+        ] {
+            assert!(rows.get(path).is_some_and(|r| r.0 >= 1), "{path} is logged statically: {rows:#?}");
+        }
+        assert_eq!(env.flights.len(), 8);
+        for (name, flight) in &env.flights {
+            let samples = thin(&flight.pose.iter().map(|p| p.t).collect::<Vec<_>>(), 1.0 / MAX_RATE_HZ).len();
+            assert_eq!(samples, flight.pose.len(), "{name}: a 100 Hz log is kept whole");
+            for path in [
+                format!("/world/flights/{name}/pose"),
+                format!("/world/flights/{name}/setpoint"),
+                format!("/plots/deviation/{name}"),
+                format!("/plots/setpoint_speed/{name}"),
+            ] {
+                assert_eq!(rows.get(&path).map(|r| r.1), Some(samples), "{path}: one row per kept pose");
+            }
+            assert_eq!(rows.get(&format!("/events/{name}")).map(|r| r.1), Some(flight.events.len()), "{name}: every event");
+        }
+    }
+
+    #[test]
+    fn recording_twice_gives_the_same_entities_and_about_the_same_size() {
+        let env = sample_env();
+        let (a, b) = (recording(env).unwrap(), recording(env).unwrap());
+        assert_eq!(decode(&a), decode(&b));
+        let diff = a.len().abs_diff(b.len());
+        assert!(diff * 100 <= a.len(), "{} vs {} bytes: only random ids should differ", a.len(), b.len());
+    }
+
+    #[test]
+    fn thinning_keeps_at_most_the_rate() {
+        let times: Vec<f64> = (0..1000).map(|k| k as f64 * 1e-3).collect();
+        let kept = thin(&times, 0.01);
+        assert_eq!(kept.len(), 100);
+        assert!(kept.windows(2).all(|w| times[w[1]] - times[w[0]] >= 0.01 - 1e-9));
+        let at_rate: Vec<f64> = (0..100).map(|k| k as f64 * 0.01).collect();
+        assert_eq!(thin(&at_rate, 0.01).len(), 100);
+    }
+
+    #[test]
+    fn grid_maps_are_flipped_to_top_row_first() {
+        let frame = GridFrame { nx: 2, ny: 2, resolution: 0.5, origin: Point2::new(1.0, 2.0) };
+        // South row (0, 1), north row (2, 3): the image starts with the north row.
+        let map = grid_map(&frame, 0.2, vec![0, 1, 2, 3], ColorModel::L).unwrap();
+        let expected = GridMap::new(vec![2u8, 3, 0, 1], ImageFormat::from_color_model([2, 2], ColorModel::L, ChannelDatatype::U8), 0.5)
+            .with_translation([1.0, 2.0, 0.2]);
+        assert_eq!(map, expected);
+        assert!(grid_map(&frame, 0.0, vec![0; 3], ColorModel::L).is_err(), "a raster of the wrong size is an error");
+    }
+
+    #[test]
+    fn viridis_spans_its_ends() {
+        assert_eq!(viridis(0.0), [68, 1, 84]);
+        assert_eq!(viridis(1.0), [253, 231, 37]);
+        assert_eq!(viridis(f64::NAN), viridis(-1.0));
+        assert_eq!(viridis(2.0), viridis(1.0));
+    }
+
+    /// The official CLI: `$WESPR_RERUN`, else `<crate>/.venv/bin/rerun` (from rerun-sdk, in
+    /// tests/interop/requirements.txt). Skipped visibly without it, except under `CI=true`.
+    fn rerun_or_skip() -> Option<PathBuf> {
+        let rerun =
+            std::env::var_os("WESPR_RERUN").map(PathBuf::from).unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(".venv/bin/rerun"));
+        let why = match Command::new(&rerun).arg("--version").output() {
+            Ok(out) if out.status.success() => return Some(rerun),
+            Ok(out) => format!("{} --version failed: {}", rerun.display(), String::from_utf8_lossy(&out.stderr).trim()),
+            Err(e) => format!("cannot run {} ({e})", rerun.display()),
+        };
+        let setup = "python3 -m venv .venv && .venv/bin/pip install -r tests/interop/requirements.txt";
+        if std::env::var("CI").as_deref() == Ok("true") {
+            panic!("the rerun CLI is needed to verify the recording: {why}. Run .ci/run, which creates the venv ({setup}), or set WESPR_RERUN");
+        }
+        // Straight to the process's stderr: libtest captures eprintln! of passing tests.
+        let _ = writeln!(std::io::stderr(), "SKIPPED rerun: {why}; to run it: {setup} (or set WESPR_RERUN)");
+        None
+    }
+
+    /// `WESPR_RERUN_KEEP=1` keeps the files (to open one: `rerun FILE`) and prints where.
+    #[test]
+    fn rerun_cli_verifies_the_recording() {
+        let Some(rerun) = rerun_or_skip() else { return };
+        let mut dir = tempfile::tempdir().unwrap();
+        if std::env::var_os("WESPR_RERUN_KEEP").is_some() {
+            dir.disable_cleanup(true);
+        }
+        let file = dir.path().join("env2.rrd");
+        let bytes = recording(sample_env()).unwrap();
+        std::fs::write(&file, &bytes).unwrap();
+        let out = Command::new(&rerun).args(["rrd", "verify"]).arg(&file).output().expect("run rerun rrd verify");
+        eprintln!("{} ({} bytes): {}{}", file.display(), bytes.len(), String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+        assert!(
+            out.status.success(),
+            "rerun rrd verify {} failed ({}):\nstdout:\n{}\nstderr:\n{}",
+            file.display(),
+            out.status,
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        );
+        // Only ids differ between two recordings of the same data, which `compare` ignores.
+        let again = dir.path().join("env2-again.rrd");
+        std::fs::write(&again, recording(sample_env()).unwrap()).unwrap();
+        let out = Command::new(&rerun).args(["rrd", "compare", "--unordered"]).arg(&file).arg(&again).output().expect("run rerun rrd compare");
+        assert!(
+            out.status.success(),
+            "two recordings of sample_env differ:\n{}{}",
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+}

@@ -1,0 +1,590 @@
+//! The experiment's three tables (SPEC §7) for one environment or several: the quantitative
+//! comparison (tracking, displacement Δ, reduction η_r), the wind-induced penalty, and path
+//! length, jerk and collisions, each with the original's figures in side columns.
+//!
+//! The metrics stage's long-format summary and per-flight rows become polars frames; the tables
+//! are filters, joins and group-bys over them, so one query serves one environment and the
+//! cross-environment report alike (which adds a row over all environments).
+
+use anyhow::{Context, Result};
+use polars::prelude::*;
+
+use super::original;
+use super::table::{Cell, Column as TableColumn, Stat, Table};
+use crate::flight::{Condition, FlightLog};
+use crate::metrics::experiment::{DISPLACEMENT_METRICS, FlightRow, SummaryRow};
+use crate::plan::{PlanSet, Planner};
+
+/// What the tables need of one environment.
+#[derive(Debug, Clone, Copy)]
+pub struct EnvResults<'a> {
+    pub env: &'a str,
+    pub summary: &'a [SummaryRow],
+    pub flights: &'a [FlightRow],
+    pub plans: &'a PlanSet,
+}
+
+/// The label of the row that averages over environments.
+const MEAN_ROW: &str = "mean of environments";
+
+fn metric_label(metric: &str) -> &str {
+    match metric {
+        "max_dev_m" => "Max Dev",
+        "p95_dev_m" => "P95 Dev",
+        "frechet_m" => "Fréchet",
+        other => other,
+    }
+}
+
+fn planner_label(name: &str) -> &str {
+    match Planner::parse(name) {
+        Some(Planner::Base) => "Base",
+        Some(Planner::Wespr) => "WESPR",
+        None => name,
+    }
+}
+
+fn summary_frame(envs: &[EnvResults]) -> PolarsResult<DataFrame> {
+    let rows = || envs.iter().flat_map(|e| e.summary.iter().map(move |r| (e.env, r)));
+    df![
+        "env" => rows().map(|(e, _)| e).collect::<Vec<_>>(),
+        "kind" => rows().map(|(_, r)| r.kind.as_str()).collect::<Vec<_>>(),
+        "planner" => rows().map(|(_, r)| r.planner.map(Planner::name)).collect::<Vec<_>>(),
+        "condition" => rows().map(|(_, r)| r.condition.map(Condition::name)).collect::<Vec<_>>(),
+        "metric" => rows().map(|(_, r)| r.metric.as_str()).collect::<Vec<_>>(),
+        "n" => rows().map(|(_, r)| r.n as u64).collect::<Vec<_>>(),
+        "mean" => rows().map(|(_, r)| r.mean).collect::<Vec<_>>(),
+        "sd" => rows().map(|(_, r)| r.sd).collect::<Vec<_>>(),
+        "lo" => rows().map(|(_, r)| r.ci_lo).collect::<Vec<_>>(),
+        "hi" => rows().map(|(_, r)| r.ci_hi).collect::<Vec<_>>(),
+    ]
+}
+
+fn flights_frame(envs: &[EnvResults]) -> PolarsResult<DataFrame> {
+    let rows = || envs.iter().flat_map(|e| e.flights.iter().filter(|f| f.planner.is_some() && f.condition.is_some()).map(move |f| (e.env, f)));
+    df![
+        "env" => rows().map(|(e, _)| e).collect::<Vec<_>>(),
+        "planner" => rows().map(|(_, f)| f.planner.map(Planner::name)).collect::<Vec<_>>(),
+        "condition" => rows().map(|(_, f)| f.condition.map(Condition::name)).collect::<Vec<_>>(),
+        "collided" => rows().map(|(_, f)| u32::from(f.collided)).collect::<Vec<_>>(),
+    ]
+}
+
+fn paths_frame(envs: &[EnvResults]) -> PolarsResult<DataFrame> {
+    let rows = || envs.iter().flat_map(|e| e.plans.paths.iter().map(move |p| (e.env, p)));
+    df![
+        "env" => rows().map(|(e, _)| e).collect::<Vec<_>>(),
+        "planner" => rows().map(|(_, p)| p.planner.name()).collect::<Vec<_>>(),
+        "length" => rows().map(|(_, p)| p.summary.length_m).collect::<Vec<_>>(),
+        "planned_jerk" => rows().map(|(_, p)| p.summary.jerk.mean).collect::<Vec<_>>(),
+    ]
+}
+
+/// Rows of `frame` whose string columns equal the given values.
+fn rows_where(frame: &DataFrame, conditions: &[(&str, &str)]) -> PolarsResult<DataFrame> {
+    let mut mask = BooleanChunked::full("mask".into(), true, frame.height());
+    for (column, value) in conditions {
+        mask = &mask & &frame.column(column)?.str()?.equal(*value);
+    }
+    frame.filter(&mask)
+}
+
+/// Rows whose metric is one SPEC §7 reports displacement for.
+fn reported_metrics(frame: &DataFrame) -> PolarsResult<DataFrame> {
+    let metric = frame.column("metric")?.str()?;
+    let mut mask = BooleanChunked::full("mask".into(), false, frame.height());
+    for m in DISPLACEMENT_METRICS {
+        mask = &mask | &metric.equal(m);
+    }
+    frame.filter(&mask)
+}
+
+/// `columns` of `frame`, renamed `(from, to)`.
+fn select_as(frame: &DataFrame, columns: &[(&str, &str)]) -> PolarsResult<DataFrame> {
+    let mut out = frame.select(columns.iter().map(|(from, _)| *from))?;
+    for (from, to) in columns {
+        if from != to {
+            out.rename(from, (*to).into())?;
+        }
+    }
+    Ok(out)
+}
+
+/// Rows of `kind` (and `condition`), keyed by env, planner, metric, with the statistics renamed
+/// `<prefix>_mean`, `<prefix>_sd`, `<prefix>_lo`, `<prefix>_hi`.
+fn pick(summary: &DataFrame, kind: &str, condition: Option<&str>, prefix: &str) -> PolarsResult<DataFrame> {
+    let mut conditions = vec![("kind", kind)];
+    conditions.extend(condition.map(|c| ("condition", c)));
+    let names = ["mean", "sd", "lo", "hi"].map(|s| format!("{prefix}_{s}"));
+    select_as(
+        &rows_where(summary, &conditions)?,
+        &[("env", "env"), ("planner", "planner"), ("metric", "metric"), ("mean", &names[0]), ("sd", &names[1]), ("lo", &names[2]), ("hi", &names[3])],
+    )
+}
+
+fn join(left: &DataFrame, right: &DataFrame, on: &[&str], how: JoinType) -> PolarsResult<DataFrame> {
+    left.join(right, on.iter().copied(), on.iter().copied(), JoinArgs::new(how), None)
+}
+
+/// Appends, when there are several environments, one row per `group` over all of them: the mean
+/// of the `mean` columns, the sum of the `sum` columns, the env column [`MEAN_ROW`], and null
+/// elsewhere (a mean of intervals is not an interval).
+// polars 0.53 marks the eager group-by aggregations deprecated in favour of lazy ones, but its lazy
+// group-by needs the streaming engine (the `new_streaming` feature, a large extra build); the
+// eager ones are still public, tested API.
+#[allow(deprecated)]
+fn with_row_over_envs(frame: DataFrame, envs: usize, group: &[&str], mean: &[&str], sum: &[&str]) -> PolarsResult<DataFrame> {
+    if envs < 2 {
+        return Ok(frame);
+    }
+    let groups = || frame.group_by_stable(group.iter().copied());
+    let mut over = groups()?.select(mean.iter().copied()).mean()?;
+    for c in mean {
+        over.rename(&format!("{c}_mean"), (*c).into())?;
+    }
+    if !sum.is_empty() {
+        let mut sums = groups()?.select(sum.iter().copied()).sum()?;
+        for c in sum {
+            sums.rename(&format!("{c}_sum"), (*c).into())?;
+        }
+        over = join(&over, &sums, group, JoinType::Inner)?;
+    }
+    let h = over.height();
+    let columns = frame
+        .columns()
+        .iter()
+        .map(|c| match over.column(c.name()) {
+            Ok(v) => v.cast(c.dtype()),
+            Err(_) if c.name().as_str() == "env" => Ok(Column::new("env".into(), vec![MEAN_ROW; h])),
+            Err(_) => Ok(Column::full_null(c.name().clone(), h, c.dtype())),
+        })
+        .collect::<PolarsResult<Vec<_>>>()?;
+    frame.vstack(&DataFrame::new(h, columns)?)
+}
+
+/// The collected frame's rows in report order: environments as given (mean row last), then
+/// metric, then planner.
+struct Rows {
+    frame: DataFrame,
+    order: Vec<usize>,
+}
+
+impl Rows {
+    fn new(frame: DataFrame, envs: &[EnvResults]) -> Result<Rows> {
+        let env = strings(&frame, "env")?;
+        let planner = strings(&frame, "planner")?;
+        let metric = if frame.schema().contains("metric") { strings(&frame, "metric")? } else { vec![None; frame.height()] };
+        let rank = |e: &Option<String>| envs.iter().position(|x| Some(x.env) == e.as_deref()).unwrap_or(envs.len());
+        let metric_rank = |m: &Option<String>| DISPLACEMENT_METRICS.iter().position(|x| Some(*x) == m.as_deref()).unwrap_or(usize::MAX);
+        let planner_rank = |p: &Option<String>| Planner::ALL.iter().position(|x| Some(x.name()) == p.as_deref()).unwrap_or(usize::MAX);
+        let mut order: Vec<usize> = (0..frame.height()).collect();
+        order.sort_by_key(|&k| (rank(&env[k]), metric_rank(&metric[k]), planner_rank(&planner[k])));
+        Ok(Rows { frame, order })
+    }
+
+    fn text(&self, name: &str) -> Result<Vec<String>> {
+        let v = strings(&self.frame, name)?;
+        Ok(self.order.iter().map(|&k| v[k].clone().unwrap_or_default()).collect())
+    }
+
+    fn number(&self, name: &str) -> Result<Vec<Option<f64>>> {
+        let column = self.frame.column(name).with_context(|| format!("report table: no column {name}"))?;
+        let column = column.cast(&DataType::Float64)?;
+        let v: Vec<Option<f64>> = column.f64()?.into_iter().collect();
+        Ok(self.order.iter().map(|&k| v[k]).collect())
+    }
+
+    fn stat(&self, prefix: &str) -> Result<Vec<Stat>> {
+        let [mean, sd, lo, hi] = ["mean", "sd", "lo", "hi"].map(|s| self.number(&format!("{prefix}_{s}")));
+        let (mean, sd, lo, hi) = (mean?, sd?, lo?, hi?);
+        Ok((0..mean.len()).map(|k| Stat { mean: mean[k], sd: sd[k], lo: lo[k], hi: hi[k] }).collect())
+    }
+}
+
+fn strings(frame: &DataFrame, name: &str) -> Result<Vec<Option<String>>> {
+    let column = frame.column(name).with_context(|| format!("report table: no column {name}"))?;
+    Ok(column.str()?.into_iter().map(|s| s.map(str::to_owned)).collect())
+}
+
+/// The original's figure for a row, when the row's environment is one of E1–E3.
+fn original_for<T>(env: &str, pick: impl Fn(usize) -> Option<T>) -> Option<T> {
+    original::environment(env).and_then(pick)
+}
+
+fn comparison(summary: &DataFrame, envs: &[EnvResults]) -> Result<Table> {
+    let mut reduction = select_as(&rows_where(summary, &[("kind", "reduction")])?, &[("env", "env"), ("metric", "metric"), ("mean", "eta")])?;
+    reduction.with_column(Column::new("planner".into(), vec![Planner::Wespr.name(); reduction.height()]))?;
+    let on = ["env", "planner", "metric"];
+    let frame = join(&pick(summary, "trials", Some("no_wind"), "calm")?, &pick(summary, "trials", Some("wind"), "wind")?, &on, JoinType::Inner)?;
+    let frame = join(&frame, &pick(summary, "displacement", None, "delta")?, &on, JoinType::Left)?;
+    let frame = reported_metrics(&join(&frame, &reduction, &on, JoinType::Left)?)?;
+    let frame = with_row_over_envs(frame, envs.len(), &["planner", "metric"], &["calm_mean", "wind_mean", "delta_mean", "eta"], &[])?;
+    let rows = Rows::new(frame, envs)?;
+    let (env, metric, planner) = (rows.text("env")?, rows.text("metric")?, rows.text("planner")?);
+    let (calm, wind, delta, eta) = (rows.stat("calm")?, rows.stat("wind")?, rows.stat("delta")?, rows.number("eta")?);
+    let table_rows = (0..env.len())
+        .map(|k| {
+            let orig = original_for(&env[k], |e| original::COMPARISON[e].iter().find(|c| c.metric == metric[k]).copied());
+            let base = planner[k] == Planner::Base.name();
+            let side = orig.map(|o| if base { [o.base_no_wind, o.base_wind, o.base_delta] } else { [o.wespr_no_wind, o.wespr_wind, o.wespr_delta] });
+            vec![
+                Cell::Text(env[k].clone()),
+                Cell::Text(metric_label(&metric[k]).into()),
+                Cell::Text(planner_label(&planner[k]).into()),
+                Cell::Stat(calm[k]),
+                Cell::Stat(wind[k]),
+                Cell::Stat(delta[k]),
+                Cell::Value(eta[k]),
+                Cell::Value(side.map(|s| s[0])),
+                Cell::Value(side.map(|s| s[1])),
+                Cell::Value(side.map(|s| s[2])),
+                Cell::Value(if base { None } else { orig.map(|o| o.reduction) }),
+            ]
+        })
+        .collect();
+    Ok(Table {
+        name: "comparison".into(),
+        title: "Tracking error, trajectory displacement Δ and relative reduction η_r".into(),
+        columns: [
+            ("env", 0),
+            ("metric", 0),
+            ("planner", 0),
+            ("No Wind (m)", 3),
+            ("Wind (m)", 3),
+            ("Δ (m)", 3),
+            ("η_r (%)", 1),
+            ("orig. No Wind", 3),
+            ("orig. Wind", 3),
+            ("orig. Δ", 3),
+            ("orig. η_r", 1),
+        ]
+        .map(|(h, d)| TableColumn::new(h, d))
+        .to_vec(),
+        rows: table_rows,
+        notes: vec![
+            "Ours: mean ± sample sd [95 % bootstrap interval of the mean] over the trials; Δ between each Wind trial and the No Wind trial of the same seed; η_r = (Δ_Base − Δ_WESPR)/Δ_Base of the mean Δ.".into(),
+            format!("{}.", original::SOURCE),
+        ],
+    })
+}
+
+fn penalty(summary: &DataFrame, envs: &[EnvResults]) -> Result<Table> {
+    let figure = |kind: &str, name: &str| -> PolarsResult<DataFrame> {
+        select_as(&rows_where(summary, &[("kind", kind)])?, &[("env", "env"), ("planner", "planner"), ("metric", "metric"), ("mean", name), ("n", "n")])
+    };
+    let paired = figure("penalty_mean_of_paired_ratios", "mean_of_ratios")?.drop("n")?;
+    let mut frame = reported_metrics(&join(&figure("penalty_ratio_of_means", "ratio_of_means")?, &paired, &["env", "planner", "metric"], JoinType::Inner)?)?;
+    let n = frame.column("n")?.cast(&DataType::Float64)?;
+    frame.with_column(n)?;
+    let frame = with_row_over_envs(frame, envs.len(), &["planner", "metric"], &["ratio_of_means", "mean_of_ratios", "n"], &[])?;
+    let rows = Rows::new(frame, envs)?;
+    let (env, metric, planner) = (rows.text("env")?, rows.text("metric")?, rows.text("planner")?);
+    let (ratio, paired, n) = (rows.number("ratio_of_means")?, rows.number("mean_of_ratios")?, rows.number("n")?);
+    let table_rows = (0..env.len())
+        .map(|k| {
+            let orig = original_for(&env[k], |e| {
+                original::PENALTY[e].iter().find(|p| p.0 == metric[k]).map(|p| if planner[k] == Planner::Base.name() { p.1 } else { p.2 })
+            });
+            vec![
+                Cell::Text(env[k].clone()),
+                Cell::Text(metric_label(&metric[k]).into()),
+                Cell::Text(planner_label(&planner[k]).into()),
+                Cell::Value(ratio[k]),
+                Cell::Value(paired[k]),
+                Cell::Value(n[k]),
+                Cell::Value(orig),
+            ]
+        })
+        .collect();
+    Ok(Table {
+        name: "penalty".into(),
+        title: "Wind-induced penalty P(M) = (M_wind − M_nowind)/M_nowind".into(),
+        columns: [
+            ("env", 0),
+            ("metric", 0),
+            ("planner", 0),
+            ("P, ratio of means (%)", 1),
+            ("P, mean of paired ratios (%)", 1),
+            ("pairs", 0),
+            ("orig. P (%)", 1),
+        ]
+        .map(|(h, d)| TableColumn::new(h, d))
+        .to_vec(),
+        rows: table_rows,
+        notes: vec![
+            "Ratio of means: (mean M_wind − mean M_nowind)/mean M_nowind. Mean of paired ratios: the mean over trials of each Wind trial's ratio to the No Wind trial of the same seed. The original does not say which it used.".into(),
+            format!("{}.", original::SOURCE),
+        ],
+    })
+}
+
+fn paths(summary: &DataFrame, envs: &[EnvResults]) -> Result<Table> {
+    let on = ["env", "planner"];
+    let jerk = |condition: &str, name: &str| -> PolarsResult<DataFrame> {
+        let names = ["mean", "sd", "lo", "hi"].map(|s| format!("{name}_{s}"));
+        let rows = rows_where(summary, &[("kind", "trials"), ("metric", "mean_jerk"), ("condition", condition)])?;
+        select_as(&rows, &[("env", "env"), ("planner", "planner"), ("mean", &names[0]), ("sd", &names[1]), ("lo", &names[2]), ("hi", &names[3])])
+    };
+    let flights = flights_frame(envs)?;
+    let collisions = |condition: &str, name: &str| -> PolarsResult<DataFrame> {
+        let rows = rows_where(&flights, &[("condition", condition)])?;
+        #[allow(deprecated)] // see with_row_over_envs
+        let hits = rows.group_by_stable(on)?.select(["collided"]).sum()?;
+        let flown = rows.group_by_stable(on)?.select(["collided"]).count()?;
+        let (hits_name, flown_name) = (format!("{name}_hits"), format!("{name}_flights"));
+        join(
+            &select_as(&hits, &[("env", "env"), ("planner", "planner"), ("collided_sum", &hits_name)])?,
+            &select_as(&flown, &[("env", "env"), ("planner", "planner"), ("collided_count", &flown_name)])?,
+            &on,
+            JoinType::Inner,
+        )
+    };
+    let mut frame = paths_frame(envs)?;
+    for part in [jerk("no_wind", "jerk_calm")?, jerk("wind", "jerk_wind")?, collisions("no_wind", "calm")?, collisions("wind", "wind")?] {
+        frame = join(&frame, &part, &on, JoinType::Left)?;
+    }
+    // WESPR's flown jerk in wind relative to Base's in the same environment.
+    let (env, planner, wind) = (strings(&frame, "env")?, strings(&frame, "planner")?, frame.column("jerk_wind_mean")?.f64()?.to_vec());
+    let base_of = |e: &Option<String>| (0..env.len()).find(|&k| env[k] == *e && planner[k].as_deref() == Some(Planner::Base.name())).and_then(|k| wind[k]);
+    let change: Vec<Option<f64>> = (0..env.len())
+        .map(|k| match (planner[k].as_deref() == Some(Planner::Wespr.name()), wind[k], base_of(&env[k])) {
+            (true, Some(w), Some(b)) => Some((w - b) / b * 100.0),
+            _ => None,
+        })
+        .collect();
+    frame.with_column(Column::new("jerk_change".into(), change))?;
+    // Collisions add up over environments; the other figures average.
+    let frame = with_row_over_envs(
+        frame,
+        envs.len(),
+        &["planner"],
+        &["length", "planned_jerk", "jerk_calm_mean", "jerk_wind_mean", "jerk_change"],
+        &["calm_hits", "calm_flights", "wind_hits", "wind_flights"],
+    )?;
+    let rows = Rows::new(frame, envs)?;
+    let (env, planner) = (rows.text("env")?, rows.text("planner")?);
+    let (length, planned_jerk, jerk_calm, jerk_wind, change) =
+        (rows.number("length")?, rows.number("planned_jerk")?, rows.stat("jerk_calm")?, rows.stat("jerk_wind")?, rows.number("jerk_change")?);
+    let hits = |name: &str| -> Result<Vec<String>> {
+        let (h, n) = (rows.number(&format!("{name}_hits"))?, rows.number(&format!("{name}_flights"))?);
+        Ok(h.iter().zip(&n).map(|(h, n)| match (h, n) { (Some(h), Some(n)) => format!("{h:.0}/{n:.0}"), _ => "—".into() }).collect())
+    };
+    let (calm_hits, wind_hits) = (hits("calm")?, hits("wind")?);
+    let table_rows = (0..env.len())
+        .map(|k| {
+            let orig = original_for(&env[k], |e| Some(original::PATHS[e][usize::from(planner[k] != Planner::Base.name())]));
+            vec![
+                Cell::Text(env[k].clone()),
+                Cell::Text(planner_label(&planner[k]).into()),
+                Cell::Value(length[k]),
+                Cell::Value(planned_jerk[k]),
+                Cell::Stat(jerk_calm[k]),
+                Cell::Stat(jerk_wind[k]),
+                Cell::Value(change[k]),
+                Cell::Text(calm_hits[k].clone()),
+                Cell::Text(wind_hits[k].clone()),
+                Cell::Value(orig.map(|o| o.length_m)),
+                Cell::Value(orig.map(|o| o.mean_jerk)),
+                Cell::Text(orig.map_or("—", |o| if o.collided { "yes" } else { "no" }).into()),
+            ]
+        })
+        .collect();
+    Ok(Table {
+        name: "paths".into(),
+        title: "Path length, mean jerk and collisions".into(),
+        columns: [
+            ("env", 0),
+            ("planner", 0),
+            ("path (m)", 3),
+            ("planned jerk (m/s³)", 2),
+            ("flown jerk, No Wind (m/s³)", 2),
+            ("flown jerk, Wind (m/s³)", 2),
+            ("jerk vs Base, Wind (%)", 1),
+            ("collided, No Wind", 0),
+            ("collided, Wind", 0),
+            ("orig. path (m)", 3),
+            ("orig. jerk", 2),
+            ("orig. collided", 0),
+        ]
+        .map(|(h, d)| TableColumn::new(h, d))
+        .to_vec(),
+        rows: table_rows,
+        notes: vec![
+            "Path: the planned curve's length. Planned jerk: time mean of the curve's analytic ‖jerk‖. Flown jerk: time mean of ‖jerk‖ of the flown positions (Savitzky–Golay), mean ± sd [95 % interval] over trials. Collided: flights that hit an obstacle, of those flown.".into(),
+            format!("{}. Its E2 and E3 Base flights were flown with obstacles removed or fans off, because Base collided.", original::SOURCE),
+        ],
+    })
+}
+
+/// Largest and mean horizontal distance between a log's own setpoints and the recomputed path at
+/// the same time since take-off (the path held at its ends outside its duration).
+fn setpoint_distance(flight: &FlightLog, path: &crate::plan::PlannedPath) -> Option<(f64, f64)> {
+    path.samples.first()?;
+    let t0 = flight.setpoint.first()?.t;
+    let d: Vec<f64> = flight.setpoint.iter().map(|s| (s.position.xy() - crate::flight::sim::setpoint_at(&path.samples, s.t - t0, 0.0).position.xy()).norm()).collect();
+    let max = d.iter().copied().fold(0.0, f64::max);
+    Some((max, d.iter().sum::<f64>() / d.len() as f64))
+}
+
+/// For replayed logs: how far each log's recorded setpoints are from the path the current code
+/// plans for its planner. Near zero when the planner is unchanged; a changed planner shows here.
+pub fn setpoint_check(flights: &[(String, FlightLog)], plans: &PlanSet) -> Table {
+    let rows = flights
+        .iter()
+        .map(|(name, flight)| {
+            let path = flight.meta.planner.and_then(|p| plans.get(p));
+            let d = path.and_then(|p| setpoint_distance(flight, p));
+            let duration = |log: &FlightLog| Some(log.setpoint.last()?.t - log.setpoint.first()?.t);
+            vec![
+                Cell::Text(name.clone()),
+                Cell::Text(flight.meta.planner.map_or("—", |p| planner_label(p.name())).into()),
+                Cell::Value(d.map(|d| d.0)),
+                Cell::Value(d.map(|d| d.1)),
+                Cell::Value(duration(flight)),
+                Cell::Value(path.map(|p| p.summary.duration_s)),
+            ]
+        })
+        .collect();
+    Table {
+        name: "replay_check".into(),
+        title: "Recorded setpoints against the recomputed paths".into(),
+        columns: [("flight", 0), ("planner", 0), ("max distance (m)", 3), ("mean distance (m)", 3), ("recorded duration (s)", 2), ("recomputed duration (s)", 2)]
+            .map(|(h, d)| TableColumn::new(h, d))
+            .to_vec(),
+        rows,
+        notes: vec!["Distance in the horizontal plane between each recorded setpoint and the recomputed path at the same time since the log's first setpoint.".into()],
+    }
+}
+
+/// The three tables over `envs` (one environment, or several with a mean row).
+pub fn tables(envs: &[EnvResults]) -> Result<Vec<Table>> {
+    let summary = summary_frame(envs)?;
+    Ok(vec![comparison(&summary, envs)?, penalty(&summary, envs)?, paths(&summary, envs)?])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::report::sample_env;
+
+    fn tables_of(env: &crate::report::EnvData) -> Vec<Table> {
+        tables(&[env.results()]).unwrap()
+    }
+
+    fn column(table: &Table, heading: &str) -> usize {
+        table.columns.iter().position(|c| c.heading == heading).unwrap()
+    }
+
+    fn stat_of(cell: &Cell) -> Stat {
+        match cell {
+            Cell::Stat(s) => *s,
+            other => panic!("{other:?} is not a spread"),
+        }
+    }
+
+    fn find<'a>(rows: &'a [SummaryRow], kind: &str, planner: Option<Planner>, condition: Option<Condition>, metric: &str) -> &'a SummaryRow {
+        rows.iter().find(|r| r.kind == kind && r.planner == planner && r.condition == condition && r.metric == metric).unwrap()
+    }
+
+    /// The comparison table carries exactly the summary's numbers, in SPEC §7's row order, with
+    /// the original's figures beside them.
+    #[test]
+    fn comparison_rows_are_the_summary_figures() {
+        let env = sample_env();
+        let t = &tables_of(env)[0];
+        assert_eq!(t.rows.len(), 6);
+        let labels: Vec<(String, String)> = t
+            .rows
+            .iter()
+            .map(|r| match (&r[1], &r[2]) {
+                (Cell::Text(m), Cell::Text(p)) => (m.clone(), p.clone()),
+                _ => panic!(),
+            })
+            .collect();
+        assert_eq!(labels[0], ("Max Dev".into(), "Base".into()));
+        assert_eq!(labels[1], ("Max Dev".into(), "WESPR".into()));
+        assert_eq!(labels[5], ("Fréchet".into(), "WESPR".into()));
+        let wind = stat_of(&t.rows[1][column(t, "Wind (m)")]);
+        let expected = find(&env.summary, "trials", Some(Planner::Wespr), Some(Condition::Wind), "max_dev_m");
+        assert_eq!((wind.mean, wind.sd, wind.lo, wind.hi), (expected.mean, expected.sd, expected.ci_lo, expected.ci_hi));
+        let delta = stat_of(&t.rows[2][column(t, "Δ (m)")]);
+        assert_eq!(delta.mean, find(&env.summary, "displacement", Some(Planner::Base), None, "p95_dev_m").mean);
+        let eta = column(t, "η_r (%)");
+        assert_eq!(t.rows[0][eta], Cell::Value(None), "η_r belongs to the WESPR row");
+        assert_eq!(t.rows[1][eta], Cell::Value(find(&env.summary, "reduction", None, None, "max_dev_m").mean));
+        // E2 in the original: Base Max Dev No Wind 0.297; WESPR η_r 44.3.
+        assert_eq!(t.rows[0][column(t, "orig. No Wind")], Cell::Value(Some(0.297)));
+        assert_eq!(t.rows[1][column(t, "orig. η_r")], Cell::Value(Some(44.3)));
+    }
+
+    #[test]
+    fn penalty_and_path_tables_match_their_sources() {
+        let env = sample_env();
+        let all = tables_of(env);
+        let (p, paths) = (&all[1], &all[2]);
+        let ratio = column(p, "P, ratio of means (%)");
+        assert_eq!(p.rows[0][ratio], Cell::Value(find(&env.summary, "penalty_ratio_of_means", Some(Planner::Base), None, "max_dev_m").mean));
+        assert_eq!(p.rows[0][column(p, "orig. P (%)")], Cell::Value(Some(76.8)));
+        assert_eq!(paths.rows.len(), 2);
+        let base = env.plans.get(Planner::Base).unwrap();
+        assert_eq!(paths.rows[0][column(paths, "path (m)")], Cell::Value(Some(base.summary.length_m)));
+        let hits = env.flights.iter().filter(|(_, f)| f.meta.planner == Some(Planner::Base) && f.meta.condition == Some(Condition::Wind)).count();
+        let collided = env
+            .flights
+            .iter()
+            .filter(|(_, f)| f.meta.planner == Some(Planner::Base) && f.meta.condition == Some(Condition::Wind) && f.collided())
+            .count();
+        assert_eq!(paths.rows[0][column(paths, "collided, Wind")], Cell::Text(format!("{collided}/{hits}")));
+        let jerk = |k: usize| stat_of(&paths.rows[k][column(paths, "flown jerk, Wind (m/s³)")]).mean.unwrap();
+        let change = match paths.rows[1][column(paths, "jerk vs Base, Wind (%)")] {
+            Cell::Value(Some(v)) => v,
+            ref other => panic!("{other:?}"),
+        };
+        assert!((change - (jerk(1) - jerk(0)) / jerk(0) * 100.0).abs() < 1e-9);
+    }
+
+    /// The simulator flies the planned path's own setpoints, so against the same plans the
+    /// distance is zero; against a path shifted 0.1 m it is 0.1 m.
+    #[test]
+    fn setpoint_check_measures_the_distance_to_the_recomputed_path() {
+        let env = sample_env();
+        let same = setpoint_check(&env.flights, &env.plans);
+        assert_eq!(same.rows.len(), env.flights.len());
+        for row in &same.rows {
+            let Cell::Value(Some(max)) = row[2] else { panic!("{row:?}") };
+            assert!(max < 1e-9, "{row:?}");
+        }
+        let mut moved = env.plans.clone();
+        for path in &mut moved.paths {
+            for s in &mut path.samples {
+                s.position.y += 0.1;
+            }
+        }
+        for row in &setpoint_check(&env.flights, &moved).rows {
+            let (Cell::Value(Some(max)), Cell::Value(Some(mean))) = (&row[2], &row[3]) else { panic!("{row:?}") };
+            assert!((max - 0.1).abs() < 1e-9 && (mean - 0.1).abs() < 1e-9, "{row:?}");
+        }
+    }
+
+    /// Two environments: rows of each, then the mean over both (its value the mean of the two).
+    #[test]
+    fn several_environments_add_a_mean_row() {
+        let env = sample_env();
+        let mut other = env.results();
+        other.env = "copy";
+        let all = tables(&[env.results(), other]).unwrap();
+        let t = &all[0];
+        assert_eq!(t.rows.len(), 18);
+        assert_eq!(t.rows[12][0], Cell::Text(MEAN_ROW.into()));
+        let wind = column(t, "Wind (m)");
+        assert_eq!(stat_of(&t.rows[12][wind]).mean, stat_of(&t.rows[0][wind]).mean);
+        assert_eq!(stat_of(&t.rows[12][wind]).sd, None);
+        let paths = &all[2];
+        let hits = column(paths, "collided, Wind");
+        let single = match &paths.rows[0][hits] {
+            Cell::Text(t) => t.split('/').map(|x| x.parse::<u32>().unwrap()).collect::<Vec<_>>(),
+            _ => panic!(),
+        };
+        assert_eq!(paths.rows[4][hits], Cell::Text(format!("{}/{}", 2 * single[0], 2 * single[1])));
+    }
+}
