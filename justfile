@@ -26,11 +26,21 @@ bench:
     cargo bench --locked
     cargo run --release --locked -- bench lbm
     cargo run --release --locked -- bench plan
+    cargo run --release --locked -- bench pipeline --repeats 3
 
 # Fuzz the binary log parsers (needs nightly and cargo-fuzz).
 fuzz target="usd":
     cargo +nightly fuzz run {{target}}
 
-# Rebuild the reports of every environment.
+# Rebuild reports/: every environment, simulated and replayed, and the tables across them.
 report:
-    for p in pipelines/env*.toml; do cargo run --release -- run "$p"; done
+    cargo run --release --locked -- run pipelines/all.toml
+
+# Regenerate the shipped uSD flight logs from the simulator (datasets/README.md says how they
+# were made); then `just report` replays them.
+datasets:
+    for e in env1 env2 env3; do \
+        cargo run --release --locked -- -q run pipelines/$e.toml && \
+        rm -f datasets/$e/flights/*.usd && \
+        cargo run --release --locked -- -q export usd $e:fly --out-dir datasets/$e/flights; \
+    done

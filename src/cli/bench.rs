@@ -1,4 +1,4 @@
-//! `wespr bench lbm|plan`.
+//! `wespr bench lbm|plan|pipeline`.
 
 use std::path::PathBuf;
 
@@ -39,6 +39,9 @@ enum BenchTarget {
     Lbm,
     /// Cost maps, A* and trajectory refinement for both planners on the scene's solved field.
     Plan,
+    /// The whole pipeline (all stages, the report included) from an empty store, then again with
+    /// nothing changed; --repeats times each (at most 5), best and median reported.
+    Pipeline,
 }
 
 pub fn bench(args: &BenchArgs) -> Result<()> {
@@ -46,7 +49,41 @@ pub fn bench(args: &BenchArgs) -> Result<()> {
     match args.target {
         BenchTarget::Lbm => bench_lbm(&pipeline, args),
         BenchTarget::Plan => bench_plan(&pipeline, args.repeats),
+        BenchTarget::Pipeline => bench_pipeline(&args.pipeline, args.repeats.clamp(1, 5)),
     }
+}
+
+/// Wall time of `wespr run` in a fresh temporary store (cold) and right after it (warm), with
+/// the cold run's stages; the reports go to the temporary directory too.
+fn bench_pipeline(path: &std::path::Path, repeats: usize) -> Result<()> {
+    let mut cold = Vec::new();
+    let mut warm = Vec::new();
+    let mut stages = Vec::new();
+    for _ in 0..repeats {
+        let tmp = tempfile::tempdir().context("cannot create a temporary store")?;
+        let started = Instant::now();
+        let record = super::run::run_for_bench(&tmp.path().join("store"), path, &tmp.path().join("reports"))?;
+        cold.push(started.elapsed().as_secs_f64());
+        let started = Instant::now();
+        super::run::run_for_bench(&tmp.path().join("store"), path, &tmp.path().join("reports"))?;
+        warm.push(started.elapsed().as_secs_f64());
+        if cold.last() == cold.iter().min_by(|a, b| a.total_cmp(b)) {
+            stages = record.stages.iter().map(|s| (s.stage.clone(), s.seconds)).collect();
+        }
+    }
+    let summary = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        (v[0], v[v.len() / 2])
+    };
+    let ((cold_best, cold_median), (warm_best, warm_median)) = (summary(&mut cold), summary(&mut warm));
+    println!("{}: {repeats} run(s) from an empty store, each followed by a run with nothing changed", path.display());
+    println!("  from empty  best {cold_best:.3} s  median {cold_median:.3} s");
+    println!("  unchanged   best {warm_best:.3} s  median {warm_median:.3} s  ({:.0}× faster)", cold_best / warm_best);
+    println!("  stages of the best run from empty:");
+    for (stage, seconds) in stages {
+        println!("    {stage:<10} {seconds:.3} s");
+    }
+    Ok(())
 }
 
 /// Best-of-`repeats` wall time of each planning part, both planners, on the pipeline's field.

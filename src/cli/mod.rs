@@ -95,6 +95,11 @@ enum Command {
     /// the one with the lowest RMS error.
     CalibrateFan(calibrate::CalibrateArgs),
     /// Open an environment's Rerun recording (reports/<name>/<name>.rrd) in the Rerun viewer.
+    ///
+    /// The report stage of `wespr run` writes the recording to reports/<name>/<name>.rrd, <name> being
+    /// the pipeline's name and reports/ lying beside the pipelines/ directory of the pipeline file (in
+    /// the current directory when the file is elsewhere). The viewer is `rerun` on PATH, else
+    /// .venv/bin/rerun of that repository; it starts in the background and wespr returns at once.
     View(view::ViewArgs),
     /// Remove artifacts that no pipeline's latest run references, and leftovers of crashed runs.
     Gc {

@@ -82,6 +82,18 @@ pub fn report(store_path: &Path, args: &ReportArgs, quiet: bool) -> Result<()> {
     with_job(store_path, &args.common, None, false, quiet, |job| run_file(job, &args.suite))
 }
 
+/// One quiet run of the pipeline at `path` into `store` and `reports`, for `wespr bench pipeline`.
+pub(super) fn run_for_bench(store: &Path, path: &Path, reports: &Path) -> Result<RunRecord> {
+    let common = CommonArgs { force: false, jobs: None, reports: Some(reports.to_owned()) };
+    let mut record = None;
+    with_job(store, &common, None, false, true, |job| {
+        let (pipeline, dag) = load(path)?;
+        record = job.run(&pipeline, dag, path)?;
+        Ok(())
+    })?;
+    record.context("the run wrote no record")
+}
+
 fn run_file(job: &Job, path: &Path) -> Result<()> {
     if Suite::is_suite(path) {
         return run_suite(job, &Suite::load(path)?);
@@ -93,17 +105,24 @@ fn run_file(job: &Job, path: &Path) -> Result<()> {
 /// The pipeline with its flights taken from `--logs` instead of the simulator, under its own
 /// name so the simulated run's records and report stay as they are.
 pub fn replay(store_path: &Path, args: &ReplayArgs, quiet: bool) -> Result<()> {
-    let mut pipeline = Pipeline::load(&args.pipeline)?;
     let doc = ReplayDoc { logs: args.logs.clone(), format: args.format.clone() };
-    pipeline.replay = Some(doc.resolve(Path::new(".")).map_err(|m| anyhow::anyhow!("--logs: {m}"))?);
-    let name = args.name.clone().unwrap_or_else(|| format!("{}-replay", pipeline.name));
+    let (pipeline, dag) = replay_pipeline(&args.pipeline, &doc, Path::new("."), args.name.clone()).context("--logs")?;
+    with_job(store_path, &args.common, None, false, quiet, |job| job.run(&pipeline, dag, &args.pipeline).map(|_| ()))
+}
+
+/// The pipeline at `path` with its flights from `logs` (a glob relative to `base`), named
+/// `name` (default `<pipeline name>-replay`) and reported under that name.
+fn replay_pipeline(path: &Path, logs: &ReplayDoc, base: &Path, name: Option<String>) -> Result<(Pipeline, Dag)> {
+    let mut pipeline = Pipeline::load(path)?;
+    pipeline.replay = Some(logs.resolve(base).map_err(anyhow::Error::msg)?);
+    let name = name.unwrap_or_else(|| format!("{}-replay", pipeline.name));
     if !crate::config::is_valid_name(&name) {
-        anyhow::bail!("--name {name:?} must be non-empty letters, digits, '-' or '_'");
+        anyhow::bail!("replay name {name:?} must be non-empty letters, digits, '-' or '_'");
     }
     pipeline.report_dir = pipeline.report_dir.with_file_name(&name);
     pipeline.name = name;
     let dag = Dag::new(crate::stages::for_pipeline(&pipeline))?;
-    with_job(store_path, &args.common, None, false, quiet, |job| job.run(&pipeline, dag, &args.pipeline).map(|_| ()))
+    Ok((pipeline, dag))
 }
 
 fn with_job(store_path: &Path, common: &CommonArgs, only: Option<String>, dry_run: bool, quiet: bool, f: impl FnOnce(&Job) -> Result<()>) -> Result<()> {
@@ -189,8 +208,14 @@ impl Job<'_> {
 /// those it tabulates, and the index of every report.
 fn run_suite(job: &Job, suite: &Suite) -> Result<()> {
     let mut loaded = Vec::new();
-    for file in &suite.pipelines {
-        let (pipeline, dag) = load(file)?;
+    let suite_dir = suite.path.parent().unwrap_or(Path::new("."));
+    let replays = suite.replays.iter().map(|r| {
+        let logs = ReplayDoc { logs: r.logs.clone(), format: r.format.clone() };
+        replay_pipeline(&r.pipeline, &logs, suite_dir, None).with_context(|| format!("{}: [[replay]] of {}", suite.path.display(), r.pipeline.display())).map(|l| (l, &r.pipeline))
+    });
+    let pipelines = suite.pipelines.iter().map(|file| load(file).map(|l| (l, file)));
+    for loaded_pipeline in pipelines.chain(replays) {
+        let ((pipeline, dag), file) = loaded_pipeline?;
         if loaded.iter().any(|(p, _, _): &(Pipeline, _, _)| p.name == pipeline.name) {
             anyhow::bail!("{}: two pipelines are named {:?}; their run records would collide", suite.path.display(), pipeline.name);
         }

@@ -19,22 +19,18 @@ use crate::config::Pipeline;
 const INSTALL: &str = "pip install rerun-sdk==0.36.3";
 /// How long a running viewer may take to accept the whole recording.
 const SEND_TIMEOUT: Duration = Duration::from_secs(60);
-
-const VIEW_ABOUT: &str = "Open an environment's Rerun recording in the Rerun viewer.\n\n\
-    The report stage of `wespr run` writes the recording to reports/<name>/<name>.rrd, where <name> is the \
-    pipeline's name and reports/ lies beside the pipelines/ directory holding the pipeline file (or in the \
-    current directory when the file is elsewhere). The viewer is the `rerun` executable on PATH, else \
-    .venv/bin/rerun of that repository; it is started in the background and wespr returns at once.";
+/// How long to watch a new viewer for failing to start.
+const STARTUP: Duration = Duration::from_secs(1);
 
 const VIEW_EXAMPLES: &str = "Examples:\n  \
     wespr view pipelines/env2.toml                      reports/env2/env2.rrd in a new viewer\n  \
     wespr view --rrd /tmp/env2.rrd                      any recording\n  \
-    wespr view pipelines/env2.toml --connect            into the viewer at rerun+http://127.0.0.1:9876/proxy\n  \
+    wespr view pipelines/env2.toml --connect            into a running viewer (default URL)\n  \
     wespr view pipelines/env2.toml --connect=rerun+http://host:9876/proxy\n\n\
     The viewer: pip install rerun-sdk==0.36.3 (e.g. into .venv, as in tests/interop/requirements.txt).";
 
 #[derive(Debug, Args)]
-#[command(long_about = VIEW_ABOUT, after_help = VIEW_EXAMPLES)]
+#[command(after_help = VIEW_EXAMPLES)]
 pub struct ViewArgs {
     /// Pipeline file (TOML) whose recording to open.
     #[arg(required_unless_present = "rrd")]
@@ -66,7 +62,18 @@ pub fn view(args: &ViewArgs) -> Result<()> {
                     repo.join(".venv/bin").display()
                 )
             })?;
-            let child = Command::new(&viewer).arg(&rrd).stdin(Stdio::null()).spawn().with_context(|| format!("start {}", viewer.display()))?;
+            let mut child = Command::new(&viewer).arg(&rrd).stdin(Stdio::null()).spawn().with_context(|| format!("start {}", viewer.display()))?;
+            // A viewer that cannot open a window exits at once; one that hands the file to a viewer
+            // already running exits successfully.
+            std::thread::sleep(STARTUP);
+            if let Some(status) = child.try_wait().with_context(|| format!("wait for {}", viewer.display()))?
+                && !status.success()
+            {
+                bail!(
+                    "{} exited at once ({status}), see its messages above; without a display, send the recording to a viewer elsewhere with --connect=URL",
+                    viewer.display()
+                );
+            }
             println!("opened {} in {} (pid {})", rrd.display(), viewer.display(), child.id());
             Ok(())
         }
@@ -126,10 +133,14 @@ fn send(rrd: &Path, url: &str) -> Result<()> {
     let uri: ProxyUri = url.parse().with_context(|| format!("--connect={url}: not a Rerun gRPC URL like {}", rerun::DEFAULT_CONNECT_URL))?;
     let sink = GrpcSink::new(uri);
     // Probe first: while it connects the client queues only a hundred messages, so sending to a
-    // viewer that is not there would block instead of failing.
-    sink.flush_blocking(Duration::from_secs(5))
-        .map_err(|e| anyhow!("{e}"))
-        .with_context(|| format!("no Rerun viewer at {url}: start one (`rerun`, from {INSTALL}) or leave out --connect"))?;
+    // viewer that is not there would block instead of failing. The probe gives up after the
+    // client's connect timeout (5 s).
+    if let Err(e) = sink.flush_blocking(SEND_TIMEOUT) {
+        // Dropping a client that never connected waits for it once more and logs an error; the
+        // command is about to fail anyway.
+        std::mem::forget(sink);
+        bail!("no Rerun viewer at {url} ({e}): start one (`rerun`, from {INSTALL}) or leave out --connect");
+    }
     let file = std::fs::File::open(rrd).with_context(|| format!("open {}", rrd.display()))?;
     let mut messages = 0usize;
     for msg in DecoderApp::decode_lazy(BufReader::new(file)) {

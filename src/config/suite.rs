@@ -18,6 +18,26 @@ struct SuiteDoc {
     #[serde(default)]
     tables: Option<Spanned<Vec<Spanned<String>>>>,
     report: ReportDoc,
+    /// Recorded flights replayed through a pipeline, each run as `<pipeline name>-replay`.
+    #[serde(default)]
+    replay: Vec<ReplayEntryDoc>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ReplayEntryDoc {
+    pipeline: Spanned<String>,
+    /// Glob of logs, relative to the suite file.
+    logs: String,
+    format: Option<String>,
+}
+
+/// One `[[replay]]` of a suite.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SuiteReplay {
+    pub pipeline: PathBuf,
+    pub logs: String,
+    pub format: Option<String>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -31,6 +51,7 @@ pub struct Suite {
     pub name: String,
     pub path: PathBuf,
     pub pipelines: Vec<PathBuf>,
+    pub replays: Vec<SuiteReplay>,
     /// Pipeline names in the cross-environment tables, in order.
     pub tables: Option<Vec<String>>,
     /// The report root: the suite's report goes to `<dir>/<name>/`, its index to `<dir>/README.md`.
@@ -54,8 +75,7 @@ impl Suite {
         if doc.pipelines.get_ref().is_empty() {
             return Err(src.error(Some(doc.pipelines.span()), "pipelines is empty; list pipeline files, e.g. pipelines = [\"env1.toml\"]"));
         }
-        let mut pipelines = Vec::new();
-        for p in doc.pipelines.get_ref() {
+        let pipeline_file = |p: &Spanned<String>| {
             let file = dir.join(p.get_ref());
             if !file.is_file() {
                 return Err(src.error(Some(p.span()), format!("pipeline file {} does not exist", file.display())));
@@ -63,9 +83,15 @@ impl Suite {
             if Suite::is_suite(&file) {
                 return Err(src.error(Some(p.span()), format!("{} is a suite; a suite lists pipelines, not suites", file.display())));
             }
-            pipelines.push(file);
-        }
+            Ok(file)
+        };
+        let pipelines = doc.pipelines.get_ref().iter().map(pipeline_file).collect::<Result<Vec<_>, _>>()?;
+        let replays = doc
+            .replay
+            .iter()
+            .map(|r| Ok(SuiteReplay { pipeline: pipeline_file(&r.pipeline)?, logs: r.logs.clone(), format: r.format.clone() }))
+            .collect::<Result<Vec<_>, ConfigError>>()?;
         let tables = doc.tables.map(|t| t.into_inner().into_iter().map(Spanned::into_inner).collect());
-        Ok(Suite { name, path: path.to_owned(), pipelines, tables, report_root: dir.join(doc.report.dir) })
+        Ok(Suite { name, path: path.to_owned(), pipelines, replays, tables, report_root: dir.join(doc.report.dir) })
     }
 }

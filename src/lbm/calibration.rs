@@ -409,14 +409,15 @@ mod tests {
 
     #[test]
     fn fit_candidates_snap_to_whole_cells_and_skip_unstable_reynolds_numbers() {
-        let field = FieldParams::default();
-        let setup = CalibrationSetup::new(measured_probes(FanSetting::High), 0.02, 0.3, field, true, true);
+        // Re of 1/64–2 × 250, an octave apart.
+        let field = FieldParams { re: 250.0, ..FieldParams::default() };
+        let setup = CalibrationSetup::new(measured_probes(FanSetting::High), 0.02, 0.3, field.clone(), true, true);
         let candidates = setup.candidates();
         let widths: Vec<usize> = candidates.iter().map(|c| (c.0 / 0.02).round() as usize).collect();
         // 0.075 m is 3.75 cells, snapped to 4, and 0.45 m (22.5) to 23; every width with the six Re up to 125
         // (L = 20 cells: Re 250 and 500 exceed 10 per cell).
         assert_eq!(widths, [4, 8, 11, 15, 23].iter().flat_map(|&n| [n; 6]).collect::<Vec<_>>());
-        let coarse = CalibrationSetup::new(measured_probes(FanSetting::High), 0.05, 0.3, FieldParams::default(), false, true);
+        let coarse = CalibrationSetup::new(measured_probes(FanSetting::High), 0.05, 0.3, field, false, true);
         // L = 8 cells: Re above 80 exceeds 10 per cell and is dropped.
         let res: Vec<f64> = coarse.candidates().iter().map(|c| c.1).collect();
         assert_eq!(res, vec![3.90625, 7.8125, 15.625, 31.25, 62.5]);

@@ -298,7 +298,9 @@ fn wind_arrows(env: &EnvData, max_speed: f64) -> Arrows3D {
         for i in (stride / 2..frame.nx).step_by(stride) {
             let k = j * frame.nx + i;
             let (Some(&ux), Some(&uy), Some(&speed)) = (field.ux.get(k), field.uy.get(k), field.speed.get(k)) else { continue };
-            if field.solid.get(k).copied().unwrap_or(true) || !(speed as f64 > ARROW_MIN_FRACTION * max_speed) {
+            // NaN speeds are not fast.
+            let fast = speed as f64 > ARROW_MIN_FRACTION * max_speed;
+            if field.solid.get(k).copied().unwrap_or(true) || !fast {
                 continue;
             }
             let c = frame.centre(i, j);

@@ -159,7 +159,7 @@ fn render_png(figure: &Figure) -> anyhow::Result<Vec<u8>> {
     let mut encoder = png::Encoder::new(&mut out, w, h);
     encoder.set_color(png::ColorType::Rgb);
     encoder.set_depth(png::BitDepth::Eight);
-    encoder.set_compression(png::Compression::Fast);
+    encoder.set_compression(png::Compression::Fastest);
     let mut writer = encoder.write_header()?;
     writer.write_image_data(&rgb)?;
     writer.finish()?;
@@ -366,5 +366,27 @@ mod dump_tmp {
         for f in super::penalty_chart(&bars).unwrap() {
             std::fs::write(dir.join(format!("cross_{}", f.name)), &f.bytes).unwrap();
         }
+    }
+}
+#[cfg(test)]
+mod prof_tmp {
+    use super::*;
+    #[test]
+    #[ignore]
+    fn prof() {
+        register_font().unwrap();
+        let env = crate::report::sample_env();
+        let figs = [Figure::WindField(env), Figure::CostMap(env), Figure::Flights(env, Condition::NoWind), Figure::Jerk(env), Figure::Penalties { title: "x".into(), bars: env::penalty_bars(env) }];
+        for f in &figs {
+            for _ in 0..2 { render_svg(f).unwrap(); render_png(f).unwrap(); }
+            let t = std::time::Instant::now(); for _ in 0..5 { render_svg(f).unwrap(); } let svg = t.elapsed().as_secs_f64() * 200.0;
+            let t = std::time::Instant::now(); for _ in 0..5 { render_png(f).unwrap(); } let png = t.elapsed().as_secs_f64() * 200.0;
+            println!("{:>16} svg {svg:.1} ms png {png:.1} ms", f.name());
+        }
+        let t = std::time::Instant::now(); for _ in 0..5 { map::streamlines(&env.field, env.scene.arena); } println!("streamlines {:.1} ms", t.elapsed().as_secs_f64() * 200.0);
+        let rgb = vec![0u8; 1200 * 760 * 3];
+        let t = std::time::Instant::now();
+        for _ in 0..5 { let mut out = Vec::new(); let mut e = png::Encoder::new(&mut out, 1200, 760); e.set_color(png::ColorType::Rgb); e.set_depth(png::BitDepth::Eight); e.set_compression(png::Compression::Fast); let mut w = e.write_header().unwrap(); w.write_image_data(&rgb).unwrap(); w.finish().unwrap(); }
+        println!("png encode (blank) {:.1} ms", t.elapsed().as_secs_f64() * 200.0);
     }
 }

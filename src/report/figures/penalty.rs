@@ -16,7 +16,7 @@ pub(super) fn title(env: Option<&str>) -> String {
     }
 }
 
-/// The metric's long and short names; the short one is used when groups are narrow.
+/// The metric's long and short names; the short ones are used when a long one does not fit its group.
 fn metric_labels(metric: &str) -> (&str, &str) {
     match metric {
         "max_dev_m" => ("max deviation", "max dev."),
@@ -110,11 +110,14 @@ pub(super) fn draw_penalties<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, 
     let screen = root.use_screen_coord();
     let below = font(17.0).pos(Pos::new(HPos::Center, VPos::Top));
     let group_w = xs.len() as f64 / n;
+    let mut long_fits = true;
+    for (_, metric) in &groups {
+        long_fits &= screen.estimate_text_size(metric_labels(metric).0, &below)?.0 as f64 <= group_w - 8.0;
+    }
     for (g, (_, metric)) in groups.iter().enumerate() {
         let (px, _) = plot.map_coordinate(&(g as f64 + 0.5, lo));
         let (long, short) = metric_labels(metric);
-        let fits = screen.estimate_text_size(long, &below)?.0 as f64 <= group_w - 8.0;
-        screen.draw_text(if fits { long } else { short }, &below, (px, ys.end + 10))?;
+        screen.draw_text(if long_fits { long } else { short }, &below, (px, ys.end + 10))?;
     }
     if several_envs {
         // One name under each run of an environment's groups, runs separated by a rule.
