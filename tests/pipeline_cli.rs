@@ -223,7 +223,8 @@ fn gc_keeps_what_the_latest_run_references() {
     assert!(gc.contains("removed 7 artifacts"), "{gc}");
     let keys = s.open_store().keys().unwrap();
     assert_eq!(keys, {
-        let mut k: Vec<String> = ["scene", "grid", "field", "costmap", "plan", "fly", "metrics", "report"].iter().map(|stage| s.latest_key(stage)).collect();
+        let mut k: Vec<String> =
+            ["scene", "grid", "field", "costmap", "plan", "fly", "metrics", "report"].iter().map(|stage| s.latest_key(stage)).collect();
         k.sort();
         k
     });

@@ -53,7 +53,8 @@ impl Artifact for ReportIndex {
         let (t, meta) = super::parquet::read(path)?;
         meta.expect_schema(Self::SCHEMA, &Self::VERSION, path)?;
         let pipeline = meta.attrs["pipeline"].as_str().with_context(|| format!("{}: attrs.pipeline is missing", path.display()))?.to_owned();
-        let (names, bytes, hashes) = (column::<StringArray>(&t, "name", path)?, column::<UInt64Array>(&t, "bytes", path)?, column::<StringArray>(&t, "blake3", path)?);
+        let (names, bytes, hashes) =
+            (column::<StringArray>(&t, "name", path)?, column::<UInt64Array>(&t, "bytes", path)?, column::<StringArray>(&t, "blake3", path)?);
         let files = (0..t.num_rows())
             .map(|k| {
                 if names.is_null(k) || hashes.is_null(k) {

@@ -82,7 +82,9 @@ pub fn export(store_path: &Path, args: &ExportArgs, quiet: bool) -> Result<()> {
         ExportCommand::Usd(a) => {
             let jobs: Vec<(PathBuf, PathBuf)> = match (&a.out, &a.out_dir) {
                 (Some(out), _) => vec![(flight_file(store_path, &a.artifact, a.flight.as_deref())?, out.clone())],
-                (None, Some(dir)) => flight_files(store_path, &a.artifact)?.into_iter().map(|(name, file)| (file, dir.join(format!("{name}.usd")))).collect(),
+                (None, Some(dir)) => {
+                    flight_files(store_path, &a.artifact)?.into_iter().map(|(name, file)| (file, dir.join(format!("{name}.usd")))).collect()
+                }
                 (None, None) => bail!("name the log to write with --out FILE, or a directory with --out-dir DIR"),
             };
             for (source, out) in jobs {
@@ -120,8 +122,12 @@ fn flight_files(store_path: &Path, target: &str) -> Result<Vec<(String, PathBuf)
     };
     let manifest = verified_manifest(&store, &key)?;
     let suffix = format!(".{}", FlightLog::FILE_NAME);
-    let files: Vec<(String, PathBuf)> =
-        manifest.files.iter().filter_map(|f| f.name.strip_suffix(&suffix)).map(|n| (n.to_owned(), store.file(&key, &format!("{n}{suffix}")))).collect();
+    let files: Vec<(String, PathBuf)> = manifest
+        .files
+        .iter()
+        .filter_map(|f| f.name.strip_suffix(&suffix))
+        .map(|n| (n.to_owned(), store.file(&key, &format!("{n}{suffix}"))))
+        .collect();
     if files.is_empty() {
         bail!("{target} (stage {}) holds no flights: name a fly or replay stage", manifest.stage);
     }

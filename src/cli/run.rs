@@ -125,7 +125,14 @@ fn replay_pipeline(path: &Path, logs: &ReplayDoc, base: &Path, name: Option<Stri
     Ok((pipeline, dag))
 }
 
-fn with_job(store_path: &Path, common: &CommonArgs, only: Option<String>, dry_run: bool, quiet: bool, f: impl FnOnce(&Job) -> Result<()>) -> Result<()> {
+fn with_job(
+    store_path: &Path,
+    common: &CommonArgs,
+    only: Option<String>,
+    dry_run: bool,
+    quiet: bool,
+    f: impl FnOnce(&Job) -> Result<()>,
+) -> Result<()> {
     let jobs = common.jobs.map(usize::from).unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
     // The global pool serves the threads inside stages; sizing it is what keeps --jobs honest.
     let _ = rayon::ThreadPoolBuilder::new().num_threads(jobs).build_global();
@@ -211,7 +218,9 @@ fn run_suite(job: &Job, suite: &Suite) -> Result<()> {
     let suite_dir = suite.path.parent().unwrap_or(Path::new("."));
     let replays = suite.replays.iter().map(|r| {
         let logs = ReplayDoc { logs: r.logs.clone(), format: r.format.clone() };
-        replay_pipeline(&r.pipeline, &logs, suite_dir, None).with_context(|| format!("{}: [[replay]] of {}", suite.path.display(), r.pipeline.display())).map(|l| (l, &r.pipeline))
+        replay_pipeline(&r.pipeline, &logs, suite_dir, None)
+            .with_context(|| format!("{}: [[replay]] of {}", suite.path.display(), r.pipeline.display()))
+            .map(|l| (l, &r.pipeline))
     });
     let pipelines = suite.pipelines.iter().map(|file| load(file).map(|l| (l, file)));
     for loaded_pipeline in pipelines.chain(replays) {

@@ -3,6 +3,7 @@
 //! penalty chart). Everything here is pure: data in, bytes out; the stage does the I/O.
 
 pub mod figures;
+pub mod findings;
 pub mod original;
 pub mod recording;
 pub mod table;
@@ -94,16 +95,6 @@ pub(crate) fn sample_env() -> &'static EnvData {
         flights.sort_by(|a, b| a.0.cmp(&b.0));
         let flown: Vec<_> = flights.iter().map(|(n, f)| measure(n, f, &setpoint_track(f).expect("setpoints")).expect("measurable")).collect();
         let summary = summarise(&flown);
-        EnvData {
-            pipeline: "env2".into(),
-            scene,
-            grid,
-            field,
-            costmap,
-            plans,
-            flights,
-            metrics: flown.into_iter().map(|f| f.row).collect(),
-            summary,
-        }
+        EnvData { pipeline: "env2".into(), scene, grid, field, costmap, plans, flights, metrics: flown.into_iter().map(|f| f.row).collect(), summary }
     })
 }

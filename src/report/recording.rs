@@ -273,15 +273,10 @@ fn coloured(frame: &GridFrame, values: &[f32], blocked: &[bool], (lo, hi): (f64,
         .collect())
 }
 
-/// Viridis (matplotlib) sampled at nine even stops, linearly interpolated: perceptually uniform and
-/// readable with colour-blindness. Out-of-range and NaN values take the nearest end.
+/// The figures' viridis, as RGB bytes.
 fn viridis(t: f64) -> [u8; 3] {
-    const STOPS: [[u8; 3]; 9] =
-        [[68, 1, 84], [71, 45, 123], [59, 82, 139], [44, 114, 142], [33, 145, 140], [40, 174, 128], [94, 201, 98], [173, 220, 48], [253, 231, 37]];
-    let x = if t.is_nan() { 0.0 } else { t.clamp(0.0, 1.0) } * (STOPS.len() - 1) as f64;
-    let k = (x as usize).min(STOPS.len() - 2);
-    let f = x - k as f64;
-    std::array::from_fn(|c| (STOPS[k][c] as f64 * (1.0 - f) + STOPS[k + 1][c] as f64 * f).round() as u8)
+    let c = super::figures::style::viridis(t);
+    [c.0, c.1, c.2]
 }
 
 /// The mean wind on a lattice every [`ARROW_SPACING_M`], arrows scaled so the fastest spans 90 % of
@@ -492,14 +487,6 @@ mod tests {
             .with_translation([1.0, 2.0, 0.2]);
         assert_eq!(map, expected);
         assert!(grid_map(&frame, 0.0, vec![0; 3], ColorModel::L).is_err(), "a raster of the wrong size is an error");
-    }
-
-    #[test]
-    fn viridis_spans_its_ends() {
-        assert_eq!(viridis(0.0), [68, 1, 84]);
-        assert_eq!(viridis(1.0), [253, 231, 37]);
-        assert_eq!(viridis(f64::NAN), viridis(-1.0));
-        assert_eq!(viridis(2.0), viridis(1.0));
     }
 
     /// The official CLI: `$WESPR_RERUN`, else `<crate>/.venv/bin/rerun` (from rerun-sdk, in

@@ -270,10 +270,14 @@ fn comparison(summary: &DataFrame, envs: &[EnvResults]) -> Result<Table> {
 
 fn penalty(summary: &DataFrame, envs: &[EnvResults]) -> Result<Table> {
     let figure = |kind: &str, name: &str| -> PolarsResult<DataFrame> {
-        select_as(&rows_where(summary, &[("kind", kind)])?, &[("env", "env"), ("planner", "planner"), ("metric", "metric"), ("mean", name), ("n", "n")])
+        select_as(
+            &rows_where(summary, &[("kind", kind)])?,
+            &[("env", "env"), ("planner", "planner"), ("metric", "metric"), ("mean", name), ("n", "n")],
+        )
     };
     let paired = figure("penalty_mean_of_paired_ratios", "mean_of_ratios")?.drop("n")?;
-    let mut frame = reported_metrics(&join(&figure("penalty_ratio_of_means", "ratio_of_means")?, &paired, &["env", "planner", "metric"], JoinType::Inner)?)?;
+    let mut frame =
+        reported_metrics(&join(&figure("penalty_ratio_of_means", "ratio_of_means")?, &paired, &["env", "planner", "metric"], JoinType::Inner)?)?;
     let n = frame.column("n")?.cast(&DataType::Float64)?;
     frame.with_column(n)?;
     let frame = with_row_over_envs(frame, envs.len(), &["planner", "metric"], &["ratio_of_means", "mean_of_ratios", "n"], &[])?;
@@ -345,7 +349,8 @@ fn paths(summary: &DataFrame, envs: &[EnvResults]) -> Result<Table> {
     }
     // WESPR's flown jerk in wind relative to Base's in the same environment.
     let (env, planner, wind) = (strings(&frame, "env")?, strings(&frame, "planner")?, frame.column("jerk_wind_mean")?.f64()?.to_vec());
-    let base_of = |e: &Option<String>| (0..env.len()).find(|&k| env[k] == *e && planner[k].as_deref() == Some(Planner::Base.name())).and_then(|k| wind[k]);
+    let base_of =
+        |e: &Option<String>| (0..env.len()).find(|&k| env[k] == *e && planner[k].as_deref() == Some(Planner::Base.name())).and_then(|k| wind[k]);
     let change: Vec<Option<f64>> = (0..env.len())
         .map(|k| match (planner[k].as_deref() == Some(Planner::Wespr.name()), wind[k], base_of(&env[k])) {
             (true, Some(w), Some(b)) => Some((w - b) / b * 100.0),
@@ -367,7 +372,13 @@ fn paths(summary: &DataFrame, envs: &[EnvResults]) -> Result<Table> {
         (rows.number("length")?, rows.number("planned_jerk")?, rows.stat("jerk_calm")?, rows.stat("jerk_wind")?, rows.number("jerk_change")?);
     let hits = |name: &str| -> Result<Vec<String>> {
         let (h, n) = (rows.number(&format!("{name}_hits"))?, rows.number(&format!("{name}_flights"))?);
-        Ok(h.iter().zip(&n).map(|(h, n)| match (h, n) { (Some(h), Some(n)) => format!("{h:.0}/{n:.0}"), _ => "—".into() }).collect())
+        Ok(h.iter()
+            .zip(&n)
+            .map(|(h, n)| match (h, n) {
+                (Some(h), Some(n)) => format!("{h:.0}/{n:.0}"),
+                _ => "—".into(),
+            })
+            .collect())
     };
     let (calm_hits, wind_hits) = (hits("calm")?, hits("wind")?);
     let table_rows = (0..env.len())
@@ -421,7 +432,11 @@ fn paths(summary: &DataFrame, envs: &[EnvResults]) -> Result<Table> {
 fn setpoint_distance(flight: &FlightLog, path: &crate::plan::PlannedPath) -> Option<(f64, f64)> {
     path.samples.first()?;
     let t0 = flight.setpoint.first()?.t;
-    let d: Vec<f64> = flight.setpoint.iter().map(|s| (s.position.xy() - crate::flight::sim::setpoint_at(&path.samples, s.t - t0, 0.0).position.xy()).norm()).collect();
+    let d: Vec<f64> = flight
+        .setpoint
+        .iter()
+        .map(|s| (s.position.xy() - crate::flight::sim::setpoint_at(&path.samples, s.t - t0, 0.0).position.xy()).norm())
+        .collect();
     let max = d.iter().copied().fold(0.0, f64::max);
     Some((max, d.iter().sum::<f64>() / d.len() as f64))
 }

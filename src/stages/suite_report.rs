@@ -6,12 +6,12 @@ use serde_json::{Value, json};
 
 use crate::artifact::metrics::{FlightMetrics, MetricsSummary};
 use crate::dag::{Stage, StageContext};
-use crate::metrics::experiment::{DISPLACEMENT_METRICS, SummaryRow};
 use crate::plan::PlanSet;
-use crate::report::figures::{PenaltyBar, penalty_chart};
+use crate::report::ReportFile;
+use crate::report::figures::{PenaltyBar, penalty_bars, penalty_chart};
+use crate::report::findings::findings;
 use crate::report::table::Table;
 use crate::report::tables::{EnvResults, tables};
-use crate::report::ReportFile;
 use crate::stages::report::{readme, write_report};
 
 /// The store entries one environment's figures come from.
@@ -55,25 +55,16 @@ impl Stage for SuiteReportStage {
             let plans: PlanSet = ctx.entry(&e.plan)?;
             loaded.push((e.pipeline.as_str(), summary, flights, plans));
         }
-        let results: Vec<EnvResults> =
-            loaded.iter().map(|(env, summary, flights, plans)| EnvResults { env, summary, flights, plans }).collect();
+        let results: Vec<EnvResults> = loaded.iter().map(|(env, summary, flights, plans)| EnvResults { env, summary, flights, plans }).collect();
         let tables: Vec<Table> = tables(&results)?;
         let bars: Vec<PenaltyBar> = loaded.iter().flat_map(|(env, summary, _, _)| penalty_bars(env, summary)).collect();
         let figures = penalty_chart(&bars)?;
-        let mut files = vec![ReportFile::new("README.md", readme(&format!("{}: across environments", self.suite), &tables, &figures, false))];
+        let title = format!("{}: across environments", self.suite);
+        let mut files = vec![ReportFile::new("README.md", readme(&title, &findings(&results), &tables, &figures, None))];
         files.extend(tables.iter().flat_map(Table::files));
         files.extend(figures);
         write_report(ctx, &self.suite, &files)
     }
-}
-
-/// The wind-induced penalties (ratio of means) of one environment's reported metrics.
-pub fn penalty_bars(env: &str, summary: &[SummaryRow]) -> Vec<PenaltyBar> {
-    summary
-        .iter()
-        .filter(|r| r.kind == "penalty_ratio_of_means" && DISPLACEMENT_METRICS.contains(&r.metric.as_str()))
-        .filter_map(|r| Some(PenaltyBar { env: env.to_owned(), planner: r.planner?, metric: r.metric.clone(), percent: r.mean?, ci95: None }))
-        .collect()
 }
 
 /// `reports/README.md`: a link to every pipeline's report and to the suite's.

@@ -1,16 +1,17 @@
-//! One environment's figures: the wind field, the cost map, the flights of each condition and the
-//! planned jerk, plus the penalty bars its summary holds.
+//! One environment's plan-view figures (wind field, cost map, the flights of each condition) and
+//! its planned jerk.
 
 use nalgebra::Point2;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
+use super::Target;
 use super::map::{ColourLayer, MapFigure, Stroke, draw_line, draw_scene, draw_streamlines, scene_legend, streamline_entry, streamlines};
-use super::style::{BLOCKED, Entry, INK, Marker, Scale, Swatch, font, frame, legend, planner_colour, planner_label, tick_label};
-use super::{PenaltyBar, Target};
+use super::style::{
+    BLOCKED, Entry, INK, Marker, Scale, Swatch, XY_LEFT, axes, font, frame, legend, planner_colour, planner_label, plottable, tick_label, xy_chart,
+};
 use crate::flight::{Condition, EventKind, FlightLog};
-use crate::metrics::experiment::DISPLACEMENT_METRICS;
 use crate::plan::Planner;
 use crate::report::EnvData;
 
@@ -114,7 +115,7 @@ fn mean_track(tracks: &[Track]) -> Vec<Point2<f64>> {
     }
     let start = spans.iter().map(|s| s.0).fold(f64::NEG_INFINITY, f64::max);
     let end = spans.iter().map(|s| s.1).fold(f64::INFINITY, f64::min);
-    if !(end > start) {
+    if end <= start {
         return Vec::new();
     }
     // The epsilon keeps a span of whole steps from losing its last one to rounding.
@@ -151,7 +152,7 @@ pub(super) fn flights<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, env: &E
             if track.t.is_empty() {
                 continue;
             }
-            collisions.extend(log.events.iter().filter(|e| e.kind == EventKind::Collision).filter_map(|e| track.at(e.t)));
+            collisions.extend(log.events.iter().filter(|e| e.kind == EventKind::Collision && e.t.is_finite()).filter_map(|e| track.at(e.t)));
             draw_line(&map.plot, track.p.iter().copied(), Stroke::Faint(colour))?;
             tracks.push(track);
         }
@@ -207,58 +208,30 @@ pub(super) fn jerk<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, env: &EnvD
         }
         series.push((planner, points, path.summary.jerk.mean));
     }
-    let finite_max = |f: fn(&(f64, f64)) -> f64| {
-        let max = series.iter().flat_map(|(_, p, _)| p.iter().map(f)).filter(|v| v.is_finite()).fold(0.0, f64::max);
+    let axis_end = |f: fn(&(f64, f64)) -> f64| {
+        let max = series.iter().flat_map(|(_, p, _)| p.iter().map(f)).filter(|&v| plottable(v)).fold(0.0, f64::max);
         if max > 0.0 { max } else { 1.0 }
     };
-    let (s_max, j_max) = (finite_max(|p| p.0), 1.05 * finite_max(|p| p.1));
-    let mut chart = ChartBuilder::on(&frame.body)
-        .margin_left(12)
-        .margin_right(36)
-        .margin_top(8)
-        .margin_bottom(8)
-        .x_label_area_size(50)
-        .y_label_area_size(86)
-        .build_cartesian_2d(0.0..s_max, 0.0..j_max)?;
+    let (s_max, j_max) = (axis_end(|p| p.0), 1.05 * axis_end(|p| p.1));
+    let mut chart = xy_chart(&frame.body, 50, 0.0..s_max, 0.0..j_max)?;
     let (s_ticks, j_ticks) = (|v: &f64| tick_label(*v, s_max), |v: &f64| tick_label(*v, j_max));
-    chart
-        .configure_mesh()
-        .bold_line_style(RGBColor(215, 215, 215))
-        .light_line_style(RGBColor(240, 240, 240))
-        .max_light_lines(2)
+    axes(&mut chart.configure_mesh())
         .x_label_formatter(&s_ticks)
         .y_label_formatter(&j_ticks)
-        .label_style(font(16.0))
-        .axis_desc_style(font(19.0))
         .x_desc("arc length s (m)")
         .y_desc("|jerk| (m/s³)")
         .draw()?;
     let mut entries = Vec::new();
     for (planner, points, mean) in &series {
         let colour = planner_colour(*planner);
-        for run in points.split(|(s, j)| !(s.is_finite() && j.is_finite())).filter(|r| r.len() > 1) {
+        for run in points.split(|&(s, j)| !(plottable(s) && plottable(j))).filter(|r| r.len() > 1) {
             chart.plotting_area().draw(&PathElement::new(run.to_vec(), colour.stroke_width(2)))?;
         }
         let label =
             if mean.is_finite() { format!("{} (mean {mean:.2} m/s³)", planner_label(*planner)) } else { planner_label(*planner).to_string() };
         entries.push(Entry::new(Swatch::Line { colour: colour.to_rgba(), width: 2, cased: false }, label));
     }
-    legend(&frame.legend, &entries, 98)
-}
-
-/// The summary's ratio-of-means penalties of the displacement metrics, metric by metric.
-pub(super) fn penalty_bars(env: &EnvData) -> Vec<PenaltyBar> {
-    let mut bars = Vec::new();
-    for metric in DISPLACEMENT_METRICS {
-        for planner in Planner::ALL {
-            let row = env.summary.iter().find(|r| r.kind == "penalty_ratio_of_means" && r.metric == metric && r.planner == Some(planner));
-            if let Some(percent) = row.and_then(|r| r.mean) {
-                let ci95 = row.and_then(|r| r.ci_lo.zip(r.ci_hi));
-                bars.push(PenaltyBar { env: env.pipeline.clone(), planner, metric: metric.to_string(), percent, ci95 });
-            }
-        }
-    }
-    bars
+    legend(&frame.legend, &entries, XY_LEFT)
 }
 
 #[cfg(test)]

@@ -8,7 +8,7 @@ use plotters::element::DashedPathElement;
 use plotters::prelude::*;
 
 use super::Target;
-use super::style::{BLOCKED, Entry, INK, Marker, OBSTACLE, Scale, Swatch, arrow_head, colour_bar, font, frame, legend, marker};
+use super::style::{BLOCKED, Entry, INK, Marker, OBSTACLE, Scale, Swatch, arrow_head, axes, colour_bar, faded, frame, legend, marker};
 use crate::grid::GridFrame;
 use crate::scene::{Scene, Side};
 use crate::wind::WindField;
@@ -23,6 +23,17 @@ const PAD: u32 = 12;
 /// The SVG draws the colour map as rectangles; past this many it grows beyond a megabyte, so
 /// cells are merged into square blocks until the count fits.
 const MAX_SVG_BLOCKS: usize = 8000;
+
+/// The lengths in this file (arrows, streamline spacing, thinning) are for a 3 m arena; others
+/// scale them by this unit so every figure looks alike on the fixed canvas.
+fn unit(arena: Vector2<f64>) -> f64 {
+    arena.x.max(arena.y) / 3.0
+}
+
+fn plot_unit<DB: DrawingBackend>(plot: &Plot<DB>) -> f64 {
+    let (x, y) = (plot.get_x_range(), plot.get_y_range());
+    unit(Vector2::new(x.end - x.start, y.end - y.start))
+}
 
 /// Where the plotting rectangle lies inside the map column (the body left of the colour bar),
 /// in pixels: the largest rectangle of the arena's aspect that leaves room for the axes.
@@ -76,15 +87,12 @@ impl<DB: DrawingBackend> MapFigure<DB> {
             .y_label_area_size(Y_LABEL_W)
             .build_cartesian_2d(0.0..arena.x, 0.0..arena.y)?;
         let metres = |v: &f64| format!("{v:.1}");
-        chart
-            .configure_mesh()
+        axes(&mut chart.configure_mesh())
             .disable_mesh()
             .x_labels(16)
             .y_labels(10)
             .x_label_formatter(&metres)
             .y_label_formatter(&metres)
-            .label_style(font(16.0))
-            .axis_desc_style(font(19.0))
             .x_desc("x (m)")
             .y_desc("y (m)")
             .draw()?;
@@ -103,7 +111,7 @@ impl<DB: DrawingBackend> MapFigure<DB> {
 
     /// Draws `m` at the data point `p`.
     pub fn marker(&self, p: Point2<f64>, m: Marker) -> DrawResult<(), DB> {
-        if !(p.x.is_finite() && p.y.is_finite()) {
+        if !on_map(p, plot_unit(&self.plot)) {
             return Ok(());
         }
         marker(&self.plot.use_screen_coord(), self.plot.map_coordinate(&(p.x, p.y)), m)
@@ -220,7 +228,7 @@ pub(super) fn draw_scene<DB: DrawingBackend>(plot: &Plot<DB>, scene: &Scene) -> 
         let closed: Vec<(f64, f64)> = ring.iter().chain(ring.first()).copied().collect();
         plot.draw(&PathElement::new(closed, INK.stroke_width(1)))?;
     }
-    let (ax, ay) = (scene.arena.x, scene.arena.y);
+    let (ax, ay, u) = (scene.arena.x, scene.arena.y, unit(scene.arena));
     for side in &scene.walls {
         let edge = match side {
             Side::West => [(0.0, 0.0), (0.0, ay)],
@@ -233,14 +241,14 @@ pub(super) fn draw_scene<DB: DrawingBackend>(plot: &Plot<DB>, scene: &Scene) -> 
     for fan in &scene.fans {
         let d = fan.direction;
         let across = Vector2::new(-d.y, d.x) * (fan.outlet_width / 2.0);
-        let (p, tip) = (fan.position, fan.position + d * 0.22);
+        let (p, tip) = (fan.position, fan.position + d * (0.22 * u));
         let outlet = vec![((p - across).x, (p - across).y), ((p + across).x, (p + across).y)];
-        let shaft = vec![(p.x, p.y), (tip.x - d.x * 0.05, tip.y - d.y * 0.05)];
+        let shaft = vec![(p.x, p.y), ((tip - d * (0.05 * u)).x, (tip - d * (0.05 * u)).y)];
         for (colour, extra) in [(WHITE, 3), (INK, 0)] {
             plot.draw(&PathElement::new(outlet.clone(), colour.stroke_width(5 + extra)))?;
             plot.draw(&PathElement::new(shaft.clone(), colour.stroke_width(3 + extra)))?;
         }
-        if let Some(head) = arrow_head((tip.x, tip.y), (d.x, d.y), 0.07) {
+        if let Some(head) = arrow_head((tip.x, tip.y), (d.x, d.y), 0.07 * u) {
             plot.draw(&Polygon::new(head.to_vec(), INK.filled()))?;
         }
     }
@@ -269,7 +277,7 @@ pub(super) fn scene_legend(scene: &Scene) -> Vec<Entry> {
 pub(super) enum Stroke {
     /// 3 px over a white casing: readable on any part of the colour map.
     Bold(RGBColor),
-    /// 1 px, translucent: one of many trials.
+    /// 1 px, paled: one of many trials.
     Faint(RGBColor),
     /// Thin dashes: the plan the tracks are compared with.
     Dashed(RGBColor),
@@ -279,37 +287,47 @@ impl Stroke {
     pub fn swatch(self) -> Swatch {
         match self {
             Stroke::Bold(c) => Swatch::Line { colour: c.to_rgba(), width: 3, cased: true },
-            Stroke::Faint(c) => Swatch::Line { colour: c.mix(0.5), width: 1, cased: false },
+            Stroke::Faint(c) => Swatch::Line { colour: faded(c, FAINT).to_rgba(), width: 1, cased: false },
             Stroke::Dashed(c) => Swatch::Dashed(c),
         }
     }
 }
 
+/// How much white pales a [`Stroke::Faint`] line.
+const FAINT: f64 = 0.45;
+
 /// Points closer than this to the last drawn one are dropped: under a pixel at the map's scale,
 /// and it keeps 1 kHz tracks from bloating the SVG.
 const MIN_STEP_M: f64 = 0.002;
 
-/// Strokes a polyline in data coordinates, broken where a point is not finite.
+/// Whether plotters can place `p`: finite and within a thousand arena widths, where its pixel
+/// arithmetic (i32) cannot overflow. Points further out are garbage, not flights.
+fn on_map(p: Point2<f64>, unit: f64) -> bool {
+    p.x.abs() < 3e3 * unit && p.y.abs() < 3e3 * unit
+}
+
+/// Strokes a polyline in data coordinates, broken where a point is not [`on_map`].
 pub(super) fn draw_line<DB: DrawingBackend>(plot: &Plot<DB>, points: impl IntoIterator<Item = Point2<f64>>, stroke: Stroke) -> DrawResult<(), DB> {
     let points: Vec<Point2<f64>> = points.into_iter().collect();
-    for run in points.split(|p| !(p.x.is_finite() && p.y.is_finite())).map(thinned).filter(|r| r.len() > 1) {
+    let u = plot_unit(plot);
+    for run in points.split(|&p| !on_map(p, u)).map(|run| thinned(run, MIN_STEP_M * u)).filter(|r| r.len() > 1) {
         match stroke {
             Stroke::Bold(c) => {
                 plot.draw(&PathElement::new(run.clone(), WHITE.stroke_width(6)))?;
                 plot.draw(&PathElement::new(run, c.stroke_width(3)))?;
             }
-            Stroke::Faint(c) => plot.draw(&PathElement::new(run, c.mix(0.5).stroke_width(1)))?,
+            Stroke::Faint(c) => plot.draw(&PathElement::new(run, faded(c, FAINT).stroke_width(1)))?,
             Stroke::Dashed(c) => plot.draw(&DashedPathElement::new(run, 9, 6, c.stroke_width(2)))?,
         }
     }
     Ok(())
 }
 
-/// The run without points closer than [`MIN_STEP_M`] to the previous kept one (the last is always kept).
-fn thinned(run: &[Point2<f64>]) -> Vec<(f64, f64)> {
+/// The run without points closer than `step` to the previous kept one (the last is always kept).
+fn thinned(run: &[Point2<f64>], step: f64) -> Vec<(f64, f64)> {
     let mut kept: Vec<(f64, f64)> = Vec::with_capacity(run.len());
     for (k, p) in run.iter().enumerate() {
-        if k + 1 == run.len() || kept.last().is_none_or(|&(x, y)| (p.x - x).hypot(p.y - y) >= MIN_STEP_M) {
+        if k + 1 == run.len() || kept.last().is_none_or(|&(x, y)| (p.x - x).hypot(p.y - y) >= step) {
             kept.push((p.x, p.y));
         }
     }
@@ -329,14 +347,16 @@ const MAX_STEPS: usize = 600;
 /// arena or approaches an earlier line.
 pub(super) fn streamlines(field: &WindField, arena: Vector2<f64>) -> Vec<Vec<Point2<f64>>> {
     let peak = field.speed.iter().filter(|v| v.is_finite()).fold(0.0f64, |m, &v| m.max(v as f64));
-    if !(peak > 1e-9) {
+    if peak <= 1e-9 {
         return Vec::new();
     }
     let slow = 0.02 * peak;
     let frame = field.frame();
-    let (mx, my) = ((arena.x / SEPARATION_M).ceil() as usize, (arena.y / SEPARATION_M).ceil() as usize);
+    let u = unit(arena);
+    let (separation, step, spacing) = (SEPARATION_M * u, STEP_M * u, SEED_SPACING_M * u);
+    let (mx, my) = ((arena.x / separation).ceil() as usize, (arena.y / separation).ceil() as usize);
     let mask_of = |p: Point2<f64>| {
-        let (i, j) = ((p.x / SEPARATION_M) as usize, (p.y / SEPARATION_M) as usize);
+        let (i, j) = ((p.x / separation) as usize, (p.y / separation) as usize);
         (i < mx && j < my).then_some(j * mx + i)
     };
     let free = |p: Point2<f64>| {
@@ -352,8 +372,8 @@ pub(super) fn streamlines(field: &WindField, arena: Vector2<f64>) -> Vec<Vec<Poi
         let mut points = Vec::new();
         let mut p = seed;
         for _ in 0..MAX_STEPS {
-            let Some(mid) = heading(p).map(|d| p + d * (sign * STEP_M / 2.0)) else { break };
-            let Some(next) = heading(mid).map(|d| p + d * (sign * STEP_M)) else { break };
+            let Some(mid) = heading(p).map(|d| p + d * (sign * step / 2.0)) else { break };
+            let Some(next) = heading(mid).map(|d| p + d * (sign * step)) else { break };
             if !free(next) || mask_of(next).is_some_and(|m| taken[m]) {
                 break;
             }
@@ -363,10 +383,10 @@ pub(super) fn streamlines(field: &WindField, arena: Vector2<f64>) -> Vec<Vec<Poi
         points
     };
     let mut lines = Vec::new();
-    let (sx, sy) = ((arena.x / SEED_SPACING_M).floor() as usize, (arena.y / SEED_SPACING_M).floor() as usize);
+    let (sx, sy) = ((arena.x / spacing).floor() as usize, (arena.y / spacing).floor() as usize);
     for j in 0..sy {
         for i in 0..sx {
-            let seed = Point2::new((i as f64 + 0.5) * SEED_SPACING_M, (j as f64 + 0.5) * SEED_SPACING_M);
+            let seed = Point2::new((i as f64 + 0.5) * spacing, (j as f64 + 0.5) * spacing);
             if !free(seed) || heading(seed).is_none() || mask_of(seed).is_some_and(|m| taken[m]) {
                 continue;
             }
@@ -386,14 +406,15 @@ pub(super) fn streamlines(field: &WindField, arena: Vector2<f64>) -> Vec<Vec<Poi
     lines
 }
 
-/// Thin white lines with an arrowhead at each line's middle, pointing downstream.
+/// Thin opaque near-white lines (translucent ones show dots where segments overlap), with an
+/// arrowhead at each line's middle pointing downstream.
 pub(super) fn draw_streamlines<DB: DrawingBackend>(plot: &Plot<DB>, lines: &[Vec<Point2<f64>>]) -> DrawResult<(), DB> {
-    let colour = WHITE.mix(0.7);
+    let (colour, u) = (faded(INK, 0.92), plot_unit(plot));
     for line in lines {
         plot.draw(&PathElement::new(line.iter().map(|p| (p.x, p.y)).collect::<Vec<_>>(), colour.stroke_width(1)))?;
         let mid = line.len() / 2;
         let (a, b) = (line[mid.saturating_sub(1)], line[(mid + 1).min(line.len() - 1)]);
-        if let Some(head) = arrow_head((b.x, b.y), (b.x - a.x, b.y - a.y), 0.04) {
+        if let Some(head) = arrow_head((b.x, b.y), (b.x - a.x, b.y - a.y), 0.04 * u) {
             plot.draw(&Polygon::new(head.to_vec(), colour.filled()))?;
         }
     }
@@ -402,7 +423,7 @@ pub(super) fn draw_streamlines<DB: DrawingBackend>(plot: &Plot<DB>, lines: &[Vec
 
 /// The legend entry for [`draw_streamlines`]: drawn on the legend's white, so in ink.
 pub(super) fn streamline_entry() -> Entry {
-    Entry::new(Swatch::Line { colour: INK.mix(0.6), width: 1, cased: false }, "mean-wind streamlines")
+    Entry::new(Swatch::Line { colour: faded(INK, 0.4).to_rgba(), width: 1, cased: false }, "mean-wind streamlines")
 }
 
 #[cfg(test)]

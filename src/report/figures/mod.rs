@@ -5,7 +5,7 @@
 mod env;
 mod map;
 mod penalty;
-mod style;
+pub(crate) mod style;
 
 use anyhow::{Context, bail, ensure};
 use plotters::coord::Shift;
@@ -13,6 +13,7 @@ use plotters::prelude::*;
 use rayon::prelude::*;
 
 use crate::flight::Condition;
+use crate::metrics::experiment::{DISPLACEMENT_METRICS, SummaryRow};
 use crate::plan::Planner;
 use crate::report::{EnvData, ReportFile};
 
@@ -39,15 +40,33 @@ pub fn environment_figures(env: &EnvData) -> anyhow::Result<Vec<ReportFile>> {
         Figure::Flights(env, Condition::NoWind),
         Figure::Flights(env, Condition::Wind),
         Figure::Jerk(env),
-        Figure::Penalties { title: penalty::title(Some(&env.pipeline)), bars: env::penalty_bars(env) },
+        Figure::Penalties { title: penalty::title(Some(&env.pipeline)), bars: penalty_bars(&env.pipeline, &env.summary) },
     ];
     render_all(&figures)
 }
 
+/// The bars of `env`'s summary: the ratio-of-means penalties of the displacement metrics, metric
+/// by metric, Base before WESPR.
+pub fn penalty_bars(env: &str, summary: &[SummaryRow]) -> Vec<PenaltyBar> {
+    let mut bars = Vec::new();
+    for metric in DISPLACEMENT_METRICS {
+        for planner in Planner::ALL {
+            let row = summary.iter().find(|r| r.kind == "penalty_ratio_of_means" && r.metric == metric && r.planner == Some(planner));
+            if let Some(row) = row
+                && let Some(percent) = row.mean
+            {
+                bars.push(PenaltyBar { env: env.to_string(), planner, metric: metric.to_string(), percent, ci95: row.ci_lo.zip(row.ci_hi) });
+            }
+        }
+    }
+    bars
+}
+
 /// The grouped penalty bars (Base and WESPR side by side per environment × metric) as
-/// `penalties.svg` and `penalties.png`. Fails when no bar has a finite value.
+/// `penalties.svg` and `penalties.png`. Fails when no bar has a finite value
+/// (below 1e12 %).
 pub fn penalty_chart(bars: &[PenaltyBar]) -> anyhow::Result<Vec<ReportFile>> {
-    ensure!(bars.iter().any(|b| b.percent.is_finite()), "the penalty chart needs at least one bar with a finite value ({} given)", bars.len());
+    ensure!(bars.iter().any(|b| style::plottable(b.percent)), "the penalty chart needs at least one bar with a finite value ({} given)", bars.len());
     let single = bars.first().map(|b| b.env.as_str()).filter(|first| bars.iter().all(|b| b.env == *first));
     render_all(&[Figure::Penalties { title: penalty::title(single), bars: bars.to_vec() }])
 }
@@ -56,7 +75,7 @@ pub fn penalty_chart(bars: &[PenaltyBar]) -> anyhow::Result<Vec<ReportFile>> {
 fn check(env: &EnvData) -> anyhow::Result<()> {
     let arena = env.scene.arena;
     ensure!(
-        arena.x > 0.0 && arena.y > 0.0 && arena.x.is_finite() && arena.y.is_finite(),
+        arena.x > 0.0 && arena.y > 0.0 && style::plottable(arena.x) && style::plottable(arena.y),
         "arena {} × {} m is not a positive finite size",
         arena.x,
         arena.y
@@ -179,8 +198,9 @@ fn register_font() -> anyhow::Result<()> {
 #[cfg(test)]
 mod tests {
     use super::map::MapLayout;
-    use super::style::{LEGEND_H, OBSTACLE, SIZE, TITLE_H, planner_colour};
+    use super::style::{BLOCKED, INK, LEGEND_H, OBSTACLE, SIZE, TITLE_H, planner_colour};
     use super::*;
+    use crate::flight::{Event, EventKind};
     use crate::report::sample_env;
     use nalgebra::Point2;
 
@@ -286,6 +306,20 @@ mod tests {
         // The cost map shows the dilated obstacles grey and the paths on top too.
         let costs = Image::decode(file(&files, "cost_map.png"));
         assert!(costs.near(map_pixel(sample), 1, planner_colour(Planner::Base)));
+        assert!(costs.near(map_pixel(Point2::new(0.01, 0.01)), 0, BLOCKED), "the arena margin is no-go");
+    }
+
+    #[test]
+    fn a_collision_is_crossed_where_the_drone_was() {
+        let mut env = sample_env().clone();
+        let (_, log) = env.flights.iter_mut().find(|(_, f)| f.meta.condition == Some(Condition::Wind)).expect("a windy flight");
+        let pose = log.pose.iter().min_by(|a, b| (a.t - 1.0).abs().total_cmp(&(b.t - 1.0).abs())).expect("poses");
+        let at = Point2::new(pose.position.x, pose.position.y);
+        log.events.push(Event { t: pose.t, kind: EventKind::Collision, detail: "test".into() });
+        let files = environment_figures(&env).unwrap();
+        let (wind, calm) = (Image::decode(file(&files, "flights_wind.png")), Image::decode(file(&files, "flights_no_wind.png")));
+        assert!(wind.near(map_pixel(at), 1, INK) && !calm.near(map_pixel(at), 1, INK), "the × is drawn in the wind figure only");
+        assert!(std::str::from_utf8(file(&files, "flights_wind.svg")).unwrap().contains("collision"));
     }
 
     fn bar(planner: Planner, percent: f64, ci95: Option<(f64, f64)>) -> PenaltyBar {
@@ -311,20 +345,54 @@ mod tests {
     }
 
     #[test]
+    fn penalty_bars_are_the_ratio_of_means_rows_metric_by_metric() {
+        let env = sample_env();
+        let bars = penalty_bars(&env.pipeline, &env.summary);
+        let keys: Vec<(&str, Planner)> = bars.iter().map(|b| (b.metric.as_str(), b.planner)).collect();
+        let (base, wespr) = (Planner::Base, Planner::Wespr);
+        assert_eq!(
+            keys,
+            [("max_dev_m", base), ("max_dev_m", wespr), ("p95_dev_m", base), ("p95_dev_m", wespr), ("frechet_m", base), ("frechet_m", wespr)]
+        );
+        let row = env.summary.iter().find(|r| r.kind == "penalty_ratio_of_means" && r.metric == "frechet_m" && r.planner == Some(wespr)).unwrap();
+        assert_eq!((bars[5].percent, bars[5].env.as_str()), (row.mean.unwrap(), "env2"));
+    }
+
+    #[test]
     fn odd_inputs_are_errors_or_gaps_never_panics() {
         assert!(penalty_chart(&[]).is_err());
         assert!(penalty_chart(&[bar(Planner::Base, f64::NAN, None)]).is_err());
+        assert!(penalty_chart(&[bar(Planner::Base, 1e300, None)]).is_err());
+        assert!(penalty_chart(&[bar(Planner::Base, 10.0, Some((f64::NEG_INFINITY, 1e300)))]).is_ok());
         let mut env = sample_env().clone();
+        env.flights[0].1.pose[10].position.x = 1e300;
+        env.flights[1].1.pose[20].t = f64::NAN;
+        env.flights[2].1.pose.clear();
+        env.flights[3].1.events.push(Event { t: f64::NAN, kind: EventKind::Collision, detail: String::new() });
+        env.flights[4].1.meta.planner = None;
+        assert_eq!(environment_figures(&env).unwrap().len(), 12);
         env.flights.clear();
         env.summary.clear();
         env.plans.paths.retain(|p| p.planner == Planner::Base);
         env.plans.paths[0].samples[3].position.x = f64::NAN;
+        env.plans.paths[0].samples[5].jerk.x = 1e300;
+        env.plans.paths[0].samples[7].position.y = 1e300;
         env.field.speed[10] = f32::NAN;
         env.costmap.wespr[10] = f32::INFINITY;
         assert_eq!(environment_figures(&env).unwrap().len(), 12);
         env.field.speed.pop();
         let error = environment_figures(&env).unwrap_err().to_string();
         assert!(error.contains("speed"), "{error}");
+    }
+
+    #[test]
+    fn svg_colour_maps_stay_small_on_a_field_without_flat_regions() {
+        let mut env = sample_env().clone();
+        for (k, v) in env.field.speed.iter_mut().enumerate() {
+            *v = (k * 7919 % 1000) as f32 / 1000.0;
+        }
+        let files = environment_figures(&env).unwrap();
+        assert!(file(&files, "wind_field.svg").len() < 1_000_000, "{} bytes", file(&files, "wind_field.svg").len());
     }
 
     /// `cargo test --release --lib report::figures::tests::render_time -- --ignored --nocapture`
@@ -342,51 +410,5 @@ mod tests {
         for f in environment_figures(env).unwrap() {
             println!("{:>22} {:>9} bytes", f.name, f.bytes.len());
         }
-    }
-}
-#[cfg(test)]
-mod dump_tmp {
-    #[test]
-    fn dump() {
-        let dir = std::path::Path::new("/tmp/figs-out");
-        std::fs::create_dir_all(dir).unwrap();
-        for f in super::environment_figures(crate::report::sample_env()).unwrap() {
-            std::fs::write(dir.join(&f.name), &f.bytes).unwrap();
-        }
-        use crate::plan::Planner::*;
-        let mut bars = vec![];
-        for (e, env) in ["env1", "env2", "env3"].iter().enumerate() {
-            for (m, metric) in ["max_dev_m", "p95_dev_m", "frechet_m"].iter().enumerate() {
-                for (p, planner) in [Base, Wespr].iter().enumerate() {
-                    let v = 40.0 - 25.0 * p as f64 + 10.0 * m as f64 - 20.0 * e as f64;
-                    bars.push(super::PenaltyBar { env: env.to_string(), planner: *planner, metric: metric.to_string(), percent: v, ci95: Some((v - 8.0, v + 12.0)) });
-                }
-            }
-        }
-        for f in super::penalty_chart(&bars).unwrap() {
-            std::fs::write(dir.join(format!("cross_{}", f.name)), &f.bytes).unwrap();
-        }
-    }
-}
-#[cfg(test)]
-mod prof_tmp {
-    use super::*;
-    #[test]
-    #[ignore]
-    fn prof() {
-        register_font().unwrap();
-        let env = crate::report::sample_env();
-        let figs = [Figure::WindField(env), Figure::CostMap(env), Figure::Flights(env, Condition::NoWind), Figure::Jerk(env), Figure::Penalties { title: "x".into(), bars: env::penalty_bars(env) }];
-        for f in &figs {
-            for _ in 0..2 { render_svg(f).unwrap(); render_png(f).unwrap(); }
-            let t = std::time::Instant::now(); for _ in 0..5 { render_svg(f).unwrap(); } let svg = t.elapsed().as_secs_f64() * 200.0;
-            let t = std::time::Instant::now(); for _ in 0..5 { render_png(f).unwrap(); } let png = t.elapsed().as_secs_f64() * 200.0;
-            println!("{:>16} svg {svg:.1} ms png {png:.1} ms", f.name());
-        }
-        let t = std::time::Instant::now(); for _ in 0..5 { map::streamlines(&env.field, env.scene.arena); } println!("streamlines {:.1} ms", t.elapsed().as_secs_f64() * 200.0);
-        let rgb = vec![0u8; 1200 * 760 * 3];
-        let t = std::time::Instant::now();
-        for _ in 0..5 { let mut out = Vec::new(); let mut e = png::Encoder::new(&mut out, 1200, 760); e.set_color(png::ColorType::Rgb); e.set_depth(png::BitDepth::Eight); e.set_compression(png::Compression::Fast); let mut w = e.write_header().unwrap(); w.write_image_data(&rgb).unwrap(); w.finish().unwrap(); }
-        println!("png encode (blank) {:.1} ms", t.elapsed().as_secs_f64() * 200.0);
     }
 }

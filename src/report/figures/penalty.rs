@@ -5,7 +5,7 @@ use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 use super::PenaltyBar;
-use super::style::{Entry, INK, Swatch, font, frame, legend, planner_colour, planner_label, tick_label};
+use super::style::{Entry, INK, Swatch, XY_LEFT, axes, font, frame, legend, planner_colour, planner_label, plottable, tick_label, xy_chart};
 use crate::plan::Planner;
 
 /// The chart's title: one environment's, or the cross-environment one.
@@ -34,10 +34,10 @@ fn slot(planner: Planner) -> (f64, f64) {
     }
 }
 
-/// Draws the bars with finite values; groups appear in the order of their first bar.
+/// Draws the bars with [`plottable`] values; groups appear in the order of their first bar.
 pub(super) fn draw_penalties<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, title: &str, bars: &[PenaltyBar]) -> DrawResult<(), DB> {
     let frame = frame(root, title)?;
-    let bars: Vec<&PenaltyBar> = bars.iter().filter(|b| b.percent.is_finite()).collect();
+    let bars: Vec<&PenaltyBar> = bars.iter().filter(|b| plottable(b.percent)).collect();
     if bars.is_empty() {
         let (w, h) = frame.body.dim_in_pixel();
         let centre = Pos::new(HPos::Center, VPos::Center);
@@ -50,7 +50,7 @@ pub(super) fn draw_penalties<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, 
         }
     }
     let several_envs = groups.iter().any(|g| g.0 != groups[0].0);
-    let interval = |b: &PenaltyBar| b.ci95.filter(|(lo, hi)| lo.is_finite() && hi.is_finite());
+    let interval = |b: &PenaltyBar| b.ci95.filter(|&(lo, hi)| plottable(lo) && plottable(hi));
     let (mut lo, mut hi) = (0.0f64, 0.0f64);
     for b in &bars {
         for v in [Some(b.percent), interval(b).map(|c| c.0), interval(b).map(|c| c.1)].into_iter().flatten() {
@@ -60,27 +60,9 @@ pub(super) fn draw_penalties<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, 
     let pad = 0.08 * (hi - lo).max(1.0);
     let (lo, hi) = (lo - pad, hi + pad);
     let n = groups.len() as f64;
-    let mut chart = ChartBuilder::on(&frame.body)
-        .margin_left(12)
-        .margin_right(24)
-        .margin_top(8)
-        .margin_bottom(8)
-        .x_label_area_size(if several_envs { 64 } else { 40 })
-        .y_label_area_size(86)
-        .build_cartesian_2d(0.0..n, lo..hi)?;
+    let mut chart = xy_chart(&frame.body, if several_envs { 64 } else { 40 }, 0.0..n, lo..hi)?;
     let ticks = |v: &f64| tick_label(*v, hi - lo);
-    chart
-        .configure_mesh()
-        .disable_x_mesh()
-        .x_labels(0)
-        .bold_line_style(RGBColor(215, 215, 215))
-        .light_line_style(RGBColor(240, 240, 240))
-        .max_light_lines(2)
-        .y_label_formatter(&ticks)
-        .label_style(font(16.0))
-        .axis_desc_style(font(19.0))
-        .y_desc("wind-induced penalty (%)")
-        .draw()?;
+    axes(&mut chart.configure_mesh()).disable_x_mesh().x_labels(0).y_label_formatter(&ticks).y_desc("wind-induced penalty (%)").draw()?;
     let plot = chart.plotting_area();
     for b in &bars {
         let Some(g) = groups.iter().position(|&g| g == (b.env.as_str(), b.metric.as_str())) else { continue };
@@ -140,5 +122,5 @@ pub(super) fn draw_penalties<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, 
     if bars.iter().any(|b| interval(b).is_some()) {
         entries.push(Entry::new(Swatch::Line { colour: INK.to_rgba(), width: 2, cased: false }, "95 % bootstrap interval"));
     }
-    legend(&frame.legend, &entries, 98)
+    legend(&frame.legend, &entries, XY_LEFT)
 }

@@ -1,7 +1,11 @@
 //! The look every figure shares: canvas, font, colours, the title + legend frame, markers and the
 //! colour bar. Defined once so Base is the same orange and a start the same circle everywhere.
 
+use std::ops::Range;
+
+use plotters::chart::MeshStyle;
 use plotters::coord::Shift;
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
@@ -36,6 +40,11 @@ pub(super) fn planner_label(planner: Planner) -> &'static str {
     }
 }
 
+/// Finite and below 1e12 in magnitude: plotters' tick arithmetic overflows on wider axes.
+pub(super) fn plottable(v: f64) -> bool {
+    v.is_finite() && v.abs() < 1e12
+}
+
 /// Viridis sampled at nine equal steps, interpolated linearly: perceptually ordered and readable
 /// in grey scale, which a rainbow map is not.
 const VIRIDIS: [(u8, u8, u8); 9] = [
@@ -50,8 +59,8 @@ const VIRIDIS: [(u8, u8, u8); 9] = [
     (0xfd, 0xe7, 0x25),
 ];
 
-/// Viridis at `t` in [0, 1] (clamped; NaN reads as 0).
-pub(super) fn viridis(t: f64) -> RGBColor {
+/// Viridis at `t` in [0, 1] (clamped; NaN reads as 0): the figures' and the Rerun recording's maps.
+pub(crate) fn viridis(t: f64) -> RGBColor {
     let x = if t.is_nan() { 0.0 } else { t.clamp(0.0, 1.0) } * (VIRIDIS.len() - 1) as f64;
     let k = (x.floor() as usize).min(VIRIDIS.len() - 2);
     let f = x - k as f64;
@@ -70,33 +79,35 @@ pub(super) struct Scale {
 }
 
 impl Scale {
-    /// Spans the finite values whose cell is not `masked`; `from_zero` pins the low end at 0 (speeds).
+    /// Spans the [`plottable`] values whose cell is not `masked`; `from_zero` pins the low end at 0 (speeds).
     /// A constant or empty field still gets a non-empty span so the bar has ticks.
     pub fn fit(values: &[f32], masked: impl Fn(usize) -> bool, from_zero: bool, fade: f64) -> Scale {
         let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
         for (k, &v) in values.iter().enumerate() {
-            if v.is_finite() && !masked(k) {
+            if plottable(v as f64) && !masked(k) {
                 lo = lo.min(v as f64);
                 hi = hi.max(v as f64);
             }
         }
-        if from_zero || !lo.is_finite() {
+        if from_zero || lo.is_infinite() {
             lo = lo.min(0.0);
-            if !lo.is_finite() {
-                lo = 0.0;
-            }
         }
-        if !(hi > lo) {
+        if hi <= lo {
             hi = lo + 1.0;
         }
         Scale { lo, hi, fade }
     }
 
     pub fn colour(&self, v: f64) -> RGBColor {
-        let RGBColor(r, g, b) = viridis((v - self.lo) / (self.hi - self.lo));
-        let mix = |c: u8| (c as f64 + (255.0 - c as f64) * self.fade).round() as u8;
-        RGBColor(mix(r), mix(g), mix(b))
+        faded(viridis((v - self.lo) / (self.hi - self.lo)), self.fade)
     }
+}
+
+/// `colour` with a `fade` share of white mixed in: translucent-looking yet opaque, so overlapping
+/// segments of one line do not darken into dots.
+pub(super) fn faded(RGBColor(r, g, b): RGBColor, fade: f64) -> RGBColor {
+    let mix = |c: u8| (c as f64 + (255.0 - c as f64) * fade).round() as u8;
+    RGBColor(mix(r), mix(g), mix(b))
 }
 
 /// The one font (Ubuntu Light from `epaint_default_fonts`, registered as "sans-serif") at `size` px.
@@ -111,6 +122,40 @@ pub(super) fn tick_label(v: f64, span: f64) -> String {
     let text = format!("{v:.decimals$}");
     // "-0.0" reads as a different tick from "0.0".
     if text.trim_start_matches('-').chars().all(|c| c == '0' || c == '.') { text.trim_start_matches('-').to_string() } else { text }
+}
+
+pub(super) type XyChart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+pub(super) type Mesh<'a, 'b, DB> = MeshStyle<'a, 'b, RangedCoordf64, RangedCoordf64, DB>;
+
+/// The one look of axes: 16 px tick labels, 19 px axis titles, a light grid (the maps disable it).
+pub(super) fn axes<'m, 'a, 'b, DB: DrawingBackend>(mesh: &'m mut Mesh<'a, 'b, DB>) -> &'m mut Mesh<'a, 'b, DB> {
+    mesh.bold_line_style(RGBColor(215, 215, 215))
+        .light_line_style(RGBColor(240, 240, 240))
+        .max_light_lines(2)
+        .label_style(font(16.0))
+        .axis_desc_style(font(19.0))
+}
+
+const XY_MARGIN: u32 = 12;
+const XY_Y_LABEL_W: u32 = 86;
+/// Where the plotting area of [`xy_chart`] starts, px from the left: the legend lines up with it.
+pub(super) const XY_LEFT: i32 = (XY_MARGIN + XY_Y_LABEL_W) as i32;
+
+/// A plain x–y chart filling `body`, with `x_label_h` px under it for tick labels and axis title.
+pub(super) fn xy_chart<'a, DB: DrawingBackend>(
+    body: &DrawingArea<DB, Shift>,
+    x_label_h: u32,
+    x: Range<f64>,
+    y: Range<f64>,
+) -> DrawResult<XyChart<'a, DB>, DB> {
+    ChartBuilder::on(body)
+        .margin_left(XY_MARGIN)
+        .margin_right(3 * XY_MARGIN)
+        .margin_top(8)
+        .margin_bottom(8)
+        .x_label_area_size(x_label_h)
+        .y_label_area_size(XY_Y_LABEL_W)
+        .build_cartesian_2d(x, y)
 }
 
 /// The areas under a figure's title: a legend strip and the body.
@@ -277,7 +322,7 @@ pub(super) fn colour_bar<DB: DrawingBackend>(
     }))?;
     chart.plotting_area().draw(&Rectangle::new([(0.0, scale.hi), (1.0, scale.lo)], INK.stroke_width(1)))?;
     let ticks = |v: &f64| tick_label(*v, span);
-    chart.configure_mesh().disable_mesh().disable_x_axis().y_labels(6).y_label_formatter(&ticks).label_style(font(16.0)).draw()?;
+    axes(&mut chart.configure_mesh()).disable_mesh().disable_x_axis().y_labels(6).y_label_formatter(&ticks).draw()?;
     // Read bottom to top along the area's right edge; plotters' own right-hand axis label would
     // start at that edge and run off the canvas.
     let (_, h) = area.dim_in_pixel();
