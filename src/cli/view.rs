@@ -48,7 +48,7 @@ pub fn view(args: &ViewArgs) -> Result<()> {
     let repo = args.pipeline.as_deref().map_or_else(|| PathBuf::from("."), repo_of);
     let rrd = match (&args.rrd, &args.pipeline) {
         (Some(rrd), _) => rrd.clone(),
-        (None, Some(pipeline)) => recording_path(&repo, &Pipeline::load(pipeline)?.name),
+        (None, Some(pipeline)) => recording_path(&Pipeline::load(pipeline)?),
         (None, None) => bail!("name a pipeline file or a recording (--rrd FILE)"),
     };
     check_recording(&rrd, args.pipeline.as_deref())?;
@@ -80,8 +80,8 @@ pub fn view(args: &ViewArgs) -> Result<()> {
     }
 }
 
-/// The repository a pipeline file belongs to: the directory holding its `pipelines/` directory,
-/// else the current directory.
+/// The repository a pipeline file belongs to (where its `.venv` would be): the directory holding
+/// its `pipelines/` directory, else the current directory.
 fn repo_of(pipeline: &Path) -> PathBuf {
     match pipeline.parent() {
         Some(dir) if dir.file_name() == Some(OsStr::new("pipelines")) => match dir.parent() {
@@ -92,9 +92,9 @@ fn repo_of(pipeline: &Path) -> PathBuf {
     }
 }
 
-/// Where the report stage writes a pipeline's recording.
-fn recording_path(repo: &Path, name: &str) -> PathBuf {
-    repo.join("reports").join(name).join(format!("{name}.rrd"))
+/// Where the report stage publishes a pipeline's recording (its `[report] dir`).
+fn recording_path(pipeline: &Pipeline) -> PathBuf {
+    pipeline.report_dir.join(format!("{}.rrd", pipeline.name))
 }
 
 /// A missing recording is the usual first-time mistake: say how to make it.
@@ -157,12 +157,13 @@ mod tests {
     use super::*;
 
     #[test]
-    fn the_recording_lies_in_reports_beside_pipelines() {
+    fn the_recording_is_in_the_pipelines_report_dir_and_the_venv_beside_pipelines() {
         assert_eq!(repo_of(Path::new("pipelines/env2.toml")), PathBuf::from("."));
         assert_eq!(repo_of(Path::new("/srv/wespr/pipelines/env2.toml")), PathBuf::from("/srv/wespr"));
         assert_eq!(repo_of(Path::new("elsewhere/env2.toml")), PathBuf::from("."), "not under pipelines/: the current directory");
         assert_eq!(repo_of(Path::new("env2.toml")), PathBuf::from("."));
-        assert_eq!(recording_path(Path::new("/srv/wespr"), "env2"), PathBuf::from("/srv/wespr/reports/env2/env2.rrd"));
+        let env2 = Pipeline::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("pipelines/env2.toml")).unwrap();
+        assert_eq!(recording_path(&env2), Path::new(env!("CARGO_MANIFEST_DIR")).join("pipelines/../reports/env2/env2.rrd"));
     }
 
     #[test]

@@ -20,89 +20,64 @@ fn change(new: f64, old: f64) -> f64 {
     (new - old) / old * 100.0
 }
 
+/// One finding: `title`, then per environment our figure and, for E1–E3, the original's.
+fn bullet(title: &str, envs: &[EnvResults], per_env: impl Fn(&EnvResults, Option<usize>) -> (String, Option<String>)) -> String {
+    let parts: Vec<String> = envs
+        .iter()
+        .map(|e| match per_env(e, original::environment(e.env)) {
+            (ours, Some(theirs)) => format!("{} {ours} (orig. {theirs})", e.env),
+            (ours, None) => format!("{} {ours}", e.env),
+        })
+        .collect();
+    format!("- **{title}:** {}.\n", parts.join("; "))
+}
+
+/// WESPR's figure relative to Base's, %.
+fn relative(base: Option<f64>, wespr: Option<f64>) -> Option<f64> {
+    Some(change(wespr?, base?))
+}
+
 /// Markdown bullets: per finding of the original, its figure and ours, environment by environment.
 pub fn findings(envs: &[EnvResults]) -> String {
     let mut out = String::from("## What the simulation reproduces of the original's findings\n\n");
     out += "Generated from the tables below; “orig.” is the original's real-flight figure (SPEC §7).\n\n";
-    let orig = |env: &str| original::environment(env);
-
-    out += "- **WESPR reduces the wind displacement Δ** (η_r, Max Dev / P95 Dev / Fréchet):";
-    for e in envs {
+    out += &bullet("WESPR reduces the wind displacement Δ (η_r, Max Dev / P95 Dev / Fréchet)", envs, |e, k| {
         let ours: Vec<String> = DISPLACEMENT_METRICS.iter().map(|m| percent(figure(e.summary, "reduction", None, None, m))).collect();
-        out += &format!(" {} {}", e.env, ours.join(" / "));
-        if let Some(k) = orig(e.env) {
-            let theirs: Vec<String> = original::COMPARISON[k].iter().map(|c| format!("{:+.1} %", c.reduction)).collect();
-            out += &format!(" (orig. {})", theirs.join(" / "));
-        }
-        out += ";";
-    }
-    out.pop();
-    out += ".\n";
-
-    out += "- **WESPR's wind-induced penalty is below Base's** (ratio of means, cells of 3 metrics):";
-    for e in envs {
-        let lower = |base: &dyn Fn(&str) -> Option<f64>, wespr: &dyn Fn(&str) -> Option<f64>| {
-            DISPLACEMENT_METRICS.iter().filter(|m| matches!((base(m), wespr(m)), (Some(b), Some(w)) if w < b)).count()
-        };
-        let ours = lower(&|m| figure(e.summary, "penalty_ratio_of_means", Some(Planner::Base), None, m), &|m| {
-            figure(e.summary, "penalty_ratio_of_means", Some(Planner::Wespr), None, m)
-        });
-        out += &format!(" {} {ours} of 3", e.env);
-        if let Some(k) = orig(e.env) {
-            out += &format!(" (orig. {} of 3)", original::PENALTY[k].iter().filter(|p| p.2 < p.1).count());
-        }
-        out += ";";
-    }
-    out.pop();
-    out += ".\n";
-
-    out += "- **Collisions in wind** (flights that hit an obstacle, Base / WESPR):";
-    for e in envs {
+        (ours.join(" / "), k.map(|k| original::COMPARISON[k].iter().map(|c| percent(Some(c.reduction))).collect::<Vec<_>>().join(" / ")))
+    });
+    out += &bullet("WESPR's wind-induced penalty is below Base's (ratio of means, of the 3 metrics)", envs, |e, k| {
+        let penalty = |p, m| figure(e.summary, "penalty_ratio_of_means", Some(p), None, m);
+        let lower = DISPLACEMENT_METRICS
+            .iter()
+            .filter(|m| matches!((penalty(Planner::Base, m), penalty(Planner::Wespr, m)), (Some(b), Some(w)) if w < b))
+            .count();
+        (format!("{lower} of 3"), k.map(|k| format!("{} of 3", original::PENALTY[k].iter().filter(|p| p.2 < p.1).count())))
+    });
+    out += &bullet("Collisions in wind (flights that hit an obstacle, Base / WESPR)", envs, |e, k| {
         let hits = |p: Planner| {
             let flown: Vec<_> = e.flights.iter().filter(|f| f.planner == Some(p) && f.condition == Some(Condition::Wind)).collect();
             format!("{}/{}", flown.iter().filter(|f| f.collided).count(), flown.len())
         };
-        out += &format!(" {} {} / {}", e.env, hits(Planner::Base), hits(Planner::Wespr));
-        if let Some(k) = orig(e.env) {
-            let said = |c: bool| if c { "yes" } else { "no" };
-            out += &format!(" (orig. {} / {})", said(original::PATHS[k][0].collided), said(original::PATHS[k][1].collided));
-        }
-        out += ";";
-    }
-    out.pop();
-    out += ".\n";
-
-    out += "- **Mean jerk, WESPR against Base** (flown, in wind):";
-    for e in envs {
+        let said = |c: bool| if c { "yes" } else { "no" };
+        (
+            format!("{} / {}", hits(Planner::Base), hits(Planner::Wespr)),
+            k.map(|k| format!("{} / {}", said(original::PATHS[k][0].collided), said(original::PATHS[k][1].collided))),
+        )
+    });
+    out += &bullet("Mean jerk, WESPR against Base (flown, in wind)", envs, |e, k| {
         let jerk = |p| figure(e.summary, "trials", Some(p), Some(Condition::Wind), "mean_jerk");
-        let ours = match (jerk(Planner::Base), jerk(Planner::Wespr)) {
-            (Some(b), Some(w)) => Some(change(w, b)),
-            _ => None,
-        };
-        out += &format!(" {} {}", e.env, percent(ours));
-        if let Some(k) = orig(e.env) {
-            out += &format!(" (orig. {:+.1} %)", change(original::PATHS[k][1].mean_jerk, original::PATHS[k][0].mean_jerk));
-        }
-        out += ";";
-    }
-    out.pop();
-    out += ".\n";
-
-    out += "- **Path length, WESPR against Base** (planned):";
-    for e in envs {
+        (
+            percent(relative(jerk(Planner::Base), jerk(Planner::Wespr))),
+            k.map(|k| percent(Some(change(original::PATHS[k][1].mean_jerk, original::PATHS[k][0].mean_jerk)))),
+        )
+    });
+    out += &bullet("Path length, WESPR against Base (planned)", envs, |e, k| {
         let length = |p| e.plans.get(p).map(|x| x.summary.length_m);
-        let ours = match (length(Planner::Base), length(Planner::Wespr)) {
-            (Some(b), Some(w)) => Some(change(w, b)),
-            _ => None,
-        };
-        out += &format!(" {} {}", e.env, percent(ours));
-        if let Some(k) = orig(e.env) {
-            out += &format!(" (orig. {:+.1} %)", change(original::PATHS[k][1].length_m, original::PATHS[k][0].length_m));
-        }
-        out += ";";
-    }
-    out.pop();
-    out += ".\n";
+        (
+            percent(relative(length(Planner::Base), length(Planner::Wespr))),
+            k.map(|k| percent(Some(change(original::PATHS[k][1].length_m, original::PATHS[k][0].length_m)))),
+        )
+    });
     out
 }
 
