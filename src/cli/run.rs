@@ -79,7 +79,7 @@ pub fn report(store_path: &Path, args: &ReportArgs, quiet: bool) -> Result<()> {
     if !Suite::is_suite(&args.suite) {
         anyhow::bail!("{} is not a suite file (one that lists `pipelines = [...]`); for one pipeline use `wespr run`", args.suite.display());
     }
-    with_job(store_path, &args.common, None, false, quiet, |job| run_file(job, &args.suite))
+    with_job(store_path, &args.common, None, false, quiet, |job| run_suite(job, &Suite::load(&args.suite)?))
 }
 
 /// One quiet run of the pipeline at `path` into `store` and `reports`, for `wespr bench pipeline`.
@@ -161,10 +161,11 @@ impl Job<'_> {
     /// Runs one pipeline's DAG and publishes its report; None on a dry run.
     fn run(&self, pipeline: &Pipeline, dag: Dag, file: &Path) -> Result<Option<RunRecord>> {
         let report_dir = self.reports.map_or_else(|| pipeline.report_dir.clone(), |d| d.join(&pipeline.name));
-        self.run_dag(&pipeline.name, &dag, file, &report_dir)
+        self.run_dag(&pipeline.name, &dag, file, ("report", &report_dir))
     }
 
-    fn run_dag(&self, name: &str, dag: &Dag, file: &Path, report_dir: &Path) -> Result<Option<RunRecord>> {
+    /// Runs `dag` and publishes the report that stage `report.0` wrote into directory `report.1`.
+    fn run_dag(&self, name: &str, dag: &Dag, file: &Path, report: (&str, &Path)) -> Result<Option<RunRecord>> {
         let latest = self.store.latest_run(name)?;
         let mut plan = Plan::new(dag, self.store, latest.as_ref());
         let actions = actions(dag, &mut plan, self.opts)?;
@@ -182,8 +183,8 @@ impl Job<'_> {
         }
         let record = crate::dag::run(name, file, dag, self.store, &plan, &actions, self.opts.jobs)
             .with_context(|| format!("{}: run failed", file.display()))?;
-        let published = match record.stages.iter().find(|s| s.stage.ends_with("report")) {
-            Some(s) if matches!(s.outcome, Outcome::Ran | Outcome::Cached) => Some(publish(self.store, &s.key, report_dir)?),
+        let published = match record.stage(report.0) {
+            Some(s) if matches!(s.outcome, Outcome::Ran | Outcome::Cached) => Some(publish(self.store, &s.key, report.1)?),
             _ => None,
         };
         if !self.quiet {
@@ -250,7 +251,7 @@ fn run_suite(job: &Job, suite: &Suite) -> Result<()> {
     let reports = job.reports.map_or_else(|| suite.report_root.clone(), Path::to_owned);
     let index = report_index(&names, &suite.name);
     let dag = Dag::new(vec![Box::new(SuiteReportStage { suite: suite.name.clone(), envs })])?;
-    job.run_dag(&suite.name, &dag, &suite.path, &reports.join(&suite.name))?;
+    job.run_dag(&suite.name, &dag, &suite.path, ("suite_report", &reports.join(&suite.name)))?;
     crate::store::write_atomic(&reports.join("README.md"), index.as_bytes())
 }
 

@@ -110,14 +110,12 @@ fn select_as(frame: &DataFrame, columns: &[(&str, &str)]) -> PolarsResult<DataFr
     Ok(out)
 }
 
-/// Rows of `kind` (and `condition`), keyed by env, planner, metric, with the statistics renamed
+/// Rows matching `conditions`, keyed by env, planner, metric, with the statistics renamed
 /// `<prefix>_mean`, `<prefix>_sd`, `<prefix>_lo`, `<prefix>_hi`.
-fn pick(summary: &DataFrame, kind: &str, condition: Option<&str>, prefix: &str) -> PolarsResult<DataFrame> {
-    let mut conditions = vec![("kind", kind)];
-    conditions.extend(condition.map(|c| ("condition", c)));
+fn pick(summary: &DataFrame, conditions: &[(&str, &str)], prefix: &str) -> PolarsResult<DataFrame> {
     let names = ["mean", "sd", "lo", "hi"].map(|s| format!("{prefix}_{s}"));
     select_as(
-        &rows_where(summary, &conditions)?,
+        &rows_where(summary, conditions)?,
         &[("env", "env"), ("planner", "planner"), ("metric", "metric"), ("mean", &names[0]), ("sd", &names[1]), ("lo", &names[2]), ("hi", &names[3])],
     )
 }
@@ -215,8 +213,13 @@ fn comparison(summary: &DataFrame, envs: &[EnvResults]) -> Result<Table> {
     let mut reduction = select_as(&rows_where(summary, &[("kind", "reduction")])?, &[("env", "env"), ("metric", "metric"), ("mean", "eta")])?;
     reduction.with_column(Column::new("planner".into(), vec![Planner::Wespr.name(); reduction.height()]))?;
     let on = ["env", "planner", "metric"];
-    let frame = join(&pick(summary, "trials", Some("no_wind"), "calm")?, &pick(summary, "trials", Some("wind"), "wind")?, &on, JoinType::Inner)?;
-    let frame = join(&frame, &pick(summary, "displacement", None, "delta")?, &on, JoinType::Left)?;
+    let frame = join(
+        &pick(summary, &[("kind", "trials"), ("condition", "no_wind")], "calm")?,
+        &pick(summary, &[("kind", "trials"), ("condition", "wind")], "wind")?,
+        &on,
+        JoinType::Inner,
+    )?;
+    let frame = join(&frame, &pick(summary, &[("kind", "displacement")], "delta")?, &on, JoinType::Left)?;
     let frame = reported_metrics(&join(&frame, &reduction, &on, JoinType::Left)?)?;
     let frame = with_row_over_envs(frame, envs.len(), &["planner", "metric"], &["calm_mean", "wind_mean", "delta_mean", "eta"], &[])?;
     let rows = Rows::new(frame, envs)?;
@@ -324,10 +327,8 @@ fn penalty(summary: &DataFrame, envs: &[EnvResults]) -> Result<Table> {
 
 fn paths(summary: &DataFrame, envs: &[EnvResults]) -> Result<Table> {
     let on = ["env", "planner"];
-    let jerk = |condition: &str, name: &str| -> PolarsResult<DataFrame> {
-        let names = ["mean", "sd", "lo", "hi"].map(|s| format!("{name}_{s}"));
-        let rows = rows_where(summary, &[("kind", "trials"), ("metric", "mean_jerk"), ("condition", condition)])?;
-        select_as(&rows, &[("env", "env"), ("planner", "planner"), ("mean", &names[0]), ("sd", &names[1]), ("lo", &names[2]), ("hi", &names[3])])
+    let jerk = |condition: &str, name: &str| {
+        pick(summary, &[("kind", "trials"), ("metric", "mean_jerk"), ("condition", condition)], name).and_then(|f| f.drop("metric"))
     };
     let flights = flights_frame(envs)?;
     let collisions = |condition: &str, name: &str| -> PolarsResult<DataFrame> {
