@@ -500,3 +500,42 @@ fn wespr_replay_reports_the_logs_against_the_recomputed_paths() {
     let missing = s.wespr(&["replay", s.pipeline().to_str().unwrap(), "--logs", "nowhere/*.usd"]);
     assert!(!missing.status.success() && String::from_utf8_lossy(&missing.stderr).contains("matches no files"));
 }
+
+/// A pipeline whose scene is a capture runs like any other, and moving a tag or changing how the
+/// capture is perceived reruns the scene and what depends on it, nothing else.
+#[test]
+fn a_capture_pipeline_runs_and_reruns_when_its_tags_move() {
+    let s = Sandbox::new();
+    let capture = s.dir.path().join("capture");
+    std::fs::create_dir(&capture).unwrap();
+    for name in ["depth.toml", "depth.png", "tags.csv"] {
+        std::fs::copy(Path::new(ROOT).join("datasets/env2/capture").join(name), capture.join(name)).unwrap();
+    }
+    let pipeline = |perception: &str| {
+        let text = format!(
+            "name = \"env2\"\n[scene]\ncapture = \"capture/depth.toml\"\n{perception}[grid]\nresolution_m = 0.01\n[field]\nre = 100\nmax_steps = 200\nwindow_steps = 100\n"
+        );
+        std::fs::write(s.pipeline(), text).unwrap();
+    };
+    pipeline("");
+    let first = s.run();
+    assert_eq!((outcome(&first, "scene"), outcome(&first, "plan")), ("ran", "ran"));
+    assert!(s.run().contains("0 ran, 8 cached"));
+
+    let tags = capture.join("tags.csv");
+    let text = std::fs::read_to_string(&tags).unwrap();
+    std::fs::write(&tags, text.replace("1,goal,2.7,0.3", "1,goal,2.6,0.3")).unwrap();
+    let status = s.status();
+    assert!(status.contains("scene      stale") && status.contains("parameter goal"), "{status}");
+    let moved = s.run();
+    assert_eq!((outcome(&moved, "scene"), outcome(&moved, "plan")), ("ran", "ran"));
+
+    // Perception that changes nothing in the obstacles reruns nothing.
+    pipeline("[scene.perception]\nmin_valid_fraction = 0.4\n");
+    assert!(s.run().contains("0 ran, 8 cached"));
+
+    std::fs::write(&tags, text.replace("1,goal,2.7,0.3", "1,goal,3.5,0.3")).unwrap();
+    let out = s.wespr(&["run", s.pipeline().to_str().unwrap()]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && stderr.contains("tags.csv:4:1") && stderr.contains("not inside the arena"), "{stderr}");
+}

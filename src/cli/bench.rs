@@ -1,4 +1,4 @@
-//! `wespr bench lbm|plan|pipeline`.
+//! `wespr bench lbm|plan|pipeline|capture`.
 
 use std::path::PathBuf;
 
@@ -7,10 +7,14 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 
 use crate::config::Pipeline;
-use crate::grid::{cells_along, rasterise};
+use crate::grid::{GridFrame, cells_along, rasterise};
 use crate::lbm::bench::{Measurement, copy_bandwidth, solver, stepping};
 use crate::lbm::from_scene::wind_problem;
 use crate::lbm::kernel::{BYTES_PER_NODE, BYTES_PER_UPDATE};
+use crate::perception::cloud::{CloudFormat, read_cloud, write_ply_binary};
+use crate::perception::occupancy::{PerceptionParams, occupancy};
+use crate::perception::outline::obstacles;
+use crate::perception::synth::{CaptureNoise, render_cloud};
 use crate::plan::{Planner, World, build_cost_map, finish, refine, search};
 use crate::stages::field::compute_field;
 
@@ -31,6 +35,9 @@ pub struct BenchArgs {
     /// Repetitions of each planning part (plan: the best is reported).
     #[arg(long, default_value_t = 20)]
     repeats: usize,
+    /// Points of the synthetic cloud (capture).
+    #[arg(long, default_value_t = 1_000_000)]
+    points: usize,
 }
 
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
@@ -42,6 +49,9 @@ enum BenchTarget {
     /// The whole pipeline (all stages, the report included) from an empty store, then again with
     /// nothing changed; --repeats times each (at most 5), best and median reported.
     Pipeline,
+    /// Perception: a synthetic binary-PLY cloud of --points points of the scene, parsed, binned,
+    /// cleaned and outlined into obstacles; best of --repeats.
+    Capture,
 }
 
 pub fn bench(args: &BenchArgs) -> Result<()> {
@@ -50,7 +60,60 @@ pub fn bench(args: &BenchArgs) -> Result<()> {
         BenchTarget::Lbm => bench_lbm(&pipeline, args),
         BenchTarget::Plan => bench_plan(&pipeline, args.repeats),
         BenchTarget::Pipeline => bench_pipeline(&args.pipeline, args.repeats.clamp(1, 5)),
+        BenchTarget::Capture => bench_capture(&pipeline, args.points, args.repeats),
     }
+}
+
+/// Best-of-`repeats` wall time of each perception step on a `points`-point cloud of the scene.
+fn bench_capture(pipeline: &Pipeline, points: usize, repeats: usize) -> Result<()> {
+    let scene = &pipeline.scene;
+    let noise = CaptureNoise::default();
+    let density = points as f64 / (scene.arena.x * scene.arena.y * (1.0 - noise.dropout + noise.outliers));
+    let cloud = render_cloud(scene, density, &noise, 0);
+    let bytes = write_ply_binary(&cloud);
+    let r = pipeline.grid.resolution_m;
+    let (nx, ny) = (
+        cells_along(scene.arena.x, r).context("resolution must divide the arena")?,
+        cells_along(scene.arena.y, r).context("resolution must divide the arena")?,
+    );
+    let frame = GridFrame { nx, ny, resolution: r, origin: nalgebra::Point2::origin() };
+    let params = PerceptionParams::default();
+    let best = |f: &mut dyn FnMut()| {
+        (0..repeats.max(1))
+            .map(|_| {
+                let t = Instant::now();
+                f();
+                t.elapsed().as_secs_f64()
+            })
+            .fold(f64::INFINITY, f64::min)
+    };
+    let mut parsed = None;
+    let t_parse = best(&mut || parsed = Some(read_cloud(&bytes, CloudFormat::Ply)));
+    let parsed = parsed.expect("measured at least once")?;
+    let mut perceived = None;
+    let t_grid = best(&mut || perceived = Some(occupancy(&parsed, 0, frame, scene.h_min, &params)));
+    let perceived = perceived.expect("measured at least once")?;
+    let mut traced = None;
+    let t_outline = best(&mut || traced = Some(obstacles(&perceived, scene.h_min, &params)));
+    let traced = traced.expect("measured at least once").map_err(anyhow::Error::msg)?;
+    println!(
+        "{}: {} points ({:.1} MB binary PLY) onto {nx} × {ny} cells of {} m; best of {repeats}, {} threads",
+        pipeline.name,
+        parsed.len(),
+        bytes.len() as f64 / 1e6,
+        r,
+        rayon::current_num_threads()
+    );
+    println!("  parse PLY                        {:>8.2} ms", 1e3 * t_parse);
+    println!("  bin, height filter, clean        {:>8.2} ms", 1e3 * t_grid);
+    println!("  outline {} obstacle(s)           {:>8.2} ms", traced.len(), 1e3 * t_outline);
+    let total = t_parse + t_grid + t_outline;
+    println!(
+        "  cloud → grid and obstacles       {:>8.2} ms  ({:.0} M points/s; target < 200 ms for 1 M points)",
+        1e3 * total,
+        parsed.len() as f64 / total / 1e6
+    );
+    Ok(())
 }
 
 /// Wall time of `wespr run` in a fresh temporary store (cold) and right after it (warm), with

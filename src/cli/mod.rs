@@ -2,6 +2,7 @@
 
 mod bench;
 mod calibrate;
+mod capture;
 mod export;
 mod gc;
 mod import;
@@ -81,6 +82,9 @@ enum Command {
     /// Import recorded flight logs (uSD deck, cfclient CSV, rosbag2 MCAP, motion-capture CSV) as
     /// wespr flight files.
     Import(import::ImportArgs),
+    /// Synthetic captures for the perception path: a scene rendered as a point cloud and as an
+    /// overhead depth image, with tags, ready for a pipeline's `[scene] capture`.
+    Capture(capture::CaptureArgs),
     /// Check the wind solver against analytic solutions and published benchmarks.
     Validate(validate::ValidateArgs),
     /// Measure performance (MLUPS of the wind solver).
@@ -161,6 +165,7 @@ fn dispatch(cli: Cli) -> Result<()> {
         Command::Bench(args) => bench::bench(&args),
         Command::CalibrateFan(args) => calibrate::calibrate_fan(&args),
         Command::Validate(args) => validate::validate(&args),
+        Command::Capture(args) => capture::capture(&args),
         Command::View(args) => view::view(&args),
     }
 }

@@ -8,6 +8,7 @@ use toml::Spanned;
 use super::scene::SceneDoc;
 use super::source::{ConfigError, SourceFile};
 use crate::flight::sim::FlyParams;
+use crate::perception::occupancy::PerceptionParams;
 use crate::plan::{CostParams, PlanParams};
 use crate::scene::Scene;
 use crate::stages::field::FieldParams;
@@ -49,6 +50,10 @@ struct SceneSourceDoc {
     /// Path relative to the pipeline file.
     file: Option<Spanned<String>>,
     inline: Option<SceneDoc>,
+    /// A capture TOML (point cloud or depth image, and tags), relative to the pipeline file.
+    capture: Option<Spanned<String>>,
+    /// How the capture becomes obstacles.
+    perception: Option<Spanned<PerceptionParams>>,
 }
 
 /// A loaded, validated pipeline: everything the stages need, nothing left to check.
@@ -79,25 +84,42 @@ impl Pipeline {
         if !super::is_valid_name(&name) {
             return Err(src.error(Some(doc.name.span()), format!("pipeline name {name:?} must be non-empty letters, digits, '-' or '_'")));
         }
+        let (grid, grid_span) = match &doc.grid {
+            Some(g) => (g.get_ref().clone(), Some(g.span())),
+            None => (GridParams::default(), None),
+        };
         let source = doc.scene.get_ref();
-        let (scene, scene_source) = match (&source.file, &source.inline) {
-            (Some(file), None) => {
+        if let (Some(p), None) = (&source.perception, &source.capture) {
+            return Err(
+                src.error(Some(p.span()), "[scene.perception] applies to a capture only; add `capture = \"path/to/capture.toml\"` or remove it")
+            );
+        }
+        let (scene, scene_source) = match (&source.file, &source.inline, &source.capture) {
+            (Some(file), None, None) => {
                 let scene_path = path.parent().unwrap_or(Path::new(".")).join(file.get_ref());
                 let scene_src = SourceFile::read(&scene_path)
                     .map_err(|e| src.error(Some(file.span()), format!("scene file {}: {}", scene_path.display(), e.message)))?;
                 let scene = scene_src.parse::<SceneDoc>()?.validate(&scene_src)?;
                 (scene, scene_path)
             }
-            (None, Some(inline)) => (inline.validate(&src)?, path.to_owned()),
-            _ => {
-                return Err(
-                    src.error(Some(doc.scene.span()), "[scene] needs exactly one of `file = \"path/to/scene.toml\"` or an `[scene.inline]` table")
-                );
+            (None, Some(inline), None) => (inline.validate(&src)?, path.to_owned()),
+            (None, None, Some(capture)) => {
+                let capture_path = path.parent().unwrap_or(Path::new(".")).join(capture.get_ref());
+                let perception = source.perception.as_ref().map(|p| p.get_ref().clone()).unwrap_or_default();
+                let loaded = super::capture::load(&capture_path, &grid, &perception).map_err(|e| match e.location {
+                    None if e.path == capture_path && e.message.starts_with("cannot read") => {
+                        src.error(Some(capture.span()), format!("capture file {}: {}", capture_path.display(), e.message))
+                    }
+                    _ => e,
+                })?;
+                (loaded.scene, capture_path)
             }
-        };
-        let (grid, grid_span) = match &doc.grid {
-            Some(g) => (g.get_ref().clone(), Some(g.span())),
-            None => (GridParams::default(), None),
+            _ => {
+                return Err(src.error(
+                    Some(doc.scene.span()),
+                    "[scene] needs exactly one of `file = \"path/to/scene.toml\"`, `capture = \"path/to/capture.toml\"` or an `[scene.inline]` table",
+                ));
+            }
         };
         grid.validate(&scene).map_err(|m| match grid_span {
             Some(span) => src.error(Some(span), format!("[grid] {m}")),

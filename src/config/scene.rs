@@ -112,15 +112,7 @@ impl SceneDoc {
         let h_min = length(&self.h_min, "h_min (flight altitude)")?;
         let drone_radius = length(&self.drone_radius, "drone_radius")?;
 
-        let mut walls = BTreeSet::new();
-        for wall in &self.arena.walls {
-            let side = Side::parse(wall.get_ref()).ok_or_else(|| {
-                err(wall.span(), format!("unknown wall {:?}: allowed are \"west\", \"east\", \"south\", \"north\"", wall.get_ref()))
-            })?;
-            if !walls.insert(side) {
-                return Err(err(wall.span(), format!("wall {:?} is listed twice", wall.get_ref())));
-            }
-        }
+        let walls = self.arena.walls(src)?;
 
         let mut names = BTreeSet::new();
         let mut unique = |given: &Option<String>, default: String, span: std::ops::Range<usize>| {
@@ -162,7 +154,7 @@ impl SceneDoc {
         let scene_without_fans = Scene {
             name: name.clone(),
             arena,
-            walls: walls.into_iter().collect(),
+            walls,
             h_min,
             drone_radius,
             start: point(&self.start),
@@ -171,26 +163,7 @@ impl SceneDoc {
             fans: Vec::new(),
         };
         for (what, spanned) in [("start", &self.start), ("goal", &self.goal)] {
-            let p = point(spanned);
-            let strictly_inside = p.x > 0.0 && p.x < arena.x && p.y > 0.0 && p.y < arena.y;
-            if !strictly_inside {
-                return Err(err(
-                    spanned.span(),
-                    format!(
-                        "{what} ({}, {}) is not inside the arena: it must lie strictly within (0, {}) × (0, {}) m, off the edges",
-                        p.x, p.y, arena.x, arena.y
-                    ),
-                ));
-            }
-            if let Some(o) = scene_without_fans.blocking_obstacles().find(|o| o.footprint.contains(p)) {
-                return Err(err(
-                    spanned.span(),
-                    format!(
-                        "{what} ({}, {}) lies inside obstacle {:?}, which is taller ({} m) than the flight altitude h_min = {} m; move the {what} into free space",
-                        p.x, p.y, o.name, o.height, h_min
-                    ),
-                ));
-            }
+            check_endpoint(&scene_without_fans, what, point(spanned)).map_err(|m| err(spanned.span(), m))?;
         }
         if scene_without_fans.start == scene_without_fans.goal {
             return Err(err(self.goal.span(), "goal and start are the same point".into()));
@@ -200,45 +173,11 @@ impl SceneDoc {
         for (k, f) in self.fans.iter().enumerate() {
             let doc = f.get_ref();
             let position = point(&doc.position);
-            let on_or_inside = position.x >= -EDGE_TOLERANCE
-                && position.x <= arena.x + EDGE_TOLERANCE
-                && position.y >= -EDGE_TOLERANCE
-                && position.y <= arena.y + EDGE_TOLERANCE;
-            if !on_or_inside {
-                return Err(err(
-                    doc.position.span(),
-                    format!(
-                        "fan at ({}, {}) is outside the arena [0, {}] × [0, {}] m; put it on the perimeter or inside",
-                        position.x, position.y, arena.x, arena.y
-                    ),
-                ));
-            }
-            let direction = Vector2::new(doc.direction_deg.get_ref().to_radians().cos(), doc.direction_deg.get_ref().to_radians().sin());
-            if let Some(side) = outward_edge(position, direction, arena) {
-                return Err(err(
-                    doc.direction_deg.span(),
-                    format!(
-                        "fan at ({}, {}) on the {} edge points out of the arena (direction_deg = {}); turn it to blow inward",
-                        position.x,
-                        position.y,
-                        side.name(),
-                        doc.direction_deg.get_ref()
-                    ),
-                ));
-            }
+            check_fan_position(position, arena).map_err(|m| err(doc.position.span(), m))?;
+            let direction = direction_of(*doc.direction_deg.get_ref());
+            check_fan_direction(position, *doc.direction_deg.get_ref(), arena).map_err(|m| err(doc.direction_deg.span(), m))?;
             let outlet_width = length(&doc.outlet_width, "fan outlet_width")?;
-            let (speed_mps, setting) = match doc.speed.get_ref() {
-                FanSpeedDoc::MetresPerSecond(v) => (positive(*v, "fan speed (m/s)").map_err(|m| err(doc.speed.span(), m))?, None),
-                FanSpeedDoc::Setting(s) => {
-                    let setting = FanSetting::parse(s).ok_or_else(|| {
-                        err(
-                            doc.speed.span(),
-                            format!("unknown fan speed {s:?}: give a speed in m/s (a number) or a measured setting, one of {:?}", FanSetting::NAMES),
-                        )
-                    })?;
-                    (setting.calibrated_inlet_speed(), Some(setting))
-                }
-            };
+            let (speed_mps, setting) = doc.speed.get_ref().resolve().map_err(|m| err(doc.speed.span(), m))?;
             let name = unique(&doc.name, format!("fan{}", k + 1), f.span())?;
             fans.push(Fan { name, position, direction, outlet_width, speed_mps, setting });
         }
@@ -246,7 +185,90 @@ impl SceneDoc {
     }
 }
 
-fn positive(x: f64, what: &str) -> Result<f64, String> {
+impl ArenaDoc {
+    /// The listed walls, each once.
+    pub fn walls(&self, src: &SourceFile) -> Result<Vec<Side>, ConfigError> {
+        let mut walls = BTreeSet::new();
+        for wall in &self.walls {
+            let side = Side::parse(wall.get_ref()).ok_or_else(|| {
+                src.error(Some(wall.span()), format!("unknown wall {:?}: allowed are \"west\", \"east\", \"south\", \"north\"", wall.get_ref()))
+            })?;
+            if !walls.insert(side) {
+                return Err(src.error(Some(wall.span()), format!("wall {:?} is listed twice", wall.get_ref())));
+            }
+        }
+        Ok(walls.into_iter().collect())
+    }
+}
+
+impl FanSpeedDoc {
+    /// The inlet speed, and the measured setting it came from.
+    pub fn resolve(&self) -> Result<(f64, Option<FanSetting>), String> {
+        match self {
+            FanSpeedDoc::MetresPerSecond(v) => Ok((positive(*v, "fan speed (m/s)")?, None)),
+            FanSpeedDoc::Setting(s) => {
+                let setting = FanSetting::parse(s).ok_or_else(|| {
+                    format!("unknown fan speed {s:?}: give a speed in m/s (a number) or a measured setting, one of {:?}", FanSetting::NAMES)
+                })?;
+                Ok((setting.calibrated_inlet_speed(), Some(setting)))
+            }
+        }
+    }
+}
+
+/// Start and goal must lie strictly inside the arena and outside every blocking obstacle.
+pub fn check_endpoint(scene: &Scene, what: &str, p: Point2<f64>) -> Result<(), String> {
+    let arena = scene.arena;
+    if !(p.x > 0.0 && p.x < arena.x && p.y > 0.0 && p.y < arena.y) {
+        return Err(format!(
+            "{what} ({}, {}) is not inside the arena: it must lie strictly within (0, {}) × (0, {}) m, off the edges",
+            p.x, p.y, arena.x, arena.y
+        ));
+    }
+    if let Some(o) = scene.blocking_obstacles().find(|o| o.footprint.contains(p)) {
+        return Err(format!(
+            "{what} ({}, {}) lies inside obstacle {:?}, which is taller ({} m) than the flight altitude h_min = {} m; move the {what} into free space",
+            p.x, p.y, o.name, o.height, scene.h_min
+        ));
+    }
+    Ok(())
+}
+
+/// A fan stands on the arena's perimeter or inside it.
+pub fn check_fan_position(position: Point2<f64>, arena: Vector2<f64>) -> Result<(), String> {
+    let on_or_inside = position.x >= -EDGE_TOLERANCE
+        && position.x <= arena.x + EDGE_TOLERANCE
+        && position.y >= -EDGE_TOLERANCE
+        && position.y <= arena.y + EDGE_TOLERANCE;
+    if on_or_inside {
+        Ok(())
+    } else {
+        Err(format!(
+            "fan at ({}, {}) is outside the arena [0, {}] × [0, {}] m; put it on the perimeter or inside",
+            position.x, position.y, arena.x, arena.y
+        ))
+    }
+}
+
+/// A perimeter fan blows into the arena.
+pub fn check_fan_direction(position: Point2<f64>, direction_deg: f64, arena: Vector2<f64>) -> Result<(), String> {
+    match outward_edge(position, direction_of(direction_deg), arena) {
+        Some(side) => Err(format!(
+            "fan at ({}, {}) on the {} edge points out of the arena (direction_deg = {direction_deg}); turn it to blow inward",
+            position.x,
+            position.y,
+            side.name()
+        )),
+        None => Ok(()),
+    }
+}
+
+/// The unit vector `degrees` counter-clockwise from +x.
+pub fn direction_of(degrees: f64) -> Vector2<f64> {
+    Vector2::new(degrees.to_radians().cos(), degrees.to_radians().sin())
+}
+
+pub fn positive(x: f64, what: &str) -> Result<f64, String> {
     if x.is_finite() && x > 0.0 { Ok(x) } else { Err(format!("{what} must be a positive number, got {x}")) }
 }
 

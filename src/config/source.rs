@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 /// A config error located in its source: `path:line:column: message`, plus the offending
 /// line for the terminal.
-#[derive(Debug, thiserror::Error)]
+#[derive(Debug, Clone, thiserror::Error)]
 #[error("{}{}: {message}", path.display(), location.map(|(l, c)| format!(":{l}:{c}")).unwrap_or_default())]
 pub struct ConfigError {
     pub path: PathBuf,
