@@ -27,6 +27,7 @@ bench:
     cargo run --release --locked -- bench lbm
     cargo run --release --locked -- bench plan
     cargo run --release --locked -- bench pipeline --repeats 3
+    cargo run --release --locked -- bench capture
 
 # Fuzz the binary log parsers (needs nightly and cargo-fuzz).
 fuzz target="usd":
@@ -36,11 +37,14 @@ fuzz target="usd":
 report:
     cargo run --release --locked -- run pipelines/all.toml
 
-# Regenerate the shipped uSD flight logs from the simulator (datasets/README.md says how they
-# were made); then `just report` replays them.
+# Regenerate the shipped uSD flight logs from the simulator and the synthetic captures from the
+# scenes (datasets/README.md says how they were made); then `just report` replays them.
 datasets:
     for e in env1 env2 env3; do \
         cargo run --release --locked -- -q run pipelines/$e.toml && \
         rm -f datasets/$e/flights/*.usd && \
         cargo run --release --locked -- -q export usd $e:fly --out-dir datasets/$e/flights; \
     done
+    cargo run --release --locked -- capture render pipelines/env1.toml --out datasets/env1/capture --seed 0
+    cargo run --release --locked -- capture render pipelines/env2.toml --out datasets/env2/capture --seed 0
+    cargo run --release --locked -- capture render pipelines/env3.toml --out datasets/env3/capture --seed 0 --cloud-format pcd

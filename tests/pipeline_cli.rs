@@ -539,3 +539,19 @@ fn a_capture_pipeline_runs_and_reruns_when_its_tags_move() {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success() && stderr.contains("tags.csv:4:1") && stderr.contains("not inside the arena"), "{stderr}");
 }
+
+/// The shipped captures are what datasets/README.md says made them: rendering env1 again gives
+/// the same bytes.
+#[test]
+fn the_shipped_captures_are_reproduced_by_wespr_capture_render() {
+    let s = Sandbox::new();
+    let out = s.dir.path().join("capture");
+    let pipeline = Path::new(ROOT).join("pipelines/env1.toml");
+    let printed = s.ok(&["capture", "render", pipeline.to_str().unwrap(), "--out", out.to_str().unwrap(), "--seed", "0"]);
+    assert!(printed.contains("points in cloud.ply"), "{printed}");
+    for name in ["cloud.ply", "depth.png", "tags.csv", "cloud.toml", "depth.toml"] {
+        let shipped = std::fs::read(Path::new(ROOT).join("datasets/env1/capture").join(name)).unwrap();
+        let fresh = std::fs::read(out.join(name)).unwrap();
+        assert!(shipped == fresh, "datasets/env1/capture/{name} differs from a fresh render");
+    }
+}

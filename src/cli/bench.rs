@@ -68,7 +68,8 @@ pub fn bench(args: &BenchArgs) -> Result<()> {
 fn bench_capture(pipeline: &Pipeline, points: usize, repeats: usize) -> Result<()> {
     let scene = &pipeline.scene;
     let noise = CaptureNoise::default();
-    let density = points as f64 / (scene.arena.x * scene.arena.y * (1.0 - noise.dropout + noise.outliers));
+    // A percent over the expected count, so the cloud has at least `points` whatever the draw.
+    let density = 1.01 * points as f64 / (scene.arena.x * scene.arena.y * (1.0 - noise.dropout + noise.outliers));
     let cloud = render_cloud(scene, density, &noise, 0);
     let bytes = write_ply_binary(&cloud);
     let r = pipeline.grid.resolution_m;

@@ -81,14 +81,15 @@ fn render(args: &RenderArgs) -> Result<()> {
     let (intrinsics, pose) = overhead_camera(scene.arena, args.camera_height);
     let depth = render_depth(scene, &intrinsics, &pose, &noise, args.seed.wrapping_add(1));
     let out = &args.out;
-    let source = format!("wespr capture render {} --seed {}", args.pipeline.display(), args.seed);
+    // Named without the pipeline's path, so a render from anywhere writes the same bytes.
+    let source = format!("wespr capture render --seed {}", args.seed);
     write_atomic(&out.join(cloud_name), &cloud_bytes)?;
     write_atomic(&out.join("depth.png"), &write_depth_png(&depth, 0.001))?;
     write_atomic(&out.join("tags.csv"), tags_csv(scene, &source).as_bytes())?;
     let cloud_toml = format!("{}\n[cloud]\nfile = \"{cloud_name}\"   # world frame, metres\n", header(scene, &source, "a point cloud"));
     write_atomic(&out.join("cloud.toml"), cloud_toml.as_bytes())?;
-    let [w, x, y, z] = [pose.rotation.w, pose.rotation.i, pose.rotation.j, pose.rotation.k];
-    let d = &intrinsics.distortion;
+    let [w, x, y, z] = [pose.rotation.w, pose.rotation.i, pose.rotation.j, pose.rotation.k].map(tidy);
+    let d = intrinsics.distortion.map(tidy);
     let depth_toml = format!(
         "{}\n[depth]\nfile = \"depth.png\"        # 16-bit, depth along the optical axis\nmetres_per_unit = 0.001   # millimetres\n\n\
          [depth.intrinsics]        # pinhole, OpenCV axes (x right, y down, z forward)\nwidth = {}\nheight = {}\nfx = {}\nfy = {}\ncx = {}\ncy = {}\n\
@@ -97,18 +98,18 @@ fn render(args: &RenderArgs) -> Result<()> {
         header(scene, &source, "a depth image"),
         intrinsics.width,
         intrinsics.height,
-        intrinsics.fx,
-        intrinsics.fy,
-        intrinsics.cx,
-        intrinsics.cy,
+        tidy(intrinsics.fx),
+        tidy(intrinsics.fy),
+        tidy(intrinsics.cx),
+        tidy(intrinsics.cy),
         d[0],
         d[1],
         d[2],
         d[3],
         d[4],
-        pose.position.x,
-        pose.position.y,
-        pose.position.z,
+        tidy(pose.position.x),
+        tidy(pose.position.y),
+        tidy(pose.position.z),
     );
     write_atomic(&out.join("depth.toml"), depth_toml.as_bytes())?;
     let measured = depth.depth_m.iter().filter(|&&v| v.is_finite() && v > 0.0).count();
@@ -149,12 +150,13 @@ fn tags_csv(scene: &Scene, source: &str) -> String {
     for (k, fan) in scene.fans.iter().enumerate() {
         let yaw = fan.direction.y.atan2(fan.direction.x).to_degrees();
         let speed = fan.setting.map_or_else(|| fan.speed_mps.to_string(), |s| s.name().to_owned());
-        let _ = writeln!(csv, "{},fan,{},{},{},{speed},{}", 10 + k, fan.position.x, fan.position.y, round6(yaw), fan.outlet_width);
+        let _ = writeln!(csv, "{},fan,{},{},{},{speed},{}", 10 + k, fan.position.x, fan.position.y, tidy(yaw), fan.outlet_width);
     }
     csv
 }
 
-/// Degrees to 1e-6, so a fan at 90° is written 90, not 90.00000000000001.
-fn round6(v: f64) -> f64 {
-    (v * 1e6).round() / 1e6
+/// To 1e-9, so a fan at 90° is written 90, not 90.00000000000001, and a zero quaternion part 0,
+/// not 6e-17 (or -0).
+fn tidy(v: f64) -> f64 {
+    (v * 1e9).round() / 1e9 + 0.0
 }

@@ -33,9 +33,6 @@ pub struct PerceptionParams {
     pub fill_holes_m2: f64,
     /// A capture with fewer valid (finite) points than this share is refused as broken.
     pub min_valid_fraction: f64,
-    /// Outline corners within this distance of the straight edge past them are dropped (0: keep
-    /// the cells' staircase).
-    pub simplify_m: f64,
     /// Depth images: pixels whose depth jumps by more than this from a neighbour's are dropped
     /// as flying pixels (see `depth::drop_depth_edges`).
     pub depth_edge_m: f64,
@@ -53,7 +50,6 @@ impl Default for PerceptionParams {
             min_component_m2: 0.0025,
             fill_holes_m2: 0.01,
             min_valid_fraction: 0.5,
-            simplify_m: 0.0,
             depth_edge_m: 0.05,
         }
     }
@@ -67,7 +63,6 @@ impl PerceptionParams {
             ("close_radius_m", self.close_radius_m),
             ("min_component_m2", self.min_component_m2),
             ("fill_holes_m2", self.fill_holes_m2),
-            ("simplify_m", self.simplify_m),
         ])?;
         if self.margin_m >= h_min {
             return Err(format!(

@@ -162,40 +162,9 @@ pub fn obstacles(occupancy: &Occupancy, h_min: f64, params: &PerceptionParams) -
         // The median of the cells' mean tops is robust to stray hits; an obstacle that passed the
         // height filter blocks, so a top within the margin below h_min is raised to just above it.
         let height = (median(tops) as f64).max(h_min + params.margin_m.max(1e-3));
-        // Simplifying may fold a thin part onto itself; the exact staircase is then kept.
-        let footprint = Polygon::new(simplify(polygon.vertices(), params.simplify_m)).unwrap_or(polygon);
-        found.push(Obstacle { name: format!("obstacle{}", found.len() + 1), footprint, height });
+        found.push(Obstacle { name: format!("obstacle{}", found.len() + 1), footprint: polygon, height });
     }
     Ok(found)
-}
-
-/// Douglas–Peucker on a closed outline: drops every corner within `tolerance` of the chord that
-/// skips it. A cell outline's edges are staircases around the true edge; straightened, the
-/// footprint has the obstacle's few real corners and no one-cell bumps for the planner's
-/// clearance to snag on.
-pub fn simplify(vertices: &[Point2<f64>], tolerance: f64) -> Vec<Point2<f64>> {
-    if tolerance <= 0.0 || vertices.len() <= 4 {
-        return vertices.to_vec();
-    }
-    // Split the loop at its first vertex and the vertex farthest from it; both are kept.
-    let far = (1..vertices.len()).max_by(|&a, &b| (vertices[a] - vertices[0]).norm().total_cmp(&(vertices[b] - vertices[0]).norm())).unwrap_or(0);
-    let mut keep = vec![false; vertices.len()];
-    keep[0] = true;
-    keep[far] = true;
-    let at = |k: usize| vertices[k % vertices.len()];
-    let mut spans = vec![(0, far), (far, vertices.len())];
-    while let Some((a, b)) = spans.pop() {
-        let (pa, pb) = (at(a), at(b));
-        let worst = (a + 1..b).map(|k| (k, crate::geometry::segment_distance(pa, pb, at(k)))).max_by(|x, y| x.1.total_cmp(&y.1));
-        if let Some((k, d)) = worst
-            && d > tolerance
-        {
-            keep[k] = true;
-            spans.push((a, k));
-            spans.push((k, b));
-        }
-    }
-    vertices.iter().zip(&keep).filter(|(_, k)| **k).map(|(v, _)| *v).collect()
 }
 
 fn median(mut values: Vec<f32>) -> f32 {
@@ -260,27 +229,5 @@ mod tests {
         assert_eq!(found.len(), 1);
         assert_eq!(found[0].vertices.len(), 4);
         assert_eq!(Polygon::new(found[0].vertices.clone()).unwrap().area(), 2.25);
-    }
-
-    #[test]
-    fn ragged_edges_simplify_to_the_rectangle() {
-        // A 20 × 6 cell box whose north edge has one-cell bumps.
-        let rows = [
-            "..#.....#......#....",
-            "####################",
-            "####################",
-            "####################",
-            "####################",
-            "####################",
-        ];
-        let (f, m) = mask(&rows);
-        let found = outlines(&f, &m);
-        assert_eq!(found.len(), 1);
-        assert!(found[0].vertices.len() > 12);
-        let simplified = simplify(&found[0].vertices, 0.5);
-        assert_eq!(simplified.len(), 4, "{simplified:?}");
-        let area = Polygon::new(simplified).unwrap().area();
-        assert!((area - 20.0 * 5.0 * 0.25).abs() < 0.5, "{area}");
-        assert_eq!(simplify(&found[0].vertices, 0.0), found[0].vertices);
     }
 }
