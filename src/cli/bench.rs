@@ -73,21 +73,11 @@ fn bench_capture(pipeline: &Pipeline, points: usize, repeats: usize) -> Result<(
     let cloud = render_cloud(scene, density, &noise, 0);
     let bytes = write_ply_binary(&cloud);
     let r = pipeline.grid.resolution_m;
-    let (nx, ny) = (
-        cells_along(scene.arena.x, r).context("resolution must divide the arena")?,
-        cells_along(scene.arena.y, r).context("resolution must divide the arena")?,
-    );
+    let (nx, ny) = arena_shape(scene, r)?;
+
     let frame = GridFrame { nx, ny, resolution: r, origin: nalgebra::Point2::origin() };
     let params = PerceptionParams::default();
-    let best = |f: &mut dyn FnMut()| {
-        (0..repeats.max(1))
-            .map(|_| {
-                let t = Instant::now();
-                f();
-                t.elapsed().as_secs_f64()
-            })
-            .fold(f64::INFINITY, f64::min)
-    };
+    let best = |f: &mut dyn FnMut()| best_of(repeats, f);
     let mut parsed = None;
     let t_parse = best(&mut || parsed = Some(read_cloud(&bytes, CloudFormat::Ply)));
     let parsed = parsed.expect("measured at least once")?;
@@ -152,22 +142,11 @@ fn bench_pipeline(path: &std::path::Path, repeats: usize) -> Result<()> {
 
 /// Best-of-`repeats` wall time of each planning part, both planners, on the pipeline's field.
 fn bench_plan(pipeline: &Pipeline, repeats: usize) -> Result<()> {
-    let shape = (
-        cells_along(pipeline.scene.arena.x, pipeline.grid.resolution_m).context("resolution must divide the arena")?,
-        cells_along(pipeline.scene.arena.y, pipeline.grid.resolution_m).context("resolution must divide the arena")?,
-    );
+    let shape = arena_shape(&pipeline.scene, pipeline.grid.resolution_m)?;
     let grid = rasterise(&pipeline.scene, pipeline.grid.resolution_m, shape, &|| ());
     println!("solving the {} field once ({} × {} cells) …", pipeline.name, shape.0, shape.1);
     let field = compute_field(&pipeline.scene, &grid, &pipeline.field, &|_, _| indicatif::ProgressBar::hidden())?;
-    let best = |f: &mut dyn FnMut()| {
-        (0..repeats.max(1))
-            .map(|_| {
-                let t = Instant::now();
-                f();
-                t.elapsed().as_secs_f64()
-            })
-            .fold(f64::INFINITY, f64::min)
-    };
+    let best = |f: &mut dyn FnMut()| best_of(repeats, f);
     let scene = &pipeline.scene;
     let mut costmap = None;
     let t_costmap = best(&mut || costmap = Some(build_cost_map(scene, &field, &pipeline.costmap)));
@@ -225,10 +204,7 @@ fn bench_lbm(pipeline: &Pipeline, args: &BenchArgs) -> Result<()> {
         resolutions.push((pipeline.scene.arena.x / 3000.0, "large 3000 × 1800", 300));
     }
     for (resolution, name, steps) in resolutions {
-        let shape = (
-            cells_along(pipeline.scene.arena.x, resolution).context("resolution must divide the arena")?,
-            cells_along(pipeline.scene.arena.y, resolution).context("resolution must divide the arena")?,
-        );
+        let shape = arena_shape(&pipeline.scene, resolution)?;
         let grid = rasterise(&pipeline.scene, resolution, shape, &|| ());
         let problem = wind_problem(&pipeline.scene, &grid, pipeline.field.u_lb).map_err(anyhow::Error::msg)?;
         let params = pipeline.field.lattice(resolution).map_err(anyhow::Error::msg)?;
@@ -241,4 +217,22 @@ fn bench_lbm(pipeline: &Pipeline, args: &BenchArgs) -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// Best wall time of `repeats` (at least one) calls of `f`, seconds: the least disturbed run on
+/// a shared machine.
+fn best_of(repeats: usize, f: &mut dyn FnMut()) -> f64 {
+    (0..repeats.max(1))
+        .map(|_| {
+            let t = Instant::now();
+            f();
+            t.elapsed().as_secs_f64()
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// Cells along the arena's width and depth at `resolution`.
+fn arena_shape(scene: &crate::scene::Scene, resolution: f64) -> Result<(usize, usize)> {
+    let along = |length| cells_along(length, resolution).with_context(|| format!("resolution {resolution} m must divide the arena side {length} m"));
+    Ok((along(scene.arena.x)?, along(scene.arena.y)?))
 }
