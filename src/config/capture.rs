@@ -3,7 +3,7 @@
 //! shows (arena size and walls, flight altitude, drone radius). Loading one runs perception and
 //! yields the same validated [`Scene`] a scene file does, its obstacles traced from the capture.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use nalgebra::{Point2, Point3, Quaternion, UnitQuaternion};
 use serde::Deserialize;
@@ -14,7 +14,7 @@ use super::source::{ConfigError, SourceFile};
 use crate::grid::GridFrame;
 use crate::perception::cloud::{CloudFormat, read_cloud};
 use crate::perception::depth::{CameraPose, Intrinsics, back_project, drop_depth_edges, read_depth_png};
-use crate::perception::occupancy::{Occupancy, PerceptionParams, occupancy};
+use crate::perception::occupancy::{PerceptionParams, occupancy};
 use crate::perception::outline::obstacles;
 use crate::scene::{Fan, Scene};
 use crate::stages::grid::GridParams;
@@ -86,17 +86,8 @@ struct TagsDoc {
     tag: Vec<Spanned<TagDoc>>,
 }
 
-/// A loaded capture: its scene and what perception made of it.
-#[derive(Debug, Clone)]
-pub struct Capture {
-    pub scene: Scene,
-    pub occupancy: Occupancy,
-    /// The sensor file the points came from.
-    pub sensor: PathBuf,
-}
-
-/// Loads the capture at `path` and perceives it on the pipeline's grid.
-pub fn load(path: &Path, grid: &GridParams, params: &PerceptionParams) -> Result<Capture, ConfigError> {
+/// Loads the capture at `path` and perceives it on the pipeline's grid into a scene.
+pub fn load(path: &Path, grid: &GridParams, params: &PerceptionParams) -> Result<Scene, ConfigError> {
     let src = SourceFile::read(path)?;
     let doc: CaptureDoc = src.parse()?;
     let err = |span: std::ops::Range<usize>, msg: String| src.error(Some(span), msg);
@@ -180,7 +171,7 @@ pub fn load(path: &Path, grid: &GridParams, params: &PerceptionParams) -> Result
         scene.obstacles.len(),
         occupancy.cleaning.holes_filled
     );
-    Ok(Capture { scene, occupancy, sensor })
+    Ok(scene)
 }
 
 fn read_bytes(file: &Path, src: &SourceFile, span: std::ops::Range<usize>) -> Result<Vec<u8>, ConfigError> {

@@ -106,13 +106,13 @@ impl Pipeline {
             (None, None, Some(capture)) => {
                 let capture_path = path.parent().unwrap_or(Path::new(".")).join(capture.get_ref());
                 let perception = source.perception.as_ref().map(|p| p.get_ref().clone()).unwrap_or_default();
-                let loaded = super::capture::load(&capture_path, &grid, &perception).map_err(|e| match e.location {
+                let scene = super::capture::load(&capture_path, &grid, &perception).map_err(|e| match e.location {
                     None if e.path == capture_path && e.message.starts_with("cannot read") => {
                         src.error(Some(capture.span()), format!("capture file {}: {}", capture_path.display(), e.message))
                     }
                     _ => e,
                 })?;
-                (loaded.scene, capture_path)
+                (scene, capture_path)
             }
             _ => {
                 return Err(src.error(
