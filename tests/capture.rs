@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 
 use nalgebra::Vector3;
 use wespr::config::Pipeline;
-use wespr::grid::{OccupancyGrid, cells_along, rasterise};
+use wespr::grid::{OccupancyGrid, rasterise};
 use wespr::metrics::frechet::discrete_frechet;
 use wespr::plan::{Planner, World, build_cost_map, plan};
 use wespr::stages::field::compute_field;
@@ -36,9 +36,7 @@ fn scene_pipeline(env: &str) -> Pipeline {
 }
 
 fn grid_of(pipeline: &Pipeline) -> OccupancyGrid {
-    let r = pipeline.grid.resolution_m;
-    let shape = (cells_along(pipeline.scene.arena.x, r).unwrap(), cells_along(pipeline.scene.arena.y, r).unwrap());
-    rasterise(&pipeline.scene, r, shape, &|| ())
+    rasterise(&pipeline.scene, pipeline.grid.resolution_m, pipeline.grid.shape(&pipeline.scene).unwrap(), &|| ())
 }
 
 fn iou(a: &OccupancyGrid, b: &OccupancyGrid) -> f64 {
@@ -61,6 +59,10 @@ fn capture_grids_agree_with_the_rasterised_scene_at_1_cm() {
             println!("{env} {capture}: IoU {score:.4} ({} obstacles)", perceived.scene.obstacles.len());
             assert!(score >= 0.95, "{env} {capture}: IoU {score:.4} < 0.95");
             assert_eq!(perceived.scene.obstacles.len(), truth.scene.blocking_obstacles().count(), "{env} {capture}: one obstacle per box");
+            for o in &perceived.scene.obstacles {
+                // The boxes are 0.25 m tall; the tops' noise is 3 mm (cloud) and 1.1 cm (depth, σ).
+                assert!((o.height - 0.25).abs() < 0.005, "{env} {capture}: {} is {} m tall", o.name, o.height);
+            }
             assert_eq!((perceived.scene.start, perceived.scene.goal), (truth.scene.start, truth.scene.goal));
             assert_eq!(perceived.scene.fans.len(), truth.scene.fans.len());
             for (got, want) in perceived.scene.fans.iter().zip(&truth.scene.fans) {

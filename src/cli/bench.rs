@@ -7,7 +7,7 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 
 use crate::config::Pipeline;
-use crate::grid::{GridFrame, cells_along, rasterise};
+use crate::grid::{GridFrame, rasterise};
 use crate::lbm::bench::{Measurement, copy_bandwidth, solver, stepping};
 use crate::lbm::from_scene::wind_problem;
 use crate::lbm::kernel::{BYTES_PER_NODE, BYTES_PER_UPDATE};
@@ -17,6 +17,7 @@ use crate::perception::outline::obstacles;
 use crate::perception::synth::{CaptureNoise, render_cloud};
 use crate::plan::{Planner, World, build_cost_map, finish, refine, search};
 use crate::stages::field::compute_field;
+use crate::stages::grid::GridParams;
 
 #[derive(Debug, clap::Args)]
 pub struct BenchArgs {
@@ -231,8 +232,7 @@ fn best_of(repeats: usize, f: &mut dyn FnMut()) -> f64 {
         .fold(f64::INFINITY, f64::min)
 }
 
-/// Cells along the arena's width and depth at `resolution`.
+/// Cells along the arena at `resolution`, or what to change.
 fn arena_shape(scene: &crate::scene::Scene, resolution: f64) -> Result<(usize, usize)> {
-    let along = |length| cells_along(length, resolution).with_context(|| format!("resolution {resolution} m must divide the arena side {length} m"));
-    Ok((along(scene.arena.x)?, along(scene.arena.y)?))
+    GridParams { resolution_m: resolution }.shape(scene).map_err(anyhow::Error::msg)
 }

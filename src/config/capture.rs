@@ -95,11 +95,7 @@ pub fn load(path: &Path, grid: &GridParams, params: &PerceptionParams) -> Result
     if !super::is_valid_name(name) {
         return Err(err(doc.name.span(), format!("scene name {name:?} must be non-empty letters, digits, '-' or '_'")));
     }
-    let [w, d] = *doc.arena.size.get_ref();
-    let arena = nalgebra::Vector2::new(
-        positive(w, "arena width").map_err(|m| err(doc.arena.size.span(), m))?,
-        positive(d, "arena depth").map_err(|m| err(doc.arena.size.span(), m))?,
-    );
+    let arena = doc.arena.size(&src)?;
     let h_min = positive(*doc.h_min.get_ref(), "h_min (flight altitude)").map_err(|m| err(doc.h_min.span(), m))?;
     let drone_radius = positive(*doc.drone_radius.get_ref(), "drone_radius").map_err(|m| err(doc.drone_radius.span(), m))?;
     let fan_outlet_width = match &doc.fan_outlet_width {

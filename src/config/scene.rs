@@ -104,11 +104,7 @@ impl SceneDoc {
         };
         let point = |v: &Spanned<[f64; 2]>| Point2::new(v.get_ref()[0] * scale, v.get_ref()[1] * scale);
 
-        let [w, d] = *self.arena.size.get_ref();
-        for (x, what) in [(w, "arena width"), (d, "arena depth")] {
-            positive(x, what).map_err(|m| err(self.arena.size.span(), m))?;
-        }
-        let arena = Vector2::new(w, d) * scale;
+        let arena = self.arena.size(src)? * scale;
         let h_min = length(&self.h_min, "h_min (flight altitude)")?;
         let drone_radius = length(&self.drone_radius, "drone_radius")?;
 
@@ -186,6 +182,15 @@ impl SceneDoc {
 }
 
 impl ArenaDoc {
+    /// Width and depth, both positive, in the document's length unit.
+    pub fn size(&self, src: &SourceFile) -> Result<Vector2<f64>, ConfigError> {
+        let [w, d] = *self.size.get_ref();
+        for (x, what) in [(w, "arena width"), (d, "arena depth")] {
+            positive(x, what).map_err(|m| src.error(Some(self.size.span()), m))?;
+        }
+        Ok(Vector2::new(w, d))
+    }
+
     /// The listed walls, each once.
     pub fn walls(&self, src: &SourceFile) -> Result<Vec<Side>, ConfigError> {
         let mut walls = BTreeSet::new();

@@ -141,7 +141,15 @@ fn walk(start: (i64, i64), first: Heading, is_solid: &impl Fn((i64, i64)) -> boo
 /// Fails on an enclosed free region too large to fill: footprints are polygons without holes.
 pub fn obstacles(occupancy: &Occupancy, h_min: f64, params: &PerceptionParams) -> Result<Vec<Obstacle>, String> {
     let frame = occupancy.frame;
-    let (labels, _) = components(frame.nx, frame.ny, &occupancy.solid, true);
+    let (labels, components_found) = components(frame.nx, frame.ny, &occupancy.solid, true);
+    // Each cell's mean top, gathered by component in one pass.
+    let bins = &occupancy.bins;
+    let mut tops: Vec<Vec<f32>> = vec![Vec::new(); components_found.len()];
+    for (c, &label) in labels.iter().enumerate() {
+        if label != 0 && bins.high[c] > 0 {
+            tops[label as usize - 1].push(bins.high_z_sum[c] / bins.high[c] as f32);
+        }
+    }
     let mut found = Vec::new();
     for outline in outlines(&frame, &occupancy.solid) {
         let polygon = Polygon::new(outline.vertices).map_err(|e| format!("an obstacle outline is not a polygon ({e}); this is a bug"))?;
@@ -155,13 +163,10 @@ pub fn obstacles(occupancy: &Occupancy, h_min: f64, params: &PerceptionParams) -
                 c.y
             ));
         }
-        let label = labels[outline.cell];
-        let bins = &occupancy.bins;
-        let tops: Vec<f32> =
-            (0..labels.len()).filter(|&c| labels[c] == label && bins.high[c] > 0).map(|c| bins.high_z_sum[c] / bins.high[c] as f32).collect();
+        let component_tops = std::mem::take(&mut tops[labels[outline.cell] as usize - 1]);
         // The median of the cells' mean tops is robust to stray hits; an obstacle that passed the
         // height filter blocks, so a top within the margin below h_min is raised to just above it.
-        let height = (median(tops) as f64).max(h_min + params.margin_m.max(1e-3));
+        let height = (median(component_tops) as f64).max(h_min + params.margin_m.max(1e-3));
         found.push(Obstacle { name: format!("obstacle{}", found.len() + 1), footprint: polygon, height });
     }
     Ok(found)
