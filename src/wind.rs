@@ -76,7 +76,7 @@ impl WindField {
 /// How the field was computed.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct FieldInfo {
-    /// Backend that ran the solver ("cpu").
+    /// Backend that ran the solver: "cpu", or "gpu: " and the adapter.
     pub solver: String,
     pub lattice: LatticeParams,
     /// Physical speed of one lattice velocity unit.

@@ -8,7 +8,8 @@ use anyhow::{Context, Result};
 
 use crate::config::Pipeline;
 use crate::grid::{GridFrame, rasterise};
-use crate::lbm::bench::{Measurement, copy_bandwidth, solver, stepping};
+use crate::lbm::SolverChoice;
+use crate::lbm::bench::{Measurement, copy_bandwidth, solver, stepping_cpu};
 use crate::lbm::from_scene::wind_problem;
 use crate::lbm::kernel::{BYTES_PER_NODE, BYTES_PER_UPDATE};
 use crate::perception::cloud::{CloudFormat, read_cloud, write_ply_binary};
@@ -33,6 +34,13 @@ pub struct BenchArgs {
     /// Skip the 3000 × 1800 domain.
     #[arg(long)]
     no_large: bool,
+    /// Steps timed on the 3000 × 1800 domain.
+    #[arg(long, default_value_t = 300)]
+    large_steps: u64,
+    /// Backend (lbm): cpu, gpu (any adapter, software ones included), or auto (a hardware GPU if
+    /// there is one, else the CPU). GPU runs report set-up (adapter, shader, upload) apart.
+    #[arg(long, value_enum, default_value = "cpu")]
+    solver: SolverChoice,
     /// Repetitions of each planning part (plan: the best is reported).
     #[arg(long, default_value_t = 20)]
     repeats: usize,
@@ -43,7 +51,7 @@ pub struct BenchArgs {
 
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
 enum BenchTarget {
-    /// The lattice-Boltzmann kernel and solver (MLUPS).
+    /// The lattice-Boltzmann kernel and solver (MLUPS), on --solver.
     Lbm,
     /// Cost maps, A* and trajectory refinement for both planners on the scene's solved field.
     Plan,
@@ -187,7 +195,44 @@ fn bench_plan(pipeline: &Pipeline, repeats: usize) -> Result<()> {
     Ok(())
 }
 
+/// A lattice the LBM benchmark steps: label, problem, parameters, steps timed.
+struct LbmCase {
+    label: String,
+    domain: crate::lbm::Domain,
+    params: crate::lbm::LatticeParams,
+    steps: u64,
+    arena: bool,
+}
+
+/// The scene's arena at its grid resolution and, unless `--no-large`, at 3000 cells across.
+fn lbm_cases(pipeline: &Pipeline, args: &BenchArgs) -> Result<Vec<LbmCase>> {
+    let mut resolutions = vec![(pipeline.grid.resolution_m, "arena", args.steps)];
+    if !args.no_large {
+        resolutions.push((pipeline.scene.arena.x / 3000.0, "large", args.large_steps));
+    }
+    resolutions
+        .into_iter()
+        .map(|(resolution, name, steps)| {
+            let shape = arena_shape(&pipeline.scene, resolution)?;
+            let grid = rasterise(&pipeline.scene, resolution, shape, &|| ());
+            let problem = wind_problem(&pipeline.scene, &grid, pipeline.field.u_lb).map_err(anyhow::Error::msg)?;
+            let params = pipeline.field.lattice(resolution).map_err(anyhow::Error::msg)?;
+            let label = format!("{} {name} ({} × {})", pipeline.name, shape.0, shape.1);
+            Ok(LbmCase { label, domain: problem.domain, params, steps, arena: name == "arena" })
+        })
+        .collect()
+}
+
 fn bench_lbm(pipeline: &Pipeline, args: &BenchArgs) -> Result<()> {
+    let cases = lbm_cases(pipeline, args)?;
+    match args.solver {
+        SolverChoice::Cpu => bench_lbm_cpu(&cases),
+        SolverChoice::Gpu => bench_lbm_gpu(&cases, false),
+        SolverChoice::Auto => bench_lbm_gpu(&cases, true),
+    }
+}
+
+fn bench_lbm_cpu(cases: &[LbmCase]) -> Result<()> {
     let all = std::thread::available_parallelism().map_or(1, |n| n.get());
     let bandwidth = copy_bandwidth(all);
     println!("machine: {all} threads, copy bandwidth {:.1} GB/s (read + write, 256 MiB buffers)", bandwidth / 1e9);
@@ -200,24 +245,73 @@ fn bench_lbm(pipeline: &Pipeline, args: &BenchArgs) -> Result<()> {
         let fraction = m.mlups() * 1e6 * BYTES_PER_UPDATE as f64 / bandwidth;
         println!("{:<34} {:>10} {:>7} {:>7} {:>9.3} {:>9.0} {:>9.0}%", m.label, m.cells, m.threads, m.steps, m.seconds, m.mlups(), 100.0 * fraction);
     };
-    let mut resolutions = vec![(pipeline.grid.resolution_m, "arena", args.steps)];
-    if !args.no_large {
-        resolutions.push((pipeline.scene.arena.x / 3000.0, "large 3000 × 1800", 300));
-    }
-    for (resolution, name, steps) in resolutions {
-        let shape = arena_shape(&pipeline.scene, resolution)?;
-        let grid = rasterise(&pipeline.scene, resolution, shape, &|| ());
-        let problem = wind_problem(&pipeline.scene, &grid, pipeline.field.u_lb).map_err(anyhow::Error::msg)?;
-        let params = pipeline.field.lattice(resolution).map_err(anyhow::Error::msg)?;
-        let label = format!("{} {name} ({} × {})", pipeline.name, shape.0, shape.1);
+    for case in cases {
         for threads in [1, all] {
-            show(&stepping(&format!("{label} step"), &problem.domain, &params, threads, steps, 3));
+            show(&stepping_cpu(&format!("{} step", case.label), &case.domain, &case.params, threads, case.steps, 3));
         }
-        if name == "arena" {
-            show(&solver(&format!("{label} solve"), &problem.domain, &params, all, steps));
+        if case.arena {
+            show(&solver(&format!("{} solve", case.label), &case.domain, &case.params, SolverChoice::Cpu, all, case.steps)?);
         }
     }
     Ok(())
+}
+
+/// The GPU backend: one-time set-up apart from stepping, then the same cases as the CPU. With
+/// `hardware_only` (--solver auto) a machine without a hardware GPU benchmarks the CPU.
+#[cfg(feature = "gpu")]
+fn bench_lbm_gpu(cases: &[LbmCase], hardware_only: bool) -> Result<()> {
+    use crate::lbm::bench::gpu::stepping;
+    use crate::lbm::gpu::{Adapters, BYTES_PER_UPDATE, GpuContext};
+    let adapters = if hardware_only { Adapters::Hardware } else { Adapters::Any };
+    let (context, setup) = match GpuContext::new(adapters) {
+        Ok(made) => made,
+        Err(why) if hardware_only => {
+            println!("--solver auto: {why}; benchmarking the CPU");
+            return bench_lbm_cpu(cases);
+        }
+        Err(why) => anyhow::bail!("--solver gpu: {why}"),
+    };
+    let context = std::sync::Arc::new(context);
+    let bandwidth = context.copy_bandwidth().map_err(anyhow::Error::msg)?;
+    println!("gpu:     {}", context.description());
+    println!(
+        "set-up:  adapter and device {:.1} ms, shader compile and pipeline {:.1} ms (once per process)",
+        1e3 * setup.adapter,
+        1e3 * setup.compile
+    );
+    println!("card:    copy bandwidth {:.1} GB/s (device to device, read + write, best of 5)", bandwidth / 1e9);
+    println!(
+        "kernel:  {BYTES_PER_UPDATE} bytes moved per lattice update (9 f32 loads + 9 stores + the node's flag word), two population buffers, one dispatch per step"
+    );
+    println!();
+    println!("{:<34} {:>10} {:>7} {:>10} {:>9} {:>9} {:>10}", "case", "cells", "steps", "upload ms", "seconds", "MLUPS", "bandwidth");
+    let show = |m: &Measurement, upload: Option<f64>| {
+        let fraction = m.mlups() * 1e6 * BYTES_PER_UPDATE as f64 / bandwidth;
+        let upload = upload.map_or("".to_string(), |u| format!("{:.1}", 1e3 * u));
+        println!("{:<34} {:>10} {:>7} {:>10} {:>9.3} {:>9.0} {:>9.0}%", m.label, m.cells, m.steps, upload, m.seconds, m.mlups(), 100.0 * fraction);
+    };
+    // The solver's own context, made before the solve is timed.
+    let solving = if hardware_only { SolverChoice::Auto } else { SolverChoice::Gpu };
+    GpuContext::shared(adapters).map_err(anyhow::Error::msg)?;
+    for case in cases {
+        let (m, upload) =
+            stepping(&format!("{} step", case.label), &context, &case.domain, &case.params, case.steps, 3).map_err(anyhow::Error::msg)?;
+        show(&m, Some(upload));
+        if case.arena {
+            show(&solver(&format!("{} solve", case.label), &case.domain, &case.params, solving, 1, case.steps)?, None);
+            println!("  {} arena steps: {:.3} s stepping (goal on an H100: ≤ 0.1 s)", m.steps, m.seconds);
+        }
+    }
+    Ok(())
+}
+
+#[cfg(not(feature = "gpu"))]
+fn bench_lbm_gpu(cases: &[LbmCase], hardware_only: bool) -> Result<()> {
+    if hardware_only {
+        println!("--solver auto: this wespr was built without the `gpu` feature; benchmarking the CPU");
+        return bench_lbm_cpu(cases);
+    }
+    anyhow::bail!("--solver gpu: this wespr was built without the `gpu` feature; rebuild with default features")
 }
 
 /// Best wall time of `repeats` (at least one) calls of `f`, seconds: the least disturbed run on

@@ -149,7 +149,7 @@ fn dispatch(cli: Cli) -> Result<()> {
         Command::Replay(args) => run::replay(&cli.store, &args, cli.quiet),
         Command::Status { pipeline } => run::status(&cli.store, &pipeline),
         Command::Dag { pipeline, format } => {
-            let (pipeline, dag) = load(&pipeline)?;
+            let (pipeline, dag) = load(&pipeline, None)?;
             let text = match format {
                 DagFormat::Text => dag.to_text(),
                 DagFormat::Dot => dag.to_dot(&pipeline.name),
@@ -170,9 +170,18 @@ fn dispatch(cli: Cli) -> Result<()> {
     }
 }
 
-/// Loads and validates a pipeline and builds its DAG.
-fn load(path: &std::path::Path) -> Result<(Pipeline, Dag)> {
-    let pipeline = Pipeline::load(path)?;
+/// The validated pipeline at `path`; `solver` (from `--solver`) replaces its `[field] solver`.
+fn load_pipeline(path: &std::path::Path, solver: Option<crate::lbm::SolverChoice>) -> Result<Pipeline> {
+    let mut pipeline = Pipeline::load(path)?;
+    if let Some(solver) = solver {
+        pipeline.field.solver = solver;
+    }
+    Ok(pipeline)
+}
+
+/// [`load_pipeline`] and the pipeline's stage graph (DAG).
+fn load(path: &std::path::Path, solver: Option<crate::lbm::SolverChoice>) -> Result<(Pipeline, Dag)> {
+    let pipeline = load_pipeline(path, solver)?;
     let dag = Dag::new(stages::for_pipeline(&pipeline)).with_context(|| format!("{}: bad stage graph", path.display()))?;
     Ok((pipeline, dag))
 }

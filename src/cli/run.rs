@@ -4,12 +4,13 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 
-use super::{load, short};
+use super::{load, load_pipeline, short};
 use crate::config::Pipeline;
 use crate::config::suite::Suite;
 use crate::dag::Dag;
 use crate::dag::freshness::Plan;
 use crate::dag::runner::{Action, RunOptions, actions};
+use crate::lbm::SolverChoice;
 use crate::stages::replay::ReplayDoc;
 use crate::stages::report::publish;
 use crate::stages::suite_report::{EnvKeys, SuiteReportStage, report_index};
@@ -42,6 +43,10 @@ pub struct CommonArgs {
     /// Publish reports under DIR/<pipeline>/ instead of the pipeline's [report] dir.
     #[arg(long, value_name = "DIR", env = "WESPR_REPORTS")]
     reports: Option<PathBuf>,
+    /// Wind-field backend for every pipeline, replacing their `[field] solver`: auto (a hardware
+    /// GPU when there is one, else the CPU), cpu, or gpu (any adapter, software ones included).
+    #[arg(long, value_enum, env = "WESPR_SOLVER")]
+    solver: Option<SolverChoice>,
 }
 
 #[derive(Debug, clap::Args)]
@@ -84,10 +89,10 @@ pub fn report(store_path: &Path, args: &ReportArgs, quiet: bool) -> Result<()> {
 
 /// One quiet run of the pipeline at `path` into `store` and `reports`, for `wespr bench pipeline`.
 pub(super) fn run_for_bench(store: &Path, path: &Path, reports: &Path) -> Result<RunRecord> {
-    let common = CommonArgs { force: false, jobs: None, reports: Some(reports.to_owned()) };
+    let common = CommonArgs { force: false, jobs: None, reports: Some(reports.to_owned()), solver: None };
     let mut record = None;
     with_job(store, &common, None, false, true, |job| {
-        let (pipeline, dag) = load(path)?;
+        let (pipeline, dag) = load(path, job.solver)?;
         record = job.run(&pipeline, dag, path)?;
         Ok(())
     })?;
@@ -98,7 +103,7 @@ fn run_file(job: &Job, path: &Path) -> Result<()> {
     if Suite::is_suite(path) {
         return run_suite(job, &Suite::load(path)?);
     }
-    let (pipeline, dag) = load(path)?;
+    let (pipeline, dag) = load(path, job.solver)?;
     job.run(&pipeline, dag, path).map(|_| ())
 }
 
@@ -106,14 +111,14 @@ fn run_file(job: &Job, path: &Path) -> Result<()> {
 /// name so the simulated run's records and report stay as they are.
 pub fn replay(store_path: &Path, args: &ReplayArgs, quiet: bool) -> Result<()> {
     let doc = ReplayDoc { logs: args.logs.clone(), format: args.format.clone() };
-    let (pipeline, dag) = replay_pipeline(&args.pipeline, &doc, Path::new("."), args.name.clone()).context("--logs")?;
+    let (pipeline, dag) = replay_pipeline(&args.pipeline, &doc, Path::new("."), args.name.clone(), args.common.solver).context("--logs")?;
     with_job(store_path, &args.common, None, false, quiet, |job| job.run(&pipeline, dag, &args.pipeline).map(|_| ()))
 }
 
 /// The pipeline at `path` with its flights from `logs` (a glob relative to `base`), named
 /// `name` (default `<pipeline name>-replay`) and reported under that name.
-fn replay_pipeline(path: &Path, logs: &ReplayDoc, base: &Path, name: Option<String>) -> Result<(Pipeline, Dag)> {
-    let mut pipeline = Pipeline::load(path)?;
+fn replay_pipeline(path: &Path, logs: &ReplayDoc, base: &Path, name: Option<String>, solver: Option<SolverChoice>) -> Result<(Pipeline, Dag)> {
+    let mut pipeline = load_pipeline(path, solver)?;
     pipeline.replay = Some(logs.resolve(base).map_err(anyhow::Error::msg)?);
     let name = name.unwrap_or_else(|| format!("{}-replay", pipeline.name));
     if !crate::config::is_valid_name(&name) {
@@ -145,7 +150,7 @@ fn with_job(
             tracing::warn!("removed {leftovers} unfinished entries left by an interrupted run");
         }
     }
-    f(&Job { store: &store, opts: &opts, dry_run, reports: common.reports.as_deref(), quiet })
+    f(&Job { store: &store, opts: &opts, dry_run, reports: common.reports.as_deref(), quiet, solver: common.solver })
 }
 
 /// What every pipeline of one `wespr run` shares.
@@ -155,6 +160,7 @@ struct Job<'a> {
     dry_run: bool,
     reports: Option<&'a Path>,
     quiet: bool,
+    solver: Option<SolverChoice>,
 }
 
 impl Job<'_> {
@@ -219,11 +225,11 @@ fn run_suite(job: &Job, suite: &Suite) -> Result<()> {
     let suite_dir = suite.path.parent().unwrap_or(Path::new("."));
     let replays = suite.replays.iter().map(|r| {
         let logs = ReplayDoc { logs: r.logs.clone(), format: r.format.clone() };
-        replay_pipeline(&r.pipeline, &logs, suite_dir, None)
+        replay_pipeline(&r.pipeline, &logs, suite_dir, None, job.solver)
             .with_context(|| format!("{}: [[replay]] of {}", suite.path.display(), r.pipeline.display()))
             .map(|l| (l, &r.pipeline))
     });
-    let pipelines = suite.pipelines.iter().map(|file| load(file).map(|l| (l, file)));
+    let pipelines = suite.pipelines.iter().map(|file| load(file, job.solver).map(|l| (l, file)));
     for loaded_pipeline in pipelines.chain(replays) {
         let ((pipeline, dag), file) = loaded_pipeline?;
         if loaded.iter().any(|(p, _, _): &(Pipeline, _, _)| p.name == pipeline.name) {
@@ -256,7 +262,7 @@ fn run_suite(job: &Job, suite: &Suite) -> Result<()> {
 }
 
 pub fn status(store_path: &Path, pipeline_path: &Path) -> Result<()> {
-    let (pipeline, dag) = load(pipeline_path)?;
+    let (pipeline, dag) = load(pipeline_path, None)?;
     let store = Store::open(store_path)?;
     let latest = store.latest_run(&pipeline.name)?;
     let plan = Plan::new(&dag, &store, latest.as_ref());

@@ -1,10 +1,10 @@
-//! `wespr bench lbm`: lattice updates per second of the CPU kernel on real scenes, against the
-//! machine's measured copy bandwidth in the same process.
+//! `wespr bench lbm`: lattice updates per second of the CPU kernel and the GPU backend on real
+//! scenes, against the machine's (or the card's) measured copy bandwidth in the same process.
 
 use std::time::Instant;
 
 use super::kernel::Lattice;
-use super::{Control, Domain, LatticeParams, solve};
+use super::{Control, Domain, LatticeParams, SolveError, SolverChoice, solve_with};
 
 /// One measured configuration.
 #[derive(Debug, Clone)]
@@ -27,7 +27,7 @@ fn pool(threads: usize) -> rayon::ThreadPool {
 }
 
 /// Steps `steps` times after a short warm-up; best of `reps` runs.
-pub fn stepping(label: &str, domain: &Domain, params: &LatticeParams, threads: usize, steps: u64, reps: usize) -> Measurement {
+pub fn stepping_cpu(label: &str, domain: &Domain, params: &LatticeParams, threads: usize, steps: u64, reps: usize) -> Measurement {
     let seconds = pool(threads).install(|| {
         let mut lattice = Lattice::new(domain, params);
         lattice.advance(20);
@@ -42,22 +42,62 @@ pub fn stepping(label: &str, domain: &Domain, params: &LatticeParams, threads: u
     Measurement { label: label.into(), cells: domain.nx * domain.ny, threads, steps, seconds }
 }
 
-/// The whole solver (stepping, sampling, window statistics) for exactly `steps` steps.
-pub fn solver(label: &str, domain: &Domain, params: &LatticeParams, threads: usize, steps: u64) -> Measurement {
-    // A tolerance no window meets, so it runs to max_steps; ten windows.
+/// Ten windows that run to `steps` (a tolerance no window meets).
+fn fixed_run(steps: u64) -> Control {
     let sample_every = Control::default().sample_every;
     let window_steps = (steps / 10 / sample_every).max(1) * sample_every;
-    let control = Control { max_steps: steps, window_steps, sample_every, tolerance: f64::MIN_POSITIVE };
+    Control { max_steps: steps, window_steps, sample_every, tolerance: f64::MIN_POSITIVE }
+}
+
+/// The whole solver (stepping, sampling, window statistics) on `solver` for exactly `steps`
+/// steps; `threads` sizes the CPU's pool.
+pub fn solver(
+    label: &str,
+    domain: &Domain,
+    params: &LatticeParams,
+    solver: SolverChoice,
+    threads: usize,
+    steps: u64,
+) -> Result<Measurement, SolveError> {
+    let control = fixed_run(steps);
     let seconds = pool(threads).install(|| {
         let t = Instant::now();
-        let solution = solve(domain, params, &control, &|_| ());
-        let elapsed = t.elapsed().as_secs_f64();
-        if let Err(e) = solution {
-            panic!("benchmark solve failed: {e}");
+        solve_with(solver, domain, params, &control, &|_| ()).map(|_| t.elapsed().as_secs_f64())
+    })?;
+    Ok(Measurement { label: label.into(), cells: domain.nx * domain.ny, threads, steps, seconds })
+}
+
+/// The GPU backend's one-time costs and its stepping rate.
+#[cfg(feature = "gpu")]
+pub mod gpu {
+    use std::sync::Arc;
+    use std::time::Instant;
+
+    use super::super::gpu::{GpuContext, GpuLattice};
+    use super::{Domain, LatticeParams, Measurement};
+
+    /// Uploads `domain` (timed, seconds) and steps it `steps` times after a short warm-up; best
+    /// of `reps` runs. Each run ends when the GPU has finished.
+    pub fn stepping(
+        label: &str,
+        context: &Arc<GpuContext>,
+        domain: &Domain,
+        params: &LatticeParams,
+        steps: u64,
+        reps: usize,
+    ) -> Result<(Measurement, f64), String> {
+        let t = Instant::now();
+        let mut lattice = GpuLattice::new(context.clone(), domain, params, 1)?;
+        let upload = t.elapsed().as_secs_f64();
+        lattice.advance(20)?;
+        let mut best = f64::INFINITY;
+        for _ in 0..reps.max(1) {
+            let t = Instant::now();
+            lattice.advance(steps)?;
+            best = best.min(t.elapsed().as_secs_f64());
         }
-        elapsed
-    });
-    Measurement { label: label.into(), cells: domain.nx * domain.ny, threads, steps, seconds }
+        Ok((Measurement { label: label.into(), cells: domain.nx * domain.ny, threads: 0, steps, seconds: best }, upload))
+    }
 }
 
 /// Sustained copy bandwidth (read + write bytes per second) over a buffer far larger than cache.

@@ -1,17 +1,21 @@
 //! The D2Q9 lattice-Boltzmann wind solver (SPEC §3): a backend-independent problem
 //! description ([`Domain`]), units and stability limits, the CPU kernel, and the driver that
-//! averages to a statistically steady field.
+//! averages to a statistically steady field; the same solver as a wgpu compute backend.
 
+pub mod backend;
 pub mod bench;
 pub mod calibration;
 pub mod domain;
 pub mod from_scene;
+#[cfg(feature = "gpu")]
+pub mod gpu;
 pub mod kernel;
 pub mod lattice;
 pub mod solver;
 pub mod units;
 pub mod validation;
 
+pub use backend::{Solved, SolverChoice, solve_with};
 pub use domain::{Domain, Edge, Node};
 pub use solver::{Control, Solution, SolveError, solve, solve_observed};
 pub use units::{Collision, LatticeParams};

@@ -73,15 +73,18 @@ pub enum SolveError {
     Diverged { step: u64, i: usize, j: usize, speed: f32 },
     #[error("{0}")]
     Control(String),
+    /// The GPU backend could not run (no adapter, a device or driver error).
+    #[error("{0}")]
+    Gpu(String),
 }
 
 /// Per-cell sums over one window, one contiguous array each (the sampling loop vectorises).
-struct Sums {
-    ux: Vec<f64>,
-    uy: Vec<f64>,
+pub(crate) struct Sums {
+    pub ux: Vec<f64>,
+    pub uy: Vec<f64>,
     /// |u|²
-    u2: Vec<f64>,
-    rho: Vec<f64>,
+    pub u2: Vec<f64>,
+    pub rho: Vec<f64>,
 }
 
 impl Sums {
@@ -94,6 +97,15 @@ impl Sums {
             v.fill(0.0);
         }
     }
+}
+
+/// A backend's part of a solve: it steps the lattice through one averaging window and samples it.
+pub(crate) trait Stepper {
+    /// From the state after `start` steps, steps `control.window_steps` more, adding the state
+    /// after every `control.sample_every` steps to `sums` (fluid or not: the window masks), and
+    /// reports progress through `on_step`. Fails at the first sample with a fluid cell faster
+    /// than [`DIVERGENCE_SPEED`] or NaN, naming that sample's step and its first such cell.
+    fn window(&mut self, control: &Control, start: u64, sums: &mut Sums, on_step: &(dyn Fn(u64) + Sync)) -> Result<(), SolveError>;
 }
 
 pub fn solve(domain: &Domain, params: &LatticeParams, control: &Control, on_step: &(dyn Fn(u64) + Sync)) -> Result<Solution, SolveError> {
@@ -109,22 +121,28 @@ pub fn solve_observed(
     observe: &mut dyn FnMut(&Lattice, u64),
 ) -> Result<Solution, SolveError> {
     control.validate().map_err(SolveError::Control)?;
+    let mut stepper = CpuStepper { lattice: Lattice::new(domain, params), fluid: fluid_mask(domain), observe };
+    drive(&mut stepper, domain, control, on_step)
+}
+
+/// Interior cells that are fluid, row-major from the south row.
+pub(crate) fn fluid_mask(domain: &Domain) -> Vec<bool> {
+    (0..domain.ny).flat_map(|j| (0..domain.nx).map(move |i| (i, j))).map(|(i, j)| domain.interior(i, j) == Node::Fluid).collect()
+}
+
+/// Windows until two consecutive means agree within the tolerance or `max_steps` would be
+/// passed; the backend only steps and sums, so every backend converges by the same test.
+pub(crate) fn drive(stepper: &mut dyn Stepper, domain: &Domain, control: &Control, on_step: &(dyn Fn(u64) + Sync)) -> Result<Solution, SolveError> {
+    control.validate().map_err(SolveError::Control)?;
     let (nx, ny) = (domain.nx, domain.ny);
-    let fluid: Vec<bool> = (0..ny).flat_map(|j| (0..nx).map(move |i| (i, j))).map(|(i, j)| domain.interior(i, j) == Node::Fluid).collect();
-    let mut lattice = Lattice::new(domain, params);
+    let fluid = fluid_mask(domain);
     let mut sums = Sums::new(nx * ny);
     let mut previous: Option<(Vec<f32>, Vec<f32>)> = None;
     let samples_per_window = (control.window_steps / control.sample_every) as f64;
     let mut step = 0u64;
     loop {
-        lattice.advance(control.sample_every);
-        step += control.sample_every;
-        observe(&lattice, step);
-        sample(&lattice, &fluid, &mut sums, step)?;
-        on_step(control.sample_every);
-        if !step.is_multiple_of(control.window_steps) {
-            continue;
-        }
+        stepper.window(control, step, &mut sums, on_step)?;
+        step += control.window_steps;
         let window = finish_window(&sums, samples_per_window, &fluid);
         sums.clear();
         let residual = previous.as_ref().map_or(f64::INFINITY, |(ux, uy)| relative_change(ux, uy, &window.mean_ux, &window.mean_uy));
@@ -133,6 +151,26 @@ pub fn solve_observed(
         if converged || step + control.window_steps > control.max_steps {
             return Ok(Solution { nx, ny, steps: step, residual, converged, ..window });
         }
+    }
+}
+
+struct CpuStepper<'a> {
+    lattice: Lattice,
+    fluid: Vec<bool>,
+    observe: &'a mut dyn FnMut(&Lattice, u64),
+}
+
+impl Stepper for CpuStepper<'_> {
+    fn window(&mut self, control: &Control, start: u64, sums: &mut Sums, on_step: &(dyn Fn(u64) + Sync)) -> Result<(), SolveError> {
+        let mut step = start;
+        while step < start + control.window_steps {
+            self.lattice.advance(control.sample_every);
+            step += control.sample_every;
+            (self.observe)(&self.lattice, step);
+            sample(&self.lattice, &self.fluid, sums, step)?;
+            on_step(control.sample_every);
+        }
+        Ok(())
     }
 }
 

@@ -28,12 +28,22 @@ pub struct CaseResult {
 
 const MAGIC: f64 = 3.0 / 16.0;
 
-/// Body-force channel, periodic along x, bounce-back walls at y = 0 and H (halfway): max error
-/// of u(y) against F/(2ρν)·y·(H − y), relative to the peak speed.
-pub fn poiseuille(collision: Collision, tau: f64, height: usize) -> Result<CaseResult, SolveError> {
+/// A case's lattice problem, for solving it on any backend.
+#[derive(Debug, Clone)]
+pub struct Setup {
+    pub domain: Domain,
+    pub params: LatticeParams,
+    pub control: Control,
+}
+
+const POISEUILLE_U_MAX: f64 = 0.05;
+
+/// The channel of [`poiseuille`]: a body force that gives a centre speed of 0.05, run for
+/// twelve diffusion times.
+pub fn poiseuille_setup(collision: Collision, tau: f64, height: usize) -> Result<Setup, SolveError> {
     let h = height as f64;
     let nu = (tau - 0.5) / 3.0;
-    let u_max = 0.05;
+    let u_max = POISEUILLE_U_MAX;
     let force = 8.0 * nu * u_max / (h * h);
     // Re only sets ν here: chosen so that τ is as asked (U = u_max, L = H).
     let params = LatticeParams::new(collision, u_max, u_max * h / nu, h, MAGIC).map_err(SolveError::Control)?;
@@ -42,6 +52,18 @@ pub fn poiseuille(collision: Collision, tau: f64, height: usize) -> Result<CaseR
     // Twelve diffusion times: the slowest mode has decayed by e^-118.
     let steps = ((12.0 * h * h / nu) as u64).div_ceil(1000) * 1000;
     let control = Control { max_steps: steps, window_steps: steps / 2, sample_every: 10, tolerance: f64::MIN_POSITIVE };
+    Ok(Setup { domain, params, control })
+}
+
+/// Body-force channel, periodic along x, bounce-back walls at y = 0 and H (halfway): max error
+/// of u(y) against F/(2ρν)·y·(H − y), relative to the peak speed.
+pub fn poiseuille(collision: Collision, tau: f64, height: usize) -> Result<CaseResult, SolveError> {
+    let Setup { domain, params, control } = poiseuille_setup(collision, tau, height)?;
+    let h = height as f64;
+    let nu = params.nu;
+    let u_max = POISEUILLE_U_MAX;
+    let force = domain.force[0] as f64;
+    let steps = control.max_steps;
     let mut last = None;
     let solution = solve_observed(&domain, &params, &control, &|_| (), &mut |lattice, step| {
         if step == steps {
@@ -117,14 +139,23 @@ pub const GHIA_V: [(f64, f64, f64); 15] = [
 /// (≈ −0.38). Treated as a misprint and left out of the Re 400 v error.
 pub const GHIA_V_RE400_SUSPECT_X: f64 = 0.9063;
 
+const CAVITY_LID: f64 = 0.1;
+
+/// The square cavity of [`cavity`]: `n` × `n` cells, TRT, lid speed 0.1 along +x.
+pub fn cavity_setup(re: f64, n: usize, max_steps: u64) -> Result<Setup, SolveError> {
+    let u_lid = CAVITY_LID;
+    let params = LatticeParams::new(Collision::Trt, u_lid, re, n as f64, MAGIC).map_err(SolveError::Control)?;
+    let domain = Domain::new(n, n, [Edge::STILL_WALL, Edge::STILL_WALL, Edge::STILL_WALL, Edge::Wall { ux: u_lid as f32, uy: 0.0 }]);
+    let control = Control { max_steps, window_steps: 2_000, sample_every: 20, tolerance: 1e-5 };
+    Ok(Setup { domain, params, control })
+}
+
 /// Lid-driven square cavity of `n` × `n` cells (TRT, lid speed 0.1): RMS deviation of the
 /// centreline profiles from Ghia et al., in units of the lid speed. Ghia tabulates Re 100 and
 /// 400; other Re run and report the field without reference values.
 pub fn cavity(re: f64, n: usize, max_steps: u64) -> Result<CaseResult, SolveError> {
-    let u_lid = 0.1;
-    let params = LatticeParams::new(Collision::Trt, u_lid, re, n as f64, MAGIC).map_err(SolveError::Control)?;
-    let domain = Domain::new(n, n, [Edge::STILL_WALL, Edge::STILL_WALL, Edge::STILL_WALL, Edge::Wall { ux: u_lid as f32, uy: 0.0 }]);
-    let control = Control { max_steps, window_steps: 2_000, sample_every: 20, tolerance: 1e-5 };
+    let Setup { domain, params, control } = cavity_setup(re, n, max_steps)?;
+    let u_lid = CAVITY_LID;
     let solution = solve(&domain, &params, &control, &|_| ())?;
     let at = |field: &[f32], i: usize, j: usize| field[j * n + i] as f64 / u_lid;
     // The centrelines fall between cells n/2 − 1 and n/2 when n is even: average the two.
@@ -179,15 +210,13 @@ fn centre_profile(values: &[f64], at_1: f64, s: f64) -> f64 {
     values[k] + (x - k as f64) * (values[k + 1] - values[k])
 }
 
-const SCHAEFER_TUREK: &str = "Schäfer & Turek (1996), benchmark 2D-1 (Re 20) / 2D-2 (Re 100)";
+const CYLINDER_U_MEAN: f64 = 0.1 * 2.0 / 3.0;
 
-/// Flow past a cylinder in a channel (Schäfer & Turek's geometry: 2.2 × 0.41, D = 0.1 at
-/// (0.2, 0.2), parabolic inflow), D = `diameter` cells, TRT. Drag and lift coefficients by
-/// momentum exchange; the Strouhal number from the lift signal's zero crossings.
-pub fn cylinder(re: f64, diameter: usize, max_steps: u64) -> Result<CaseResult, SolveError> {
+/// The channel of [`cylinder`], and which interior cells are the cylinder.
+pub fn cylinder_setup(re: f64, diameter: usize, max_steps: u64) -> Result<(Setup, impl Fn(usize, usize) -> bool), SolveError> {
     let d = diameter as f64;
     let (nx, ny) = ((22.0 * d).round() as usize, (4.1 * d).round() as usize);
-    let u_mean = 0.1 * 2.0 / 3.0;
+    let u_mean = CYLINDER_U_MEAN;
     let params = LatticeParams::new(Collision::Trt, u_mean, re, d, MAGIC).map_err(SolveError::Control)?;
     let mut domain = Domain::new(nx, ny, [Edge::Open, Edge::Open, Edge::STILL_WALL, Edge::STILL_WALL]);
     let h = ny as f64;
@@ -199,7 +228,7 @@ pub fn cylinder(re: f64, diameter: usize, max_steps: u64) -> Result<CaseResult, 
         domain.set(0, pj, Node::Solid { ux: u as f32, uy: 0.0 });
     }
     let (cx, cy, r) = (2.0 * d, 2.0 * d, d / 2.0);
-    let in_body = |i: usize, j: usize| ((i as f64 + 0.5 - cx).powi(2) + (j as f64 + 0.5 - cy).powi(2)) <= r * r;
+    let in_body = move |i: usize, j: usize| ((i as f64 + 0.5 - cx).powi(2) + (j as f64 + 0.5 - cy).powi(2)) <= r * r;
     for j in 0..ny {
         for i in 0..nx {
             if in_body(i, j) {
@@ -207,8 +236,21 @@ pub fn cylinder(re: f64, diameter: usize, max_steps: u64) -> Result<CaseResult, 
             }
         }
     }
-    let window = 2_000;
-    let control = Control { max_steps, window_steps: window, sample_every: 10, tolerance: 1e-6 };
+    let control = Control { max_steps, window_steps: 2_000, sample_every: 10, tolerance: 1e-6 };
+    Ok((Setup { domain, params, control }, in_body))
+}
+
+const SCHAEFER_TUREK: &str = "Schäfer & Turek (1996), benchmark 2D-1 (Re 20) / 2D-2 (Re 100)";
+
+/// Flow past a cylinder in a channel (Schäfer & Turek's geometry: 2.2 × 0.41, D = 0.1 at
+/// (0.2, 0.2), parabolic inflow), D = `diameter` cells, TRT. Drag and lift coefficients by
+/// momentum exchange; the Strouhal number from the lift signal's zero crossings.
+pub fn cylinder(re: f64, diameter: usize, max_steps: u64) -> Result<CaseResult, SolveError> {
+    let (Setup { domain, params, control }, in_body) = cylinder_setup(re, diameter, max_steps)?;
+    let d = diameter as f64;
+    let (nx, ny) = (domain.nx, domain.ny);
+    let u_mean = CYLINDER_U_MEAN;
+    let window = control.window_steps;
     let mut forces: Vec<[f64; 2]> = Vec::new();
     let is_body = |pi: usize, pj: usize| pi >= 1 && pj >= 1 && pi <= nx && pj <= ny && in_body(pi - 1, pj - 1);
     let solution = solve_observed(&domain, &params, &control, &|_| (), &mut |lattice: &Lattice, _| forces.push(lattice.force_on(&is_body)))?;

@@ -9,7 +9,7 @@ use serde_json::Value;
 use crate::dag::{Stage, StageContext};
 use crate::grid::OccupancyGrid;
 use crate::lbm::from_scene::wind_problem;
-use crate::lbm::{Collision, Control, LatticeParams, solve};
+use crate::lbm::{Collision, Control, LatticeParams, SolverChoice, solve_with};
 use crate::scene::Scene;
 use crate::wind::{FieldInfo, WindField};
 
@@ -32,6 +32,8 @@ pub struct FieldParams {
     pub sample_every: u64,
     /// Relative L2 change of the window mean below which the field counts as converged.
     pub tolerance: f64,
+    /// Backend: "auto" (a hardware GPU if there is one, else the CPU), "cpu" or "gpu".
+    pub solver: SolverChoice,
 }
 
 impl Default for FieldParams {
@@ -47,6 +49,7 @@ impl Default for FieldParams {
             window_steps: control.window_steps,
             sample_every: control.sample_every,
             tolerance: control.tolerance,
+            solver: SolverChoice::default(),
         }
     }
 }
@@ -111,8 +114,9 @@ pub fn compute_field(
         None
     } else {
         let bar = progress(params.max_steps, "lattice steps");
-        let solution = solve(&problem.domain, &lattice, &params.control(), &|n| bar.inc(n)).map_err(|e| anyhow!("field: {e}"))?;
+        let solved = solve_with(params.solver, &problem.domain, &lattice, &params.control(), &|n| bar.inc(n)).map_err(|e| anyhow!("field: {e}"))?;
         bar.finish_and_clear();
+        let solution = solved.solution;
         if !solution.converged {
             tracing::warn!(
                 "field: not converged after {} steps (window change {:.2e} > {:.0e}); the mean is over the last window",
@@ -121,13 +125,13 @@ pub fn compute_field(
                 params.tolerance
             );
         }
-        Some(solution)
+        Some((solution, solved.backend))
     };
     let scale = problem.metres_per_second_per_lattice;
     let physical = |v: &[f32]| v.iter().map(|&u| (u as f64 * scale) as f32).collect::<Vec<_>>();
-    let (ux, uy, rms, density, steps, residual, converged) = match &solution {
-        Some(s) => (physical(&s.mean_ux), physical(&s.mean_uy), physical(&s.rms), s.mean_rho.clone(), s.steps, s.residual, s.converged),
-        None => (vec![0.0; cells], vec![0.0; cells], vec![0.0; cells], vec![1.0; cells], 0, 0.0, true),
+    let (ux, uy, rms, density, steps, residual, converged, backend) = match solution {
+        Some((s, backend)) => (physical(&s.mean_ux), physical(&s.mean_uy), physical(&s.rms), s.mean_rho, s.steps, s.residual, s.converged, backend),
+        None => (vec![0.0; cells], vec![0.0; cells], vec![0.0; cells], vec![1.0; cells], 0, 0.0, true, "none (no fans)".into()),
     };
     let speed = ux.iter().zip(&uy).map(|(x, y)| x.hypot(*y)).collect();
     tracing::debug!("field: {steps} steps, residual {residual:.2e}, τ = {:.4}", lattice.tau);
@@ -143,7 +147,7 @@ pub fn compute_field(
         rms,
         density,
         info: FieldInfo {
-            solver: "cpu".into(),
+            solver: backend,
             lattice,
             metres_per_second_per_lattice: scale,
             steps,

@@ -1,0 +1,76 @@
+//! Which backend solves a field (`solver = "auto" | "cpu" | "gpu"`), and the fallback rules.
+
+use serde::{Deserialize, Serialize};
+
+use super::domain::Domain;
+use super::solver::{Control, Solution, SolveError, solve};
+use super::units::LatticeParams;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum SolverChoice {
+    /// A hardware GPU adapter when there is one (software adapters are slower than the CPU
+    /// kernel), else the CPU; a GPU that fails mid-run falls back to the CPU too.
+    #[default]
+    Auto,
+    /// The CPU kernel.
+    Cpu,
+    /// The wgpu backend on the best adapter there is, software ones (lavapipe) included; an
+    /// error when there is none.
+    Gpu,
+}
+
+/// A solution and the backend that computed it.
+#[derive(Debug, Clone)]
+pub struct Solved {
+    pub solution: Solution,
+    /// "cpu", or "gpu: " and the adapter (name, kind, API, driver).
+    pub backend: String,
+}
+
+/// Solves on the backend `choice` names.
+pub fn solve_with(
+    choice: SolverChoice,
+    domain: &Domain,
+    params: &LatticeParams,
+    control: &Control,
+    on_step: &(dyn Fn(u64) + Sync),
+) -> Result<Solved, SolveError> {
+    let cpu = || solve(domain, params, control, on_step).map(|solution| Solved { solution, backend: "cpu".into() });
+    match choice {
+        SolverChoice::Cpu => cpu(),
+        SolverChoice::Gpu => solve_gpu(false, domain, params, control, on_step),
+        SolverChoice::Auto => match solve_gpu(true, domain, params, control, on_step) {
+            Err(SolveError::Gpu(why)) => {
+                tracing::info!("field: solving on the CPU: {why}");
+                cpu()
+            }
+            other => other,
+        },
+    }
+}
+
+#[cfg(feature = "gpu")]
+fn solve_gpu(
+    hardware_only: bool,
+    domain: &Domain,
+    params: &LatticeParams,
+    control: &Control,
+    on_step: &(dyn Fn(u64) + Sync),
+) -> Result<Solved, SolveError> {
+    use super::gpu::{Adapters, GpuContext, GpuLattice};
+    control.validate().map_err(SolveError::Control)?;
+    let adapters = if hardware_only { Adapters::Hardware } else { Adapters::Any };
+    let context = GpuContext::shared(adapters).map_err(SolveError::Gpu)?;
+    let backend = format!("gpu: {}", context.description());
+    tracing::info!("field: solving on the {backend}");
+    let slots = (control.window_steps / control.sample_every) as usize;
+    let mut lattice = GpuLattice::new(context, domain, params, slots).map_err(SolveError::Gpu)?;
+    let solution = super::solver::drive(&mut lattice, domain, control, on_step)?;
+    Ok(Solved { solution, backend })
+}
+
+#[cfg(not(feature = "gpu"))]
+fn solve_gpu(_: bool, _: &Domain, _: &LatticeParams, _: &Control, _: &(dyn Fn(u64) + Sync)) -> Result<Solved, SolveError> {
+    Err(SolveError::Gpu("this wespr was built without the `gpu` feature; rebuild with default features, or use solver = \"cpu\"".into()))
+}

@@ -1,0 +1,176 @@
+//! The wgpu backend against the CPU kernel, cell by cell, on the three environments and the
+//! validation cases. Both backends run the same steps from the same state; they differ only in
+//! f32 rounding (operation order, fused multiply-adds, the GPU's division), so steady flows agree
+//! to round-off and time-averaged unsteady ones to their sampling noise (tolerances below).
+//!
+//! CI installs Debian's lavapipe (a software Vulkan driver), so these tests run the shaders
+//! on every CI run. Where wgpu finds no adapter at all they skip with a message, except under
+//! `CI=true`, where they fail.
+#![cfg(feature = "gpu")]
+
+use std::io::Write;
+use std::path::Path;
+use std::sync::Arc;
+
+use wespr::config::Pipeline;
+use wespr::grid::rasterise;
+use wespr::lbm::gpu::{Adapters, GpuContext};
+use wespr::lbm::validation::{Setup, cavity_setup, cylinder_setup, poiseuille_setup};
+use wespr::lbm::{Collision, Control, LatticeParams, Solution, SolveError, SolverChoice, solve_with};
+use wespr::stages::field::compute_field;
+
+fn gpu_or_skip() -> Option<Arc<GpuContext>> {
+    match GpuContext::shared(Adapters::Any) {
+        Ok(context) => {
+            let _ = writeln!(std::io::stderr(), "GPU tests on {}", context.description());
+            Some(context)
+        }
+        Err(why) if std::env::var("CI").as_deref() == Ok("true") => {
+            panic!("GPU test: {why}. CI installs lavapipe (apt-get install mesa-vulkan-drivers); see .ci/run")
+        }
+        Err(why) => {
+            // Straight to the process's stderr: libtest captures eprintln! of passing tests.
+            let _ = writeln!(std::io::stderr(), "SKIPPED GPU test: {why}");
+            None
+        }
+    }
+}
+
+/// Largest and RMS cell difference of the mean velocity over fluid cells, relative to `speed`.
+fn difference(cpu: &Solution, gpu: &Solution, fluid: &[bool], speed: f64) -> (f64, f64) {
+    let (mut max, mut sum, mut n) = (0.0f64, 0.0f64, 0usize);
+    for k in (0..fluid.len()).filter(|&k| fluid[k]) {
+        let d = ((cpu.mean_ux[k] - gpu.mean_ux[k]) as f64).hypot((cpu.mean_uy[k] - gpu.mean_uy[k]) as f64) / speed;
+        max = max.max(d);
+        sum += d * d;
+        n += 1;
+    }
+    (max, (sum / n as f64).sqrt())
+}
+
+fn both(setup: &Setup) -> (Solution, Solution) {
+    let Setup { domain, params, control } = setup;
+    let run = |solver| solve_with(solver, domain, params, control, &|_| ()).unwrap_or_else(|e| panic!("{solver:?}: {e}"));
+    let (cpu, gpu) = (run(SolverChoice::Cpu), run(SolverChoice::Gpu));
+    assert!(gpu.backend.starts_with("gpu: "), "{}", gpu.backend);
+    assert_eq!((cpu.solution.steps, cpu.solution.converged), (gpu.solution.steps, gpu.solution.converged), "both stop at the same window");
+    (cpu.solution, gpu.solution)
+}
+
+fn fluid(setup: &Setup) -> Vec<bool> {
+    let d = &setup.domain;
+    (0..d.ny).flat_map(|j| (0..d.nx).map(move |i| (i, j))).map(|(i, j)| d.interior(i, j) == wespr::lbm::Node::Fluid).collect()
+}
+
+#[test]
+fn steady_validation_flows_agree_to_round_off() {
+    if gpu_or_skip().is_none() {
+        return;
+    }
+    // Poiseuille (body force, periodic edges, walls) with both collision models; the cavity
+    // (moving lid); the cylinder at Re 20 (bounce-back inflow, open outflow), cut short: both
+    // backends stop at the same step, converged or not.
+    let (cylinder, _) = cylinder_setup(20.0, 12, 6_000).unwrap();
+    let cases = [
+        ("poiseuille trt τ 1.5", poiseuille_setup(Collision::Trt, 1.5, 24).unwrap(), 0.05),
+        ("poiseuille bgk τ 0.933", poiseuille_setup(Collision::Bgk, 0.933, 24).unwrap(), 0.05),
+        ("cavity Re 100, 48²", cavity_setup(100.0, 48, 40_000).unwrap(), 0.1),
+        ("cylinder Re 20, D 12", cylinder, 0.1),
+    ];
+    for (name, setup, speed) in cases {
+        let (cpu, gpu) = both(&setup);
+        let (max, rms) = difference(&cpu, &gpu, &fluid(&setup), speed);
+        let _ = writeln!(std::io::stderr(), "{name}: {} steps, GPU − CPU max {max:.2e}, RMS {rms:.2e} of U", cpu.steps);
+        // f32 carries ~6e-8 relative per operation; a steady state forgets its history, so
+        // what remains is round-off in the fixed point, amplified by its slow modes.
+        assert!(max < 1e-4, "{name}: the GPU field differs by {max:.2e} of U");
+        let rho = cpu.mean_rho.iter().zip(&gpu.mean_rho).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
+        assert!(rho < 1e-5, "{name}: densities differ by {rho:.2e}");
+    }
+}
+
+fn env_pipeline(env: &str) -> Pipeline {
+    Pipeline::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("pipelines/{env}.toml"))).unwrap()
+}
+
+#[test]
+fn environment_fields_agree_cell_by_cell() {
+    if gpu_or_skip().is_none() {
+        return;
+    }
+    for env in ["env1", "env2", "env3"] {
+        let mut p = env_pipeline(env);
+        // Three windows rather than the pipelines' ten: the software adapter CI runs on steps
+        // at ~10 M cells/s. The jets are still developing then, which is when round-off
+        // differences have had the least time to decay.
+        p.field.max_steps = 3 * p.field.window_steps;
+        let grid = rasterise(&p.scene, p.grid.resolution_m, p.grid.shape(&p.scene).unwrap(), &|| ());
+        let mut field = |solver| {
+            p.field.solver = solver;
+            compute_field(&p.scene, &grid, &p.field, &|_, _| indicatif::ProgressBar::hidden()).unwrap()
+        };
+        let (cpu, gpu) = (field(SolverChoice::Cpu), field(SolverChoice::Gpu));
+        assert_eq!(cpu.info.solver, "cpu");
+        assert!(gpu.info.solver.starts_with("gpu: "), "the artifact names the adapter: {}", gpu.info.solver);
+        assert_eq!((cpu.info.steps, cpu.info.converged), (gpu.info.steps, gpu.info.converged), "{env}: both stop at the same window");
+        let fan = p.scene.fans.iter().map(|f| f.speed_mps).fold(0.0, f64::max);
+        let (mut max, mut sum, mut n, mut rms_max) = (0.0f64, 0.0f64, 0usize, 0.0f64);
+        for k in (0..cpu.ux.len()).filter(|&k| !cpu.solid[k]) {
+            let d = ((cpu.ux[k] - gpu.ux[k]) as f64).hypot((cpu.uy[k] - gpu.uy[k]) as f64) / fan;
+            max = max.max(d);
+            sum += d * d;
+            n += 1;
+            rms_max = rms_max.max(cpu.rms[k] as f64 / fan);
+        }
+        let rms = (sum / n as f64).sqrt();
+        let _ = writeln!(
+            std::io::stderr(),
+            "{env}: {} steps (converged {}), GPU − CPU max {max:.2e}, RMS {rms:.2e} of the fan speed; largest fluctuation {rms_max:.2e}",
+            cpu.info.steps,
+            cpu.info.converged
+        );
+        assert!(max < ENV_MAX && rms < ENV_RMS, "{env}: the GPU field differs by max {max:.2e}, RMS {rms:.2e} of the fan speed");
+    }
+}
+
+/// Environment tolerances, relative to the fastest fan: see the module doc and the note of the
+/// issue that added the GPU backend.
+const ENV_MAX: f64 = 1e-4;
+const ENV_RMS: f64 = 3e-5;
+
+#[test]
+fn a_diverging_run_stops_on_the_gpu_too() {
+    if gpu_or_skip().is_none() {
+        return;
+    }
+    // The CPU solver's divergence case: BGK at τ a hair above ½ and a fast lid.
+    let mut params = LatticeParams::new(Collision::Bgk, 0.1, 10.0, 32.0, 0.1875).unwrap();
+    params.omega_plus = 1.9995;
+    params.omega_minus = 1.9995;
+    let Setup { domain, .. } = cavity_setup(10.0, 32, 20_000).unwrap();
+    let control = Control { max_steps: 20_000, window_steps: 1_000, sample_every: 10, tolerance: 1e-9 };
+    let run = |solver| solve_with(solver, &domain, &params, &control, &|_| ()).map(|s| s.solution.steps);
+    match (run(SolverChoice::Cpu), run(SolverChoice::Gpu)) {
+        (Err(SolveError::Diverged { step: cpu, .. }), Err(e @ SolveError::Diverged { step, i, j, .. })) => {
+            assert!(i < 32 && j < 32, "{e}");
+            assert!(e.to_string().contains(&format!("diverged at step {step}")), "{e}");
+            // Round-off decides exactly when an unstable run crosses the limit.
+            let _ = writeln!(std::io::stderr(), "diverged at step {cpu} on the CPU, {step} on the GPU");
+            assert!(step.abs_diff(cpu) <= 2_000, "CPU at step {cpu}, GPU at {step}");
+        }
+        other => panic!("expected both to diverge, got {other:?}"),
+    }
+}
+
+#[test]
+fn auto_takes_a_hardware_gpu_and_otherwise_the_cpu() {
+    let Some(_) = gpu_or_skip() else { return };
+    let Setup { domain, params, mut control } = cavity_setup(100.0, 16, 4_000).unwrap();
+    control.max_steps = 4_000;
+    let solved = solve_with(SolverChoice::Auto, &domain, &params, &control, &|_| ()).unwrap();
+    match GpuContext::shared(Adapters::Hardware) {
+        Ok(context) => assert_eq!(solved.backend, format!("gpu: {}", context.description())),
+        // A software adapter (lavapipe) is slower than the CPU kernel: auto leaves it alone.
+        Err(_) => assert_eq!(solved.backend, "cpu"),
+    }
+}
