@@ -29,13 +29,18 @@ bench:
     cargo run --release --locked -- bench pipeline --repeats 3
     cargo run --release --locked -- bench capture
 
+# The GPU backend: set-up apart from stepping, MLUPS against the card's copy bandwidth.
+bench-gpu:
+    cargo run --release --locked -- bench lbm --solver gpu --large-steps 2000
+
 # Fuzz the binary log parsers (needs nightly and cargo-fuzz).
 fuzz target="usd":
     cargo +nightly fuzz run {{target}}
 
-# Rebuild reports/: every environment, simulated and replayed, and the tables across them.
+# Rebuild reports/: every environment, simulated and replayed, and the tables across them. On the
+# CPU, as CI does: a GPU's f32 rounding differs, and reports/ is compared byte for byte.
 report:
-    cargo run --release --locked -- run pipelines/all.toml
+    cargo run --release --locked -- run --solver cpu pipelines/all.toml
 
 # Regenerate the shipped uSD flight logs from the simulator and the synthetic captures from the
 # scenes (datasets/README.md says how they were made); then `just report` replays them.

@@ -174,3 +174,27 @@ fn auto_takes_a_hardware_gpu_and_otherwise_the_cpu() {
         Err(_) => assert_eq!(solved.backend, "cpu"),
     }
 }
+
+#[test]
+fn wespr_run_solver_gpu_records_the_adapter_in_the_field_artifact() {
+    let Some(context) = gpu_or_skip() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    std::fs::copy(root.join("datasets/env2/scene.toml"), dir.path().join("scene.toml")).unwrap();
+    let pipeline = dir.path().join("env2.toml");
+    std::fs::write(&pipeline, "name = \"env2\"\n[scene]\nfile = \"scene.toml\"\n[field]\nre = 100\nmax_steps = 200\nwindow_steps = 100\n").unwrap();
+    let wespr = |args: &[&str]| {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_wespr")).arg("--store").arg(dir.path().join("store")).args(args).output().unwrap();
+        assert!(out.status.success(), "wespr {args:?} failed:\n{}", String::from_utf8_lossy(&out.stderr));
+        String::from_utf8(out.stdout).unwrap()
+    };
+    let p = pipeline.to_str().unwrap();
+    wespr(&["run", "--solver", "gpu", "--only", "field", p]);
+    let inspect = wespr(&["inspect", "env2:field"]);
+    assert!(inspect.contains("\"solver\":\"gpu\","), "the parameters say gpu:\n{inspect}");
+    assert!(inspect.contains(&format!("\"solver\":\"gpu: {}\"", context.description())), "the metadata names the adapter:\n{inspect}");
+    // Another backend is another artifact: the CPU field is computed, not the GPU one reused.
+    let cpu = wespr(&["run", "--solver", "cpu", "--only", "field", p]);
+    assert!(cpu.lines().any(|l| l.trim_start().starts_with("field") && l.contains("ran")), "{cpu}");
+    assert!(wespr(&["inspect", "env2:field"]).contains("\"solver\":\"cpu\",\"steps\""));
+}
