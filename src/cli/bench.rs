@@ -294,8 +294,14 @@ fn bench_lbm_gpu(cases: &[LbmCase], hardware_only: bool) -> Result<()> {
     let solving = if hardware_only { SolverChoice::Auto } else { SolverChoice::Gpu };
     GpuContext::shared(adapters).map_err(anyhow::Error::msg)?;
     for case in cases {
-        let (m, upload) =
-            stepping(&format!("{} step", case.label), &context, &case.domain, &case.params, case.steps, 3).map_err(anyhow::Error::msg)?;
+        // A lattice larger than the adapter binds is refused with the reason; the rest still run.
+        let (m, upload) = match stepping(&format!("{} step", case.label), &context, &case.domain, &case.params, case.steps, 3) {
+            Ok(measured) => measured,
+            Err(why) => {
+                println!("{:<34} not run: {why}", format!("{} step", case.label));
+                continue;
+            }
+        };
         show(&m, Some(upload));
         if case.arena {
             show(&solver(&format!("{} solve", case.label), &case.domain, &case.params, solving, 1, case.steps)?, None);

@@ -499,3 +499,35 @@ impl Stepper for GpuLattice {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::lbm::Edge;
+
+    #[test]
+    fn flag_words_mark_the_pushes_that_leave_the_fluid_and_index_the_velocities() {
+        // A 3 × 2 channel: periodic west and east, still south wall, moving north lid, and an
+        // interior inlet at (2, 0).
+        let mut domain = Domain::new(3, 2, [Edge::Periodic, Edge::Periodic, Edge::STILL_WALL, Edge::Wall { ux: 0.1, uy: 0.0 }]);
+        domain.set_interior(2, 0, Node::Inlet { ux: 0.05, uy: 0.0 });
+        let (words, velocities) = node_words(&domain).unwrap();
+        let word = |pi: usize, pj: usize| words[pj * domain.padded_width() + pi];
+        let leaves = |w: u32| (1..9).filter(|&q| w & 1 << (LEAVES_FLUID + q as u32) != 0).collect::<Vec<_>>();
+        // Fluid (0, 1), padded (1, 2): its west-going pushes reach the periodic ghost, its
+        // north-going ones the lid; east (1) and south-east (8) stay in the fluid.
+        assert_eq!(word(1, 2) & 7, FLUID);
+        assert_eq!(leaves(word(1, 2)), vec![2, 3, 5, 6, 7]);
+        // Fluid (1, 0), padded (2, 1): the inlet to the east, the wall below.
+        assert_eq!(leaves(word(2, 1)), vec![1, 4, 7, 8]);
+        assert_eq!(word(3, 1) & 7, INLET);
+        assert_eq!(velocities[(word(3, 1) >> VELOCITY_SHIFT) as usize], [0.05, 0.0]);
+        // The lid row shares one entry; still walls and the corners (walls win) take entry 0.
+        let lid = word(2, 3) >> VELOCITY_SHIFT;
+        assert_eq!((word(2, 3) & 7, word(1, 3) >> VELOCITY_SHIFT), (SOLID, lid));
+        assert_eq!(velocities[lid as usize], [0.1, 0.0]);
+        assert_eq!((word(0, 3) & 7, word(0, 3) >> VELOCITY_SHIFT, word(2, 0) >> VELOCITY_SHIFT), (SOLID, 0, 0));
+        assert_eq!((word(0, 1) & 7, word(4, 2) & 7), (PERIODIC, PERIODIC));
+        assert_eq!(velocities.len(), 3);
+    }
+}
