@@ -198,3 +198,17 @@ fn wespr_run_solver_gpu_records_the_adapter_in_the_field_artifact() {
     assert!(cpu.lines().any(|l| l.trim_start().starts_with("field") && l.contains("ran")), "{cpu}");
     assert!(wespr(&["inspect", "env2:field"]).contains("\"solver\":\"cpu\",\"steps\""));
 }
+
+#[test]
+fn the_gpu_field_is_the_same_on_every_run() {
+    if gpu_or_skip().is_none() {
+        return;
+    }
+    // Every population slot and every cell's sums have exactly one writer, and the divergence
+    // slots keep a minimum and a maximum: nothing depends on the order invocations run in.
+    let Setup { domain, params, control } = cavity_setup(100.0, 24, 4_000).unwrap();
+    let run = || solve_with(SolverChoice::Gpu, &domain, &params, &control, &|_| ()).unwrap().solution;
+    let (a, b) = (run(), run());
+    assert!(a.mean_ux.iter().zip(&b.mean_ux).chain(a.mean_uy.iter().zip(&b.mean_uy)).all(|(x, y)| x.to_bits() == y.to_bits()));
+    assert_eq!(a, b);
+}
