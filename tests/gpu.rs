@@ -63,17 +63,22 @@ fn fluid(setup: &Setup) -> Vec<bool> {
 }
 
 #[test]
-fn steady_validation_flows_agree_to_round_off() {
+fn validation_flows_agree_to_round_off() {
     if gpu_or_skip().is_none() {
         return;
     }
     // Poiseuille (body force, periodic edges, walls) with both collision models; the cavity
-    // (moving lid); the cylinder at Re 20 (bounce-back inflow, open outflow), cut short: both
-    // backends stop at the same step, converged or not.
+    // (moving lid); the cylinder at Re 20 (bounce-back inflow, open outflow). The channels and
+    // the cylinder are cut short (the software adapter CI runs on takes ~0.5 ms a step however
+    // small the lattice): both backends stop at the same step, converged or not.
     let (cylinder, _) = cylinder_setup(20.0, 12, 6_000).unwrap();
+    let short = |mut setup: Setup| {
+        setup.control = Control { max_steps: 6_000, window_steps: 3_000, ..setup.control };
+        setup
+    };
     let cases = [
-        ("poiseuille trt τ 1.5", poiseuille_setup(Collision::Trt, 1.5, 24).unwrap(), 0.05),
-        ("poiseuille bgk τ 0.933", poiseuille_setup(Collision::Bgk, 0.933, 24).unwrap(), 0.05),
+        ("poiseuille trt τ 1.5", short(poiseuille_setup(Collision::Trt, 1.5, 24).unwrap()), 0.05),
+        ("poiseuille bgk τ 0.933", short(poiseuille_setup(Collision::Bgk, 0.933, 24).unwrap()), 0.05),
         ("cavity Re 100, 48²", cavity_setup(100.0, 48, 40_000).unwrap(), 0.1),
         ("cylinder Re 20, D 12", cylinder, 0.1),
     ];
@@ -81,8 +86,8 @@ fn steady_validation_flows_agree_to_round_off() {
         let (cpu, gpu) = both(&setup);
         let (max, rms) = difference(&cpu, &gpu, &fluid(&setup), speed);
         let _ = writeln!(std::io::stderr(), "{name}: {} steps, GPU − CPU max {max:.2e}, RMS {rms:.2e} of U", cpu.steps);
-        // f32 carries ~6e-8 relative per operation; a steady state forgets its history, so
-        // what remains is round-off in the fixed point, amplified by its slow modes.
+        // f32 carries ~6e-8 relative per operation; these laminar flows damp perturbations
+        // rather than amplify them, so what remains is round-off, grown by the slow modes.
         assert!(max < 1e-4, "{name}: the GPU field differs by {max:.2e} of U");
         let rho = cpu.mean_rho.iter().zip(&gpu.mean_rho).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
         assert!(rho < 1e-5, "{name}: densities differ by {rho:.2e}");
@@ -100,10 +105,10 @@ fn environment_fields_agree_cell_by_cell() {
     }
     for env in ["env1", "env2", "env3"] {
         let mut p = env_pipeline(env);
-        // Three windows rather than the pipelines' ten: the software adapter CI runs on steps
-        // at ~10 M cells/s. The jets are still developing then, which is when round-off
-        // differences have had the least time to decay.
-        p.field.max_steps = 3 * p.field.window_steps;
+        // Two windows (the fewest with a convergence test) rather than the pipelines' ten: the
+        // software adapter CI runs on steps ~10 M cells/s. The jets are still developing then,
+        // which is when round-off differences have had the least time to decay.
+        p.field.max_steps = 2 * p.field.window_steps;
         let grid = rasterise(&p.scene, p.grid.resolution_m, p.grid.shape(&p.scene).unwrap(), &|| ());
         let mut field = |solver| {
             p.field.solver = solver;

@@ -295,14 +295,16 @@ fn bench_lbm_gpu(cases: &[LbmCase], hardware_only: bool) -> Result<()> {
     GpuContext::shared(adapters).map_err(anyhow::Error::msg)?;
     for case in cases {
         // A lattice larger than the adapter binds is refused with the reason; the rest still run.
-        let (m, upload) = match stepping(&format!("{} step", case.label), &context, &case.domain, &case.params, case.steps, 3) {
+        let measured = match stepping(&format!("{} step", case.label), &context, &case.domain, &case.params, case.steps, 3) {
             Ok(measured) => measured,
             Err(why) => {
                 println!("{:<34} not run: {why}", format!("{} step", case.label));
                 continue;
             }
         };
-        show(&m, Some(upload));
+        let m = &measured.measurement;
+        show(m, Some(measured.upload));
+        println!("  of which encoding and submitting the {} dispatches took {:.1} ms (CPU)", m.steps, 1e3 * measured.submit);
         if case.arena {
             show(&solver(&format!("{} solve", case.label), &case.domain, &case.params, solving, 1, case.steps)?, None);
             println!("  {} arena steps: {:.3} s stepping (goal on an H100: ≤ 0.1 s)", m.steps, m.seconds);

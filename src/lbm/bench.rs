@@ -76,8 +76,17 @@ pub mod gpu {
     use super::super::gpu::{GpuContext, GpuLattice};
     use super::{Domain, LatticeParams, Measurement};
 
-    /// Uploads `domain` (timed, seconds) and steps it `steps` times after a short warm-up; best
-    /// of `reps` runs. Each run ends when the GPU has finished.
+    /// What one GPU stepping run measured, seconds.
+    pub struct Stepping {
+        pub measurement: Measurement,
+        /// Making the buffers and uploading the domain.
+        pub upload: f64,
+        /// Of the best run, the CPU's part: encoding the dispatches and submitting them.
+        pub submit: f64,
+    }
+
+    /// Uploads `domain` (timed) and steps it `steps` times after a short warm-up; best of `reps`
+    /// runs, each ending when the GPU has finished.
     pub fn stepping(
         label: &str,
         context: &Arc<GpuContext>,
@@ -85,18 +94,24 @@ pub mod gpu {
         params: &LatticeParams,
         steps: u64,
         reps: usize,
-    ) -> Result<(Measurement, f64), String> {
+    ) -> Result<Stepping, String> {
         let t = Instant::now();
         let mut lattice = GpuLattice::new(context.clone(), domain, params, 1)?;
         let upload = t.elapsed().as_secs_f64();
         lattice.advance(20)?;
-        let mut best = f64::INFINITY;
+        let (mut best, mut submit) = (f64::INFINITY, 0.0);
         for _ in 0..reps.max(1) {
             let t = Instant::now();
-            lattice.advance(steps)?;
-            best = best.min(t.elapsed().as_secs_f64());
+            lattice.submit(steps)?;
+            let submitted = t.elapsed().as_secs_f64();
+            lattice.finish()?;
+            let total = t.elapsed().as_secs_f64();
+            if total < best {
+                (best, submit) = (total, submitted);
+            }
         }
-        Ok((Measurement { label: label.into(), cells: domain.nx * domain.ny, threads: 0, steps, seconds: best }, upload))
+        let measurement = Measurement { label: label.into(), cells: domain.nx * domain.ny, threads: 0, steps, seconds: best };
+        Ok(Stepping { measurement, upload, submit })
     }
 }
 

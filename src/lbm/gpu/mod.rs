@@ -393,8 +393,18 @@ impl GpuLattice {
 
     /// `n` steps without sampling (the benchmark), waiting for them to finish.
     pub fn advance(&mut self, n: u64) -> Result<(), String> {
+        self.submit(n)?;
+        self.finish()
+    }
+
+    /// Encodes and submits `n` steps without sampling, returning before the GPU has run them.
+    pub fn submit(&mut self, n: u64) -> Result<(), String> {
         let first = self.steps;
-        self.run(first..first + n, |_| 0)?;
+        self.run(first..first + n, |_| 0)
+    }
+
+    /// Waits for everything submitted.
+    pub fn finish(&self) -> Result<(), String> {
         self.context.wait()
     }
 
