@@ -195,6 +195,8 @@ fn wespr_run_solver_gpu_records_the_adapter_in_the_field_artifact() {
     };
     let p = pipeline.to_str().unwrap();
     wespr(&["run", "--solver", "gpu", "--only", "field", p]);
+    let status = wespr(&["status", "--solver", "gpu", p]);
+    assert!(status.lines().any(|l| l.split_whitespace().take(2).eq(["field", "fresh"])), "status with the run's --solver:\n{status}");
     let inspect = wespr(&["inspect", "env2:field"]);
     assert!(inspect.contains("\"solver\":\"gpu\","), "the parameters say gpu:\n{inspect}");
     assert!(inspect.contains(&format!("\"solver\":\"gpu: {}\"", context.description())), "the metadata names the adapter:\n{inspect}");

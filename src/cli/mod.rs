@@ -62,6 +62,9 @@ enum Command {
     Status {
         /// Pipeline file (TOML).
         pipeline: PathBuf,
+        /// The wind-field backend the runs were given (`run --solver`), so their field counts as fresh.
+        #[arg(long, value_enum, env = "WESPR_SOLVER")]
+        solver: Option<crate::lbm::SolverChoice>,
     },
     /// Print the stage graph.
     Dag {
@@ -147,7 +150,7 @@ fn dispatch(cli: Cli) -> Result<()> {
         Command::Run(args) => run::run(&cli.store, &args, cli.quiet),
         Command::Report(args) => run::report(&cli.store, &args, cli.quiet),
         Command::Replay(args) => run::replay(&cli.store, &args, cli.quiet),
-        Command::Status { pipeline } => run::status(&cli.store, &pipeline),
+        Command::Status { pipeline, solver } => run::status(&cli.store, &pipeline, solver),
         Command::Dag { pipeline, format } => {
             let (pipeline, dag) = load(&pipeline, None)?;
             let text = match format {

@@ -261,8 +261,8 @@ fn run_suite(job: &Job, suite: &Suite) -> Result<()> {
     crate::store::write_atomic(&reports.join("README.md"), index.as_bytes())
 }
 
-pub fn status(store_path: &Path, pipeline_path: &Path) -> Result<()> {
-    let (pipeline, dag) = load(pipeline_path, None)?;
+pub fn status(store_path: &Path, pipeline_path: &Path, solver: Option<SolverChoice>) -> Result<()> {
+    let (pipeline, dag) = load(pipeline_path, solver)?;
     let store = Store::open(store_path)?;
     let latest = store.latest_run(&pipeline.name)?;
     let plan = Plan::new(&dag, &store, latest.as_ref());
