@@ -292,7 +292,7 @@ fn bench_lbm_gpu(cases: &[LbmCase], hardware_only: bool) -> Result<()> {
     };
     // The solver's own context, made before the solve is timed.
     let solving = if hardware_only { SolverChoice::Auto } else { SolverChoice::Gpu };
-    GpuContext::shared(adapters).map_err(anyhow::Error::msg)?;
+    GpuContext::shared(adapters)?;
     for case in cases {
         // A lattice larger than the adapter binds is refused with the reason; the rest still run.
         let measured = match stepping(&format!("{} step", case.label), &context, &case.domain, &case.params, case.steps, 3) {

@@ -41,8 +41,12 @@ pub fn solve_with(
         SolverChoice::Cpu => cpu(),
         SolverChoice::Gpu => solve_gpu(false, domain, params, control, on_step),
         SolverChoice::Auto => match solve_gpu(true, domain, params, control, on_step) {
-            Err(SolveError::Gpu(why)) => {
+            Err(SolveError::NoGpu(why)) => {
                 tracing::info!("field: solving on the CPU: {why}");
+                cpu()
+            }
+            Err(SolveError::Gpu(why)) => {
+                tracing::warn!("field: the GPU failed, solving on the CPU instead: {why}");
                 cpu()
             }
             other => other,
@@ -61,7 +65,7 @@ fn solve_gpu(
     use super::gpu::{Adapters, GpuContext, GpuLattice};
     control.validate().map_err(SolveError::Control)?;
     let adapters = if hardware_only { Adapters::Hardware } else { Adapters::Any };
-    let context = GpuContext::shared(adapters).map_err(SolveError::Gpu)?;
+    let context = GpuContext::shared(adapters)?;
     let backend = format!("gpu: {}", context.description());
     tracing::info!("field: solving on the {backend}");
     let slots = (control.window_steps / control.sample_every) as usize;
@@ -72,5 +76,5 @@ fn solve_gpu(
 
 #[cfg(not(feature = "gpu"))]
 fn solve_gpu(_: bool, _: &Domain, _: &LatticeParams, _: &Control, _: &(dyn Fn(u64) + Sync)) -> Result<Solved, SolveError> {
-    Err(SolveError::Gpu("this wespr was built without the `gpu` feature; rebuild with default features, or use solver = \"cpu\"".into()))
+    Err(SolveError::NoGpu("this wespr was built without the `gpu` feature; rebuild with default features, or use solver = \"cpu\"".into()))
 }

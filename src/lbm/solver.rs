@@ -73,7 +73,10 @@ pub enum SolveError {
     Diverged { step: u64, i: usize, j: usize, speed: f32 },
     #[error("{0}")]
     Control(String),
-    /// The GPU backend could not run (no adapter, a device or driver error).
+    /// There is no GPU adapter to run on (or no GPU backend in this build).
+    #[error("{0}")]
+    NoGpu(String),
+    /// The GPU backend failed: a lattice larger than the adapter binds, a device or driver error.
     #[error("{0}")]
     Gpu(String),
 }

@@ -60,15 +60,16 @@ pub struct SetupTimes {
 impl GpuContext {
     /// The process's context for `adapters`, made on first use: adapter discovery and shader
     /// compilation cost tens of milliseconds, and a suite solves several fields.
-    pub fn shared(adapters: Adapters) -> Result<Arc<GpuContext>, String> {
-        type Made = Result<Arc<GpuContext>, String>;
+    pub fn shared(adapters: Adapters) -> Result<Arc<GpuContext>, SolveError> {
+        type Made = Result<Arc<GpuContext>, SolveError>;
         static CONTEXTS: OnceLock<Mutex<HashMap<Adapters, Made>>> = OnceLock::new();
         let mut contexts = CONTEXTS.get_or_init(Default::default).lock().unwrap_or_else(|e| e.into_inner());
         contexts.entry(adapters).or_insert_with(|| GpuContext::new(adapters).map(|(c, _)| Arc::new(c))).clone()
     }
 
-    /// A fresh context (the benchmark times this), with how long its parts took.
-    pub fn new(adapters: Adapters) -> Result<(GpuContext, SetupTimes), String> {
+    /// A fresh context (the benchmark times this), with how long its parts took. No adapter
+    /// is [`SolveError::NoGpu`]; an adapter that fails is [`SolveError::Gpu`].
+    pub fn new(adapters: Adapters) -> Result<(GpuContext, SetupTimes), SolveError> {
         let started = Instant::now();
         let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
         let found = pollster::block_on(instance.enumerate_adapters(wgpu::Backends::all()));
@@ -86,13 +87,13 @@ impl GpuContext {
             .min_by_key(|a| rank(a.get_info().device_type))
             .ok_or_else(|| {
                 let seen = if seen.is_empty() { "none".to_string() } else { seen.join("; ") };
-                match adapters {
+                SolveError::NoGpu(match adapters {
                     Adapters::Hardware => format!("no GPU adapter found (wgpu sees: {seen})"),
                     Adapters::Any => format!(
                         "no GPU adapter found (wgpu sees: {seen}); install a Vulkan driver (on Debian, `apt-get install mesa-vulkan-drivers` \
                          gives the lavapipe software adapter) or use solver = \"cpu\""
                     ),
-                }
+                })
             })?;
         let info = adapter.get_info();
         let limits = adapter.limits();
@@ -102,7 +103,7 @@ impl GpuContext {
             required_limits: limits.clone(),
             ..Default::default()
         }))
-        .map_err(|e| format!("the GPU adapter {} would not open a device: {e}", describe(&info)))?;
+        .map_err(|e| SolveError::Gpu(format!("the GPU adapter {} would not open a device: {e}", describe(&info))))?;
         let error: Arc<Mutex<Option<String>>> = Arc::default();
         let sink = error.clone();
         device.on_uncaptured_error(Arc::new(move |e: wgpu::Error| {
@@ -159,10 +160,10 @@ impl GpuContext {
             cache: None,
         });
         if let Some(e) = pollster::block_on(scope.pop()) {
-            return Err(format!("the D2Q9 shader does not compile on {}: {e}", describe(&info)));
+            return Err(SolveError::Gpu(format!("the D2Q9 shader does not compile on {}: {e}", describe(&info))));
         }
         let context = GpuContext { device, queue, pipeline, lattice_layout, step_layout, info, limits, error };
-        context.wait()?;
+        context.wait().map_err(SolveError::Gpu)?;
         Ok((context, SetupTimes { adapter: adapter_s, compile: started.elapsed().as_secs_f64() }))
     }
 
