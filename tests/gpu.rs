@@ -15,6 +15,7 @@ use std::sync::Arc;
 use wespr::config::Pipeline;
 use wespr::grid::rasterise;
 use wespr::lbm::gpu::{Adapters, GpuContext};
+use wespr::lbm::solver::fluid_mask;
 use wespr::lbm::validation::{Setup, cavity_setup, cylinder_setup, poiseuille_setup};
 use wespr::lbm::{Collision, Control, LatticeParams, Solution, SolveError, SolverChoice, solve_with};
 use wespr::stages::field::compute_field;
@@ -36,11 +37,12 @@ fn gpu_or_skip() -> Option<Arc<GpuContext>> {
     }
 }
 
-/// Largest and RMS cell difference of the mean velocity over fluid cells, relative to `speed`.
-fn difference(cpu: &Solution, gpu: &Solution, fluid: &[bool], speed: f64) -> (f64, f64) {
+/// Largest and RMS cell difference between two velocity fields `(ux, uy)` over fluid cells,
+/// relative to `speed`.
+fn difference(cpu: (&[f32], &[f32]), gpu: (&[f32], &[f32]), fluid: &[bool], speed: f64) -> (f64, f64) {
     let (mut max, mut sum, mut n) = (0.0f64, 0.0f64, 0usize);
     for k in (0..fluid.len()).filter(|&k| fluid[k]) {
-        let d = ((cpu.mean_ux[k] - gpu.mean_ux[k]) as f64).hypot((cpu.mean_uy[k] - gpu.mean_uy[k]) as f64) / speed;
+        let d = ((cpu.0[k] - gpu.0[k]) as f64).hypot((cpu.1[k] - gpu.1[k]) as f64) / speed;
         max = max.max(d);
         sum += d * d;
         n += 1;
@@ -55,11 +57,6 @@ fn both(setup: &Setup) -> (Solution, Solution) {
     assert!(gpu.backend.starts_with("gpu: "), "{}", gpu.backend);
     assert_eq!((cpu.solution.steps, cpu.solution.converged), (gpu.solution.steps, gpu.solution.converged), "both stop at the same window");
     (cpu.solution, gpu.solution)
-}
-
-fn fluid(setup: &Setup) -> Vec<bool> {
-    let d = &setup.domain;
-    (0..d.ny).flat_map(|j| (0..d.nx).map(move |i| (i, j))).map(|(i, j)| d.interior(i, j) == wespr::lbm::Node::Fluid).collect()
 }
 
 #[test]
@@ -84,7 +81,7 @@ fn validation_flows_agree_to_round_off() {
     ];
     for (name, setup, speed) in cases {
         let (cpu, gpu) = both(&setup);
-        let (max, rms) = difference(&cpu, &gpu, &fluid(&setup), speed);
+        let (max, rms) = difference((&cpu.mean_ux, &cpu.mean_uy), (&gpu.mean_ux, &gpu.mean_uy), &fluid_mask(&setup.domain), speed);
         let _ = writeln!(std::io::stderr(), "{name}: {} steps, GPU − CPU max {max:.2e}, RMS {rms:.2e} of U", cpu.steps);
         // f32 carries ~6e-8 relative per operation; these laminar flows damp perturbations
         // rather than amplify them, so what remains is round-off, grown by the slow modes.
@@ -119,15 +116,9 @@ fn environment_fields_agree_cell_by_cell() {
         assert!(gpu.info.solver.starts_with("gpu: "), "the artifact names the adapter: {}", gpu.info.solver);
         assert_eq!((cpu.info.steps, cpu.info.converged), (gpu.info.steps, gpu.info.converged), "{env}: both stop at the same window");
         let fan = p.scene.fans.iter().map(|f| f.speed_mps).fold(0.0, f64::max);
-        let (mut max, mut sum, mut n, mut rms_max) = (0.0f64, 0.0f64, 0usize, 0.0f64);
-        for k in (0..cpu.ux.len()).filter(|&k| !cpu.solid[k]) {
-            let d = ((cpu.ux[k] - gpu.ux[k]) as f64).hypot((cpu.uy[k] - gpu.uy[k]) as f64) / fan;
-            max = max.max(d);
-            sum += d * d;
-            n += 1;
-            rms_max = rms_max.max(cpu.rms[k] as f64 / fan);
-        }
-        let rms = (sum / n as f64).sqrt();
+        let fluid: Vec<bool> = cpu.solid.iter().map(|s| !s).collect();
+        let (max, rms) = difference((&cpu.ux, &cpu.uy), (&gpu.ux, &gpu.uy), &fluid, fan);
+        let rms_max = cpu.rms.iter().map(|&r| r as f64 / fan).fold(0.0, f64::max);
         let _ = writeln!(
             std::io::stderr(),
             "{env}: {} steps (converged {}), GPU − CPU max {max:.2e}, RMS {rms:.2e} of the fan speed; largest fluctuation {rms_max:.2e}",

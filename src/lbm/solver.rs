@@ -106,9 +106,9 @@ impl Sums {
 pub(crate) trait Stepper {
     /// From the state after `start` steps, steps `control.window_steps` more, adding the state
     /// after every `control.sample_every` steps to `sums` (fluid or not: the window masks), and
-    /// reports progress through `on_step`. Fails at the first sample with a fluid cell faster
+    /// reports progress through `on_step`. Fails at the first sample with a `fluid` cell faster
     /// than [`DIVERGENCE_SPEED`] or NaN, naming that sample's step and its first such cell.
-    fn window(&mut self, control: &Control, start: u64, sums: &mut Sums, on_step: &(dyn Fn(u64) + Sync)) -> Result<(), SolveError>;
+    fn window(&mut self, control: &Control, start: u64, fluid: &[bool], sums: &mut Sums, on_step: &(dyn Fn(u64) + Sync)) -> Result<(), SolveError>;
 }
 
 pub fn solve(domain: &Domain, params: &LatticeParams, control: &Control, on_step: &(dyn Fn(u64) + Sync)) -> Result<Solution, SolveError> {
@@ -124,19 +124,19 @@ pub fn solve_observed(
     observe: &mut dyn FnMut(&Lattice, u64),
 ) -> Result<Solution, SolveError> {
     control.validate().map_err(SolveError::Control)?;
-    let mut stepper = CpuStepper { lattice: Lattice::new(domain, params), fluid: fluid_mask(domain), observe };
+    let mut stepper = CpuStepper { lattice: Lattice::new(domain, params), observe };
     drive(&mut stepper, domain, control, on_step)
 }
 
 /// Interior cells that are fluid, row-major from the south row.
-pub(crate) fn fluid_mask(domain: &Domain) -> Vec<bool> {
+pub fn fluid_mask(domain: &Domain) -> Vec<bool> {
     (0..domain.ny).flat_map(|j| (0..domain.nx).map(move |i| (i, j))).map(|(i, j)| domain.interior(i, j) == Node::Fluid).collect()
 }
 
 /// Windows until two consecutive means agree within the tolerance or `max_steps` would be
-/// passed; the backend only steps and sums, so every backend converges by the same test.
+/// passed; the backend only steps and sums, so every backend converges by the same test. The
+/// caller has validated `control` (before building its backend's lattice).
 pub(crate) fn drive(stepper: &mut dyn Stepper, domain: &Domain, control: &Control, on_step: &(dyn Fn(u64) + Sync)) -> Result<Solution, SolveError> {
-    control.validate().map_err(SolveError::Control)?;
     let (nx, ny) = (domain.nx, domain.ny);
     let fluid = fluid_mask(domain);
     let mut sums = Sums::new(nx * ny);
@@ -144,7 +144,7 @@ pub(crate) fn drive(stepper: &mut dyn Stepper, domain: &Domain, control: &Contro
     let samples_per_window = (control.window_steps / control.sample_every) as f64;
     let mut step = 0u64;
     loop {
-        stepper.window(control, step, &mut sums, on_step)?;
+        stepper.window(control, step, &fluid, &mut sums, on_step)?;
         step += control.window_steps;
         let window = finish_window(&sums, samples_per_window, &fluid);
         sums.clear();
@@ -159,18 +159,17 @@ pub(crate) fn drive(stepper: &mut dyn Stepper, domain: &Domain, control: &Contro
 
 struct CpuStepper<'a> {
     lattice: Lattice,
-    fluid: Vec<bool>,
     observe: &'a mut dyn FnMut(&Lattice, u64),
 }
 
 impl Stepper for CpuStepper<'_> {
-    fn window(&mut self, control: &Control, start: u64, sums: &mut Sums, on_step: &(dyn Fn(u64) + Sync)) -> Result<(), SolveError> {
+    fn window(&mut self, control: &Control, start: u64, fluid: &[bool], sums: &mut Sums, on_step: &(dyn Fn(u64) + Sync)) -> Result<(), SolveError> {
         let mut step = start;
         while step < start + control.window_steps {
             self.lattice.advance(control.sample_every);
             step += control.sample_every;
             (self.observe)(&self.lattice, step);
-            sample(&self.lattice, &self.fluid, sums, step)?;
+            sample(&self.lattice, fluid, sums, step)?;
             on_step(control.sample_every);
         }
         Ok(())

@@ -9,7 +9,7 @@ use serde_json::Value;
 use crate::dag::{Stage, StageContext};
 use crate::grid::OccupancyGrid;
 use crate::lbm::from_scene::wind_problem;
-use crate::lbm::{Collision, Control, LatticeParams, SolverChoice, solve_with};
+use crate::lbm::{Collision, Control, LatticeParams, Solved, SolverChoice, solve_with};
 use crate::scene::Scene;
 use crate::wind::{FieldInfo, WindField};
 
@@ -116,7 +116,7 @@ pub fn compute_field(
         let bar = progress(params.max_steps, "lattice steps");
         let solved = solve_with(params.solver, &problem.domain, &lattice, &params.control(), &|n| bar.inc(n)).map_err(|e| anyhow!("field: {e}"))?;
         bar.finish_and_clear();
-        let solution = solved.solution;
+        let solution = &solved.solution;
         if !solution.converged {
             tracing::warn!(
                 "field: not converged after {} steps (window change {:.2e} > {:.0e}); the mean is over the last window",
@@ -125,12 +125,14 @@ pub fn compute_field(
                 params.tolerance
             );
         }
-        Some((solution, solved.backend))
+        Some(solved)
     };
     let scale = problem.metres_per_second_per_lattice;
     let physical = |v: &[f32]| v.iter().map(|&u| (u as f64 * scale) as f32).collect::<Vec<_>>();
     let (ux, uy, rms, density, steps, residual, converged, backend) = match solution {
-        Some((s, backend)) => (physical(&s.mean_ux), physical(&s.mean_uy), physical(&s.rms), s.mean_rho, s.steps, s.residual, s.converged, backend),
+        Some(Solved { solution: s, backend }) => {
+            (physical(&s.mean_ux), physical(&s.mean_uy), physical(&s.rms), s.mean_rho, s.steps, s.residual, s.converged, backend)
+        }
         None => (vec![0.0; cells], vec![0.0; cells], vec![0.0; cells], vec![1.0; cells], 0, 0.0, true, "none (no fans)".into()),
     };
     let speed = ux.iter().zip(&uy).map(|(x, y)| x.hypot(*y)).collect();

@@ -38,7 +38,7 @@ struct Step {
     slot: u32,
 }
 
-// Node words: bits 0-2 kind, bits 3-11 "the push along q leaves the fluid" for q = 0..8,
+// Node words: bits 0-2 kind, bit 3 + q "the push along q leaves the fluid" for q = 1..8,
 // bits 12-31 index into `velocity` (walls and inlets).
 const FLUID: u32 = 0u;
 const SOLID: u32 = 1u;
@@ -112,8 +112,8 @@ fn push_equilibrium(x: i32, y: i32, ux: f32, uy: f32) {
 }
 
 // Streams fluid node (x, y)'s post-collision population `value` along direction q (opposite
-// `opp`, velocity (cx, cy), weight w). Called with constants, so every call inlines and the
-// common case is one store.
+// `opp`, velocity (cx, cy), weight w). Called with constant directions, so once the compiler
+// inlines it the common case is one store, without indexing a private array.
 fn push(q: u32, opp: u32, cx: i32, cy: i32, w: f32, value: f32, x: i32, y: i32, k: u32, word: u32) {
     let n = lattice.nodes;
     var tx = x + cx;

@@ -464,7 +464,8 @@ impl GpuLattice {
 }
 
 impl Stepper for GpuLattice {
-    fn window(&mut self, control: &Control, start: u64, sums: &mut Sums, on_step: &(dyn Fn(u64) + Sync)) -> Result<(), SolveError> {
+    /// The shader marks its divergence from the node kinds it was given, so `fluid` is not read.
+    fn window(&mut self, control: &Control, start: u64, _fluid: &[bool], sums: &mut Sums, on_step: &(dyn Fn(u64) + Sync)) -> Result<(), SolveError> {
         let gpu = SolveError::Gpu;
         let (every, samples) = (control.sample_every, (control.window_steps / control.sample_every) as usize);
         if samples > self.slots {
