@@ -102,7 +102,7 @@ pub mod gpu {
         let (mut best, mut submit) = (f64::INFINITY, 0.0);
         for _ in 0..reps.max(1) {
             let t = Instant::now();
-            lattice.submit(steps)?;
+            lattice.submit(steps);
             let submitted = t.elapsed().as_secs_f64();
             lattice.finish()?;
             let total = t.elapsed().as_secs_f64();

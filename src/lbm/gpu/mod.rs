@@ -394,14 +394,15 @@ impl GpuLattice {
 
     /// `n` steps without sampling (the benchmark), waiting for them to finish.
     pub fn advance(&mut self, n: u64) -> Result<(), String> {
-        self.submit(n)?;
+        self.submit(n);
         self.finish()
     }
 
-    /// Encodes and submits `n` steps without sampling, returning before the GPU has run them.
-    pub fn submit(&mut self, n: u64) -> Result<(), String> {
+    /// Encodes and submits `n` steps without sampling, returning before the GPU has run them;
+    /// an error in them surfaces at the next [`GpuLattice::finish`].
+    pub fn submit(&mut self, n: u64) {
         let first = self.steps;
-        self.run(first..first + n, |_| 0)
+        self.run(first..first + n, |_| 0);
     }
 
     /// Waits for everything submitted.
@@ -410,8 +411,8 @@ impl GpuLattice {
     }
 
     /// Encodes and submits dispatches `steps` (dispatch s reads the state after s steps), each
-    /// with the step entry `entry(s)`.
-    fn run(&mut self, steps: std::ops::Range<u64>, entry: impl Fn(u64) -> u32) -> Result<(), String> {
+    /// with the step entry `entry(s)`. wgpu reports errors in them when the queue is waited on.
+    fn run(&mut self, steps: std::ops::Range<u64>, entry: impl Fn(u64) -> u32) {
         assert_eq!(steps.start, self.steps, "dispatches continue from the lattice's state");
         let mut s = steps.start;
         while s < steps.end {
@@ -430,7 +431,6 @@ impl GpuLattice {
             s = last;
         }
         self.steps = steps.end;
-        Ok(())
     }
 
     /// Copies the window sums and the diverged-cell slots to the host.
@@ -481,8 +481,7 @@ impl Stepper for GpuLattice {
         // dispatch that reads its last state.
         self.run(self.steps..start + control.window_steps + 1, |s| {
             if s > start && (s - start).is_multiple_of(every) { ((s - start) / every) as u32 } else { 0 }
-        })
-        .map_err(gpu)?;
+        });
         let (raw, bad) = self.read_back().map_err(gpu)?;
         on_step(control.window_steps);
         if let Some(k) = (0..samples).find(|&k| bad[2 * k] != u32::MAX) {
