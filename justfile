@@ -39,8 +39,9 @@ fuzz target="usd":
 
 # Rebuild reports/: every environment, simulated and replayed, and the tables across them. On the
 # CPU, as CI does: a GPU's f32 rounding differs, and reports/ is compared byte for byte.
+# --overwrite: reports/ is wholly wespr's, and a fresh clone has no manifest saying so.
 report:
-    cargo run --release --locked -- run --solver cpu pipelines/all.toml
+    cargo run --release --locked -- run --solver cpu --overwrite pipelines/all.toml
 
 # Regenerate the shipped uSD flight logs from the simulator and the synthetic captures from the
 # scenes (datasets/README.md says how they were made); then `just report` replays them.
@@ -48,8 +49,8 @@ datasets:
     for e in env1 env2 env3; do \
         cargo run --release --locked -- -q run pipelines/$e.toml && \
         rm -f datasets/$e/flights/*.usd && \
-        cargo run --release --locked -- -q export usd $e:fly --out-dir datasets/$e/flights; \
+        cargo run --release --locked -- -q export usd $e:fly --out-dir datasets/$e/flights --force; \
     done
-    cargo run --release --locked -- capture render pipelines/env1.toml --out datasets/env1/capture --seed 0
-    cargo run --release --locked -- capture render pipelines/env2.toml --out datasets/env2/capture --seed 0
-    cargo run --release --locked -- capture render pipelines/env3.toml --out datasets/env3/capture --seed 0 --cloud-format pcd
+    cargo run --release --locked -- capture render pipelines/env1.toml --out datasets/env1/capture --seed 0 --force
+    cargo run --release --locked -- capture render pipelines/env2.toml --out datasets/env2/capture --seed 0 --force
+    cargo run --release --locked -- capture render pipelines/env3.toml --out datasets/env3/capture --seed 0 --cloud-format pcd --force

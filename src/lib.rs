@@ -12,6 +12,7 @@ pub mod lbm;
 pub mod logging;
 pub mod logs;
 pub mod metrics;
+pub mod output_dir;
 pub mod perception;
 pub mod plan;
 pub mod report;

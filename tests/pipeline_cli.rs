@@ -7,6 +7,7 @@ use std::time::Duration;
 
 use wespr::artifact::Artifact;
 use wespr::grid::OccupancyGrid;
+use wespr::output_dir::MANIFEST;
 use wespr::plan::{CostMap, PlanSet};
 use wespr::store::{EntryState, Store};
 use wespr::wind::WindField;
@@ -376,19 +377,29 @@ fn flights_exported_as_usd_logs_replay_to_the_same_metrics() {
     assert!(status.contains("replay") && status.contains("stale"), "{status}");
 }
 
+/// The report's files in `dir` (the manifest of what wespr wrote there aside).
 fn report_files(dir: &Path) -> Vec<(String, Vec<u8>)> {
     let mut files: Vec<(String, Vec<u8>)> = std::fs::read_dir(dir)
         .unwrap()
         .map(|e| e.unwrap().path())
+        .filter(|p| !p.ends_with(MANIFEST))
         .map(|p| (p.file_name().unwrap().to_string_lossy().into_owned(), std::fs::read(&p).unwrap()))
         .collect();
     files.sort();
     files
 }
 
+/// Runs `args` and expects success; returns stdout and stderr.
+fn ok_with_stderr(s: &Sandbox, args: &[&str]) -> (String, String) {
+    let out = s.wespr(args);
+    let stderr = String::from_utf8(out.stderr).unwrap();
+    assert!(out.status.success(), "wespr {args:?} failed:\n{stderr}");
+    (String::from_utf8(out.stdout).unwrap(), stderr)
+}
+
 /// The report is published beside the pipeline (reports/<name>/), rebuilt only when an input
-/// changes, repaired when a published file is edited or deleted, and byte-identical when
-/// computed again from scratch.
+/// changes, repaired when a published file is deleted, never at the cost of a file the user
+/// edited or wrote, and byte-identical when computed again from scratch.
 #[test]
 fn the_report_is_published_rebuilt_only_on_change_and_reproducible() {
     let s = Sandbox::new();
@@ -421,15 +432,43 @@ fn the_report_is_published_rebuilt_only_on_change_and_reproducible() {
     let again = s.run();
     assert_eq!(outcome(&again, "report"), "cached", "{again}");
     assert!(again.contains("0 written"), "{again}");
-    // A deleted or edited file comes back; a stale report file goes; the user's own files stay.
+    // A deleted file comes back; an edited one is kept and named; the user's own files stay,
+    // whatever their kind.
     std::fs::remove_file(dir.join("jerk.png")).unwrap();
     std::fs::write(dir.join("comparison.md"), "edited").unwrap();
-    std::fs::write(dir.join("old-figure.png"), "stale").unwrap();
-    std::fs::write(dir.join("notes.txt"), "mine").unwrap();
-    let repaired = s.run();
-    assert!(repaired.contains("2 written") && repaired.contains("1 removed"), "{repaired}");
-    assert!(dir.join("notes.txt").exists() && !dir.join("old-figure.png").exists());
-    std::fs::remove_file(dir.join("notes.txt")).unwrap();
+    let mine = [("notes.md", "mine"), ("holiday.png", "photo"), ("data.csv", "1,2")];
+    for (name, text) in mine {
+        std::fs::write(dir.join(name), text).unwrap();
+    }
+    let (repaired, warnings) = ok_with_stderr(&s, &["run", s.pipeline().to_str().unwrap()]);
+    assert!(repaired.contains("1 written") && repaired.contains("0 removed, 1 kept"), "{repaired}");
+    let edited = dir.join("comparison.md");
+    assert!(warnings.contains(&format!("kept {}: edited since wespr wrote it; delete it or pass --overwrite", edited.display())), "{warnings}");
+    assert_eq!(std::fs::read_to_string(&edited).unwrap(), "edited");
+    // A figure an earlier publish wrote and this one no longer makes goes; the user's stay.
+    let manifest_path = dir.join(MANIFEST);
+    let mut manifest: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&manifest_path).unwrap()).unwrap();
+    for (name, bytes) in [("old-figure.png", "stale"), ("old-table.md", "stale")] {
+        std::fs::write(dir.join(name), bytes).unwrap();
+        manifest["files"][name] = blake3::hash(bytes.as_bytes()).to_hex().to_string().into();
+    }
+    std::fs::write(&manifest_path, manifest.to_string()).unwrap();
+    std::fs::write(dir.join("old-table.md"), "edited since").unwrap();
+    let (dropped, warnings) = ok_with_stderr(&s, &["run", s.pipeline().to_str().unwrap()]);
+    assert!(dropped.contains("0 written") && dropped.contains("1 removed, 2 kept"), "{dropped}");
+    assert!(warnings.contains("old-table.md: edited since wespr wrote it"), "{warnings}");
+    assert!(!dir.join("old-figure.png").exists() && dir.join("old-table.md").exists());
+    for (name, text) in mine {
+        assert_eq!(std::fs::read_to_string(dir.join(name)).unwrap(), text, "{name} was touched");
+    }
+    // --overwrite replaces the edited file and removes the edited stale one, and still leaves
+    // the user's files alone.
+    let overwritten = s.ok(&["run", s.pipeline().to_str().unwrap(), "--overwrite"]);
+    assert!(overwritten.contains("1 written") && overwritten.contains("1 removed)"), "{overwritten}");
+    for (name, text) in mine {
+        assert_eq!(std::fs::read_to_string(dir.join(name)).unwrap(), text, "{name} was touched by --overwrite");
+        std::fs::remove_file(dir.join(name)).unwrap();
+    }
     assert_eq!(report_files(&dir), files);
 
     // From an empty store, the tables and figures are the same bytes (the recording carries
@@ -444,6 +483,111 @@ fn the_report_is_published_rebuilt_only_on_change_and_reproducible() {
     // A changed input reruns the report.
     s.edit_scene("position = [1.50, 0.0]", "position = [1.45, 0.0]");
     assert_eq!(outcome(&s.run(), "report"), "ran");
+}
+
+/// A report directory wespr never wrote is refused while it holds anything but the report's own
+/// bytes, the user's files survive publishing beside them, and a symlinked report directory is
+/// refused rather than written through.
+#[test]
+fn publishing_refuses_a_foreign_directory_and_never_follows_a_symlink_out() {
+    let s = Sandbox::new();
+    let user = s.dir.path().join("R");
+    let dir = user.join("env2");
+    std::fs::create_dir_all(&dir).unwrap();
+    let mine = [("notes.md", "mine"), ("holiday.png", "photo"), ("data.csv", "1,2")];
+    for (name, text) in mine {
+        std::fs::write(dir.join(name), text).unwrap();
+    }
+    let run = |extra: &[&str]| s.wespr(&[&["run", s.pipeline().to_str().unwrap(), "--reports", user.to_str().unwrap()], extra].concat());
+    let refused = run(&[]);
+    let stderr = String::from_utf8_lossy(&refused.stderr);
+    assert!(!refused.status.success(), "publishing into a foreign directory succeeded");
+    assert!(stderr.contains(&format!("{} is not empty", dir.display())) && stderr.contains("data.csv, holiday.png, notes.md"), "{stderr}");
+    assert!(stderr.contains("--reports-into-existing"), "{stderr}");
+    assert_eq!(report_files(&dir).len(), 3, "the refused publish wrote something");
+    // Asked to, it publishes beside them; from then on the directory is wespr's.
+    assert!(run(&["--reports-into-existing"]).status.success());
+    assert!(dir.join("README.md").exists() && dir.join(MANIFEST).exists());
+    assert!(run(&[]).status.success());
+    for (name, text) in mine {
+        assert_eq!(std::fs::read_to_string(dir.join(name)).unwrap(), text, "{name} was touched");
+    }
+    // A directory that holds exactly what wespr would write (a fresh clone of committed
+    // reports: no manifest) is accepted.
+    let clone = s.dir.path().join("clone");
+    std::fs::create_dir_all(clone.join("env2")).unwrap();
+    for (name, bytes) in report_files(&dir).into_iter().filter(|(n, _)| !mine.iter().any(|(m, _)| m == n)) {
+        std::fs::write(clone.join("env2").join(name), bytes).unwrap();
+    }
+    let cloned = s.ok(&["run", s.pipeline().to_str().unwrap(), "--reports", clone.to_str().unwrap()]);
+    assert!(cloned.contains("0 written"), "{cloned}");
+
+    // A report directory that is a symlink is refused, and nothing reaches its target.
+    #[cfg(unix)]
+    {
+        let outside = s.dir.path().join("outside");
+        std::fs::create_dir_all(&outside).unwrap();
+        let linked = s.dir.path().join("L");
+        std::fs::create_dir_all(&linked).unwrap();
+        std::os::unix::fs::symlink(&outside, linked.join("env2")).unwrap();
+        let out = s.wespr(&["run", s.pipeline().to_str().unwrap(), "--reports", linked.to_str().unwrap(), "--overwrite"]);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success() && stderr.contains("is a symlink"), "{stderr}");
+        assert_eq!(std::fs::read_dir(&outside).unwrap().count(), 0);
+    }
+}
+
+/// `export usd --out-dir`, `import --out` and `capture render --out` replace a file only if they
+/// wrote it and it is unedited; `--force` replaces it anyway.
+#[test]
+fn commands_writing_into_a_named_directory_replace_only_their_own_files() {
+    let s = Sandbox::new();
+    s.run();
+    let logs = s.dir.path().join("logs");
+    std::fs::create_dir_all(&logs).unwrap();
+    std::fs::write(logs.join("base-wind-00.usd"), "mine").unwrap();
+    let export = |extra: &[&str]| s.wespr(&[&["export", "usd", "env2:fly", "--out-dir", logs.to_str().unwrap()], extra].concat());
+    let refused = export(&[]);
+    let stderr = String::from_utf8_lossy(&refused.stderr);
+    assert!(!refused.status.success() && stderr.contains("base-wind-00.usd (wespr did not write it)") && stderr.contains("--force"), "{stderr}");
+    assert_eq!(std::fs::read_dir(&logs).unwrap().count(), 1, "a refused export wrote some logs");
+    assert!(export(&["--force"]).status.success());
+    let count = std::fs::read_dir(&logs).unwrap().filter(|e| e.as_ref().unwrap().path().extension().is_some_and(|x| x == "usd")).count();
+    assert!(count >= 4, "{count} logs");
+    // Its own files it replaces freely: the same export again succeeds.
+    assert!(export(&[]).status.success());
+    // A replay glob over the directory does not pick up its manifest.
+    let doc = wespr::stages::replay::ReplayDoc { logs: "logs/*".into(), format: None };
+    let source = doc.resolve(s.dir.path()).unwrap();
+    assert!(source.files.iter().all(|(p, _)| !p.ends_with(MANIFEST)) && source.files.len() == count, "{:?}", source.files);
+
+    let imported = s.dir.path().join("imported");
+    let import = |extra: &[&str]| {
+        s.wespr(&[&["import", logs.join("base-wind-00.usd").to_str().unwrap(), "--out", imported.to_str().unwrap()], extra].concat())
+    };
+    assert!(import(&[]).status.success() && import(&[]).status.success());
+    std::fs::write(imported.join("base-wind-00.flight.mcap"), "edited").unwrap();
+    let refused = import(&[]);
+    let stderr = String::from_utf8_lossy(&refused.stderr);
+    assert!(!refused.status.success() && stderr.contains("edited since wespr wrote it"), "{stderr}");
+    assert_eq!(std::fs::read_to_string(imported.join("base-wind-00.flight.mcap")).unwrap(), "edited");
+    assert!(import(&["--force"]).status.success());
+    assert!(wespr::flight::FlightLog::read(&imported.join("base-wind-00.flight.mcap")).is_ok());
+    let leftovers: Vec<_> =
+        std::fs::read_dir(&imported).unwrap().map(|e| e.unwrap().file_name()).filter(|n| n.to_string_lossy().starts_with(".wespr-tmp")).collect();
+    assert!(leftovers.is_empty(), "{leftovers:?}");
+
+    let capture = s.dir.path().join("capture");
+    let pipeline = Path::new(ROOT).join("pipelines/env1.toml");
+    let render = |extra: &[&str]| {
+        s.wespr(&[&["capture", "render", pipeline.to_str().unwrap(), "--out", capture.to_str().unwrap(), "--points-per-m2", "500"], extra].concat())
+    };
+    assert!(render(&[]).status.success() && render(&[]).status.success());
+    std::fs::write(capture.join("tags.csv"), "my tags").unwrap();
+    let refused = render(&["--seed", "1"]);
+    assert!(!refused.status.success() && String::from_utf8_lossy(&refused.stderr).contains("tags.csv (edited since wespr wrote it)"));
+    assert_eq!(std::fs::read_to_string(capture.join("tags.csv")).unwrap(), "my tags");
+    assert!(render(&["--seed", "1", "--force"]).status.success());
 }
 
 /// A suite runs each pipeline, then tabulates them together with a row over all of them, and
@@ -466,6 +610,14 @@ fn a_suite_reports_across_its_pipelines() {
     assert!(index.contains("[env2](env2/README.md)") && index.contains("[all](all/README.md)"), "{index}");
     let again = s.ok(&["run", suite.to_str().unwrap()]);
     assert!(!again.contains(" ran "), "{again}");
+    // A reports root that is the user's (here: their own README.md) is refused before anything runs.
+    let theirs = s.dir.path().join("paper");
+    std::fs::create_dir_all(&theirs).unwrap();
+    std::fs::write(theirs.join("README.md"), "my paper").unwrap();
+    let refused = s.wespr(&["run", suite.to_str().unwrap(), "--reports", theirs.to_str().unwrap()]);
+    assert!(!refused.status.success() && String::from_utf8_lossy(&refused.stderr).contains("(README.md)"));
+    assert_eq!(std::fs::read_to_string(theirs.join("README.md")).unwrap(), "my paper");
+    assert_eq!(std::fs::read_dir(&theirs).unwrap().count(), 1);
     // `wespr report` is the same run.
     let report = s.ok(&["report", suite.to_str().unwrap()]);
     assert!(report.contains("all: 1 stages, 0 ran"), "{report}");
@@ -484,7 +636,8 @@ fn wespr_replay_reports_the_logs_against_the_recomputed_paths() {
     s.run();
     let logs = s.dir.path().join("logs");
     s.ok(&["export", "usd", "env2:fly", "--out-dir", logs.to_str().unwrap()]);
-    assert_eq!(std::fs::read_dir(&logs).unwrap().count(), 20);
+    let usd = std::fs::read_dir(&logs).unwrap().filter(|e| e.as_ref().unwrap().path().extension().is_some_and(|x| x == "usd")).count();
+    assert_eq!(usd, 20);
     let pattern = format!("{}/*.usd", logs.display());
     let run = s.ok(&["replay", s.pipeline().to_str().unwrap(), "--logs", &pattern]);
     assert!(run.contains("env2-replay: 8 stages") && outcome(&run, "replay") == "ran", "{run}");

@@ -7,11 +7,11 @@ use std::path::PathBuf;
 use anyhow::{Result, bail};
 
 use crate::config::Pipeline;
+use crate::output_dir::{OutputDir, Overwrite};
 use crate::perception::cloud::{write_pcd, write_ply_binary};
 use crate::perception::depth::write_depth_png;
 use crate::perception::synth::{CaptureNoise, overhead_camera, render_cloud, render_depth};
 use crate::scene::Scene;
-use crate::store::write_atomic;
 
 #[derive(Debug, clap::Args)]
 pub struct CaptureArgs {
@@ -33,9 +33,13 @@ enum CaptureCommand {
 struct RenderArgs {
     /// Pipeline whose scene to render (its [scene] must be a scene file or inline).
     pipeline: PathBuf,
-    /// Directory for the capture's files (created; existing files of the same names replaced).
+    /// Directory for the capture's files (created if missing). A file there of the same name is
+    /// replaced only if wespr wrote it and it is unedited (or holds the same bytes).
     #[arg(long)]
     out: PathBuf,
+    /// Replace capture files in OUT that wespr did not write there or that were edited since.
+    #[arg(long)]
+    force: bool,
     /// Surface density of the point cloud, points per m².
     #[arg(long, default_value_t = 20_000.0)]
     points_per_m2: f64,
@@ -83,11 +87,9 @@ fn render(args: &RenderArgs) -> Result<()> {
     let out = &args.out;
     // Named without the pipeline's path, so a render from anywhere writes the same bytes.
     let source = format!("wespr capture render --seed {}", args.seed);
-    write_atomic(&out.join(cloud_name), &cloud_bytes)?;
-    write_atomic(&out.join("depth.png"), &write_depth_png(&depth, 0.001))?;
-    write_atomic(&out.join("tags.csv"), tags_csv(scene, &source).as_bytes())?;
+    let depth_png = write_depth_png(&depth, 0.001);
+    let tags = tags_csv(scene, &source);
     let cloud_toml = format!("{}\n[cloud]\nfile = \"{cloud_name}\"   # world frame, metres\n", header(scene, &source, "a point cloud"));
-    write_atomic(&out.join("cloud.toml"), cloud_toml.as_bytes())?;
     let [w, x, y, z] = [pose.rotation.w, pose.rotation.i, pose.rotation.j, pose.rotation.k].map(tidy);
     let d = intrinsics.distortion.map(tidy);
     let depth_toml = format!(
@@ -111,7 +113,18 @@ fn render(args: &RenderArgs) -> Result<()> {
         tidy(pose.position.y),
         tidy(pose.position.z),
     );
-    write_atomic(&out.join("depth.toml"), depth_toml.as_bytes())?;
+    let mut dir = OutputDir::open(out)?;
+    dir.put_all(
+        &[
+            (cloud_name, &cloud_bytes),
+            ("depth.png", &depth_png),
+            ("tags.csv", tags.as_bytes()),
+            ("cloud.toml", cloud_toml.as_bytes()),
+            ("depth.toml", depth_toml.as_bytes()),
+        ],
+        Overwrite { allowed: args.force, flag: "--force" },
+    )?;
+    dir.save()?;
     let measured = depth.depth_m.iter().filter(|&&v| v.is_finite() && v > 0.0).count();
     println!(
         "{}: {} points in {cloud_name}, {} × {} depth.png ({:.1} % of pixels measured), tags.csv, cloud.toml, depth.toml",

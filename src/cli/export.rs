@@ -10,6 +10,7 @@ use super::inspect::{Resolved, resolve, verified_manifest};
 use super::short;
 use crate::artifact::{self, Artifact};
 use crate::flight::FlightLog;
+use crate::output_dir::{OutputDir, Overwrite};
 use crate::wind::WindField;
 
 #[derive(Debug, Args)]
@@ -49,6 +50,10 @@ struct UsdArgs {
     /// Write every flight of the entry into DIR as <flight>.usd instead.
     #[arg(long, value_name = "DIR", conflicts_with_all = ["out", "flight"])]
     out_dir: Option<PathBuf>,
+    /// With --out-dir: replace logs in DIR that wespr did not write there or that were edited
+    /// since (without it nothing is written when one would be).
+    #[arg(long, requires = "out_dir")]
+    force: bool,
 }
 
 const FIELD_ABOUT: &str = "Write a wind field (a wespr.field artifact, the output of the field stage) as a legacy \
@@ -80,25 +85,37 @@ struct FieldArgs {
 pub fn export(store_path: &Path, args: &ExportArgs, quiet: bool) -> Result<()> {
     match &args.what {
         ExportCommand::Usd(a) => {
-            let jobs: Vec<(PathBuf, PathBuf)> = match (&a.out, &a.out_dir) {
-                (Some(out), _) => vec![(flight_file(store_path, &a.artifact, a.flight.as_deref())?, out.clone())],
-                (None, Some(dir)) => {
-                    flight_files(store_path, &a.artifact)?.into_iter().map(|(name, file)| (file, dir.join(format!("{name}.usd")))).collect()
-                }
+            let sources: Vec<(String, PathBuf)> = match (&a.out, &a.out_dir) {
+                (Some(_), _) => vec![(String::new(), flight_file(store_path, &a.artifact, a.flight.as_deref())?)],
+                (None, Some(_)) => flight_files(store_path, &a.artifact)?.into_iter().map(|(name, file)| (format!("{name}.usd"), file)).collect(),
                 (None, None) => bail!("name the log to write with --out FILE, or a directory with --out-dir DIR"),
             };
-            for (source, out) in jobs {
-                let (flight, _) = FlightLog::read(&source)?;
-                let bytes = crate::logs::usd::write(&crate::logs::usd::from_flight(&flight));
-                crate::store::write_atomic(&out, &bytes).with_context(|| format!("cannot write the uSD log {}", out.display()))?;
-                if !quiet {
-                    println!(
-                        "wrote {} ({} records, {:.1} kB) from {}",
-                        out.display(),
-                        flight.pose.len() + flight.events.len(),
-                        bytes.len() as f64 / 1e3,
-                        source.display()
-                    );
+            // Every log is made before any is written, so a refused directory gets none of them.
+            let logs = sources
+                .into_iter()
+                .map(|(name, source)| {
+                    let (flight, _) = FlightLog::read(&source)?;
+                    let bytes = crate::logs::usd::write(&crate::logs::usd::from_flight(&flight));
+                    Ok((name, bytes, flight.pose.len() + flight.events.len(), source))
+                })
+                .collect::<Result<Vec<_>>>()?;
+            let written: Vec<PathBuf> = match (&a.out, &a.out_dir) {
+                (Some(out), _) => {
+                    crate::store::write_atomic(out, &logs[0].1).with_context(|| format!("cannot write the uSD log {}", out.display()))?;
+                    vec![out.clone()]
+                }
+                (_, dir) => {
+                    let dir = dir.as_deref().context("--out-dir")?;
+                    let mut out = OutputDir::open(dir)?;
+                    let files: Vec<(&str, &[u8])> = logs.iter().map(|(name, bytes, _, _)| (name.as_str(), bytes.as_slice())).collect();
+                    out.put_all(&files, Overwrite { allowed: a.force, flag: "--force" })?;
+                    out.save()?;
+                    logs.iter().map(|(name, ..)| dir.join(name)).collect()
+                }
+            };
+            if !quiet {
+                for (path, (_, bytes, records, source)) in written.iter().zip(&logs) {
+                    println!("wrote {} ({records} records, {:.1} kB) from {}", path.display(), bytes.len() as f64 / 1e3, source.display());
                 }
             }
             Ok(())

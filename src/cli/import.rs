@@ -9,7 +9,9 @@ use clap::Args;
 use crate::artifact::{Artifact, Lineage};
 use crate::flight::{Condition, FlightLog};
 use crate::logs::{Format, file_stem, import_labelled};
+use crate::output_dir::{OutputDir, Overwrite, Put};
 use crate::plan::Planner;
+use crate::store::TMP_PREFIX;
 
 #[derive(Debug, Args)]
 #[command(after_help = "Examples:\n  \
@@ -29,6 +31,10 @@ pub struct ImportArgs {
     /// Directory for the flight files (created if missing).
     #[arg(long, default_value = ".")]
     out: PathBuf,
+    /// Replace flight files in OUT that wespr did not write there or that were edited since
+    /// (without it such a file is kept and its import fails).
+    #[arg(long)]
+    force: bool,
     /// The planner whose path was flown: base or wespr.
     #[arg(long, value_parser = parse_planner)]
     planner: Option<Planner>,
@@ -48,7 +54,8 @@ fn parse_condition(s: &str) -> Result<Condition, String> {
 }
 
 pub fn import(args: &ImportArgs, quiet: bool) -> Result<()> {
-    std::fs::create_dir_all(&args.out).with_context(|| format!("cannot create {}", args.out.display()))?;
+    let mut out_dir = OutputDir::open(&args.out)?;
+    let overwrite = Overwrite { allowed: args.force, flag: "--force" };
     let mut failures = 0;
     for path in &args.files {
         let imported = std::fs::read(path)
@@ -60,10 +67,16 @@ pub fn import(args: &ImportArgs, quiet: bool) -> Result<()> {
                     "" => "flight",
                     stem => stem,
                 };
-                let out = args.out.join(format!("{stem}.{}", FlightLog::FILE_NAME));
-                let tmp = args.out.join(format!(".{stem}.{}.tmp", FlightLog::FILE_NAME));
+                let name = format!("{stem}.{}", FlightLog::FILE_NAME);
+                let out = args.out.join(&name);
+                let tmp = args.out.join(format!("{TMP_PREFIX}{name}"));
                 flight.write(&tmp, &Lineage::standalone("import"))?;
-                std::fs::rename(&tmp, &out).with_context(|| format!("cannot write {}", out.display()))?;
+                if let Put::Kept(kept) = out_dir.put_file(&name, &tmp, overwrite)? {
+                    failures += 1;
+                    eprintln!("error: {}: not imported, {kept}", path.display());
+                    continue;
+                }
+                out_dir.save()?;
                 if !quiet {
                     println!(
                         "{} → {} ({} poses, {} setpoints, {} events)",

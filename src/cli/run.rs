@@ -11,8 +11,9 @@ use crate::dag::Dag;
 use crate::dag::freshness::Plan;
 use crate::dag::runner::{Action, RunOptions, actions};
 use crate::lbm::SolverChoice;
+use crate::output_dir::{Existing, OutputDir, Put};
 use crate::stages::replay::ReplayDoc;
-use crate::stages::report::publish;
+use crate::stages::report::{PublishOptions, publish};
 use crate::stages::suite_report::{EnvKeys, SuiteReportStage, report_index};
 use crate::store::Store;
 use crate::store::runs::{Outcome, RunRecord};
@@ -43,6 +44,15 @@ pub struct CommonArgs {
     /// Publish reports under DIR/<pipeline>/ instead of the pipeline's [report] dir.
     #[arg(long, value_name = "DIR", env = "WESPR_REPORTS")]
     reports: Option<PathBuf>,
+    /// Publish into a report directory that already holds files wespr did not write (they are
+    /// kept). Without it such a directory is refused, unless it holds only the report's own files.
+    #[arg(long)]
+    reports_into_existing: bool,
+    /// Replace or remove report files even where they were edited since wespr wrote them or were
+    /// never wespr's (implies --reports-into-existing). Without it those are kept and named;
+    /// files the report does not write are never removed.
+    #[arg(long)]
+    overwrite: bool,
     /// Wind-field backend for every pipeline, replacing their `[field] solver`: auto (a hardware
     /// GPU when there is one, else the CPU), cpu, or gpu (any adapter, software ones included).
     #[arg(long, value_enum, env = "WESPR_SOLVER")]
@@ -89,7 +99,8 @@ pub fn report(store_path: &Path, args: &ReportArgs, quiet: bool) -> Result<()> {
 
 /// One quiet run of the pipeline at `path` into `store` and `reports`, for `wespr bench pipeline`.
 pub(super) fn run_for_bench(store: &Path, path: &Path, reports: &Path) -> Result<RunRecord> {
-    let common = CommonArgs { force: false, jobs: None, reports: Some(reports.to_owned()), solver: None };
+    let common =
+        CommonArgs { force: false, jobs: None, reports: Some(reports.to_owned()), reports_into_existing: false, overwrite: false, solver: None };
     let mut record = None;
     with_job(store, &common, None, false, true, |job| {
         let (pipeline, dag) = load(path, job.solver)?;
@@ -150,7 +161,8 @@ fn with_job(
             tracing::warn!("removed {leftovers} unfinished entries left by an interrupted run");
         }
     }
-    f(&Job { store: &store, opts: &opts, dry_run, reports: common.reports.as_deref(), quiet, solver: common.solver })
+    let publish = PublishOptions { into_existing: common.reports_into_existing, overwrite: common.overwrite };
+    f(&Job { store: &store, opts: &opts, dry_run, reports: common.reports.as_deref(), publish, quiet, solver: common.solver })
 }
 
 /// What every pipeline of one `wespr run` shares.
@@ -159,6 +171,7 @@ struct Job<'a> {
     opts: &'a RunOptions,
     dry_run: bool,
     reports: Option<&'a Path>,
+    publish: PublishOptions,
     quiet: bool,
     solver: Option<SolverChoice>,
 }
@@ -190,7 +203,7 @@ impl Job<'_> {
         let record = crate::dag::run(name, file, dag, self.store, &plan, &actions, self.opts.jobs)
             .with_context(|| format!("{}: run failed", file.display()))?;
         let published = match record.stage(report.0) {
-            Some(s) if matches!(s.outcome, Outcome::Ran | Outcome::Cached) => Some(publish(self.store, &s.key, report.1)?),
+            Some(s) if matches!(s.outcome, Outcome::Ran | Outcome::Cached) => Some(publish(self.store, &s.key, report.1, self.publish)?),
             _ => None,
         };
         if !self.quiet {
@@ -210,9 +223,13 @@ impl Job<'_> {
                 };
                 println!("  {:<12} {:<8} {}  {detail}", s.stage, format!("{:?}", s.outcome).to_lowercase(), short(&s.key));
             }
-            if let Some(p) = published {
-                println!("  report: {} ({} written, {} unchanged, {} removed)", p.dir.display(), p.written, p.unchanged, p.removed);
+            if let Some(p) = &published {
+                let kept = if p.kept.is_empty() { String::new() } else { format!(", {} kept", p.kept.len()) };
+                println!("  report: {} ({} written, {} unchanged, {} removed{kept})", p.dir.display(), p.written, p.unchanged, p.removed);
             }
+        }
+        for kept in published.iter().flat_map(|p| &p.kept) {
+            tracing::warn!("{kept}");
         }
         Ok(Some(record))
     }
@@ -242,6 +259,18 @@ fn run_suite(job: &Job, suite: &Suite) -> Result<()> {
     if let Some(missing) = tabulated.iter().find(|t| !names.contains(t)) {
         anyhow::bail!("{}: tables names {missing:?}, which is not one of its pipelines ({})", suite.path.display(), names.join(", "));
     }
+    // The index goes into the reports root beside the pipelines' directories: refuse a root that
+    // is someone else's before anything runs.
+    let reports = job.reports.map_or_else(|| suite.report_root.clone(), Path::to_owned);
+    let index = report_index(&names, &suite.name);
+    let mut root = if job.dry_run { None } else { Some(OutputDir::open(&reports).context("the reports root")?) };
+    if let Some(root) = &root {
+        let index_hash = blake3::hash(index.as_bytes()).to_hex().to_string();
+        job.publish.check_dir(root, |name, existing| match existing {
+            Existing::Dir => name == suite.name || names.iter().any(|n| n == name),
+            _ => name == "README.md" && *existing == Existing::File { blake3: index_hash.clone() },
+        })?;
+    }
     let mut envs = Vec::new();
     for (pipeline, dag, file) in loaded {
         let record = job.run(&pipeline, dag, file)?;
@@ -254,11 +283,13 @@ fn run_suite(job: &Job, suite: &Suite) -> Result<()> {
         return Ok(());
     }
     envs.sort_by_key(|e| tabulated.iter().position(|t| *t == e.pipeline));
-    let reports = job.reports.map_or_else(|| suite.report_root.clone(), Path::to_owned);
-    let index = report_index(&names, &suite.name);
     let dag = Dag::new(vec![Box::new(SuiteReportStage { suite: suite.name.clone(), envs })])?;
     job.run_dag(&suite.name, &dag, &suite.path, ("suite_report", &reports.join(&suite.name)))?;
-    crate::store::write_atomic(&reports.join("README.md"), index.as_bytes())
+    let Some(root) = root.as_mut() else { return Ok(()) };
+    if let Put::Kept(kept) = root.put("README.md", index.as_bytes(), job.publish.overwrite())? {
+        tracing::warn!("{kept}");
+    }
+    root.save()
 }
 
 pub fn status(store_path: &Path, pipeline_path: &Path, solver: Option<SolverChoice>) -> Result<()> {

@@ -35,7 +35,9 @@ impl ReplayDoc {
         let pattern = pipeline_dir.join(&self.logs);
         let pattern_text = pattern.to_string_lossy().into_owned();
         let mut files = Vec::new();
-        for entry in glob::glob(&pattern_text).map_err(|e| format!("logs = {:?} is not a valid glob: {e}", self.logs))? {
+        // Hidden files (an output directory's manifest among them) are not logs, as in a shell.
+        let options = glob::MatchOptions { require_literal_leading_dot: true, ..glob::MatchOptions::new() };
+        for entry in glob::glob_with(&pattern_text, options).map_err(|e| format!("logs = {:?} is not a valid glob: {e}", self.logs))? {
             let path = entry.map_err(|e| format!("logs: {e}"))?;
             if path.is_file() {
                 let bytes = std::fs::read(&path).map_err(|e| format!("logs: cannot read {}: {e}", path.display()))?;

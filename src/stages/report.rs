@@ -13,9 +13,10 @@ use crate::artifact::metrics::{FlightMetrics, MetricsSummary};
 use crate::artifact::report::{IndexedFile, ReportIndex};
 use crate::dag::{Stage, StageContext};
 use crate::flight::FlightLog;
+use crate::output_dir::{Existing, Kept, OutputDir, Overwrite, Put};
 use crate::report::table::Table;
 use crate::report::{EnvData, ReportFile, figures, recording, tables};
-use crate::store::{Store, write_atomic};
+use crate::store::Store;
 
 pub struct ReportStage {
     pub pipeline: String,
@@ -130,38 +131,64 @@ pub struct Published {
     pub written: usize,
     pub unchanged: usize,
     pub removed: usize,
+    /// Files left alone: edited since wespr wrote them, or never wespr's.
+    pub kept: Vec<Kept>,
 }
 
-/// File kinds a report directory holds; anything else there is the user's and stays.
-const REPORT_EXTENSIONS: [&str; 6] = ["md", "csv", "tex", "png", "svg", "rrd"];
+/// How far [`publish`] may go in a directory that holds files it did not write.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct PublishOptions {
+    /// Publish into a non-empty directory wespr never wrote (`--reports-into-existing`).
+    pub into_existing: bool,
+    /// Replace or remove report files even where they were edited or are not wespr's (`--overwrite`).
+    pub overwrite: bool,
+}
+
+impl PublishOptions {
+    pub const INTO_EXISTING_FLAG: &str = "--reports-into-existing";
+
+    pub fn overwrite(self) -> Overwrite {
+        Overwrite { allowed: self.overwrite, flag: "--overwrite" }
+    }
+
+    /// Refuses a directory wespr never wrote unless `ours` accepts everything in it (or the
+    /// options say to go ahead).
+    pub fn check_dir(self, dir: &OutputDir, ours: impl Fn(&str, &Existing) -> bool) -> Result<()> {
+        if self.into_existing || self.overwrite {
+            return Ok(());
+        }
+        dir.refuse_foreign(ours, Self::INTO_EXISTING_FLAG)
+    }
+}
 
 /// Mirrors the report in store entry `key` into `dir`: writes what differs (atomically, each file
-/// checked against the index), removes report files the index no longer lists.
-pub fn publish(store: &Store, key: &str, dir: &Path) -> Result<Published> {
+/// checked against the index) and removes the report files it published there before that the
+/// index no longer lists. It never touches a file it did not write or one edited since
+/// ([`OutputDir`]), and a directory it never wrote must hold nothing but the report's own bytes.
+pub fn publish(store: &Store, key: &str, dir: &Path, options: PublishOptions) -> Result<Published> {
     let (index, _) = ReportIndex::read(&store.file(key, ReportIndex::FILE_NAME))?;
-    std::fs::create_dir_all(dir).with_context(|| format!("cannot create the report directory {}", dir.display()))?;
+    let mut out = OutputDir::open(dir).context("the report directory")?;
+    let overwrite = options.overwrite();
+    options
+        .check_dir(&out, |name, existing| index.files.iter().any(|f| f.name == name && *existing == Existing::File { blake3: f.blake3.clone() }))?;
     let mut done = Published { dir: dir.to_owned(), ..Published::default() };
     for f in &index.files {
-        let target = dir.join(&f.name);
-        if std::fs::read(&target).is_ok_and(|b| blake3::hash(&b).to_hex().as_str() == f.blake3) {
-            done.unchanged += 1;
-            continue;
-        }
-        let bytes = std::fs::read(store.file(key, &f.name)).with_context(|| format!("report file {} is missing from the store", f.name))?;
-        if blake3::hash(&bytes).to_hex().as_str() != f.blake3 {
-            anyhow::bail!("report file {} in the store does not match its index; run `wespr run --force --only report`", f.name);
-        }
-        write_atomic(&target, &bytes)?;
-        done.written += 1;
-    }
-    for entry in std::fs::read_dir(dir).with_context(|| format!("cannot list {}", dir.display()))? {
-        let path = entry?.path();
-        let ours = path.extension().and_then(|e| e.to_str()).is_some_and(|e| REPORT_EXTENSIONS.contains(&e));
-        let name = path.file_name().and_then(|n| n.to_str()).unwrap_or_default();
-        if path.is_file() && ours && !index.files.iter().any(|f| f.name == name) {
-            std::fs::remove_file(&path).with_context(|| format!("cannot remove the stale report file {}", path.display()))?;
-            done.removed += 1;
+        let from_store = || {
+            let bytes = std::fs::read(store.file(key, &f.name)).with_context(|| format!("report file {} is missing from the store", f.name))?;
+            if blake3::hash(&bytes).to_hex().as_str() != f.blake3 {
+                anyhow::bail!("report file {} in the store does not match its index; run `wespr run --force --only report`", f.name);
+            }
+            Ok(bytes)
+        };
+        match out.put_hashed(&f.name, &f.blake3, from_store, overwrite)? {
+            Put::Written => done.written += 1,
+            Put::Unchanged => done.unchanged += 1,
+            Put::Kept(k) => done.kept.push(k),
         }
     }
+    let (removed, kept) = out.remove_stale(|name| index.files.iter().any(|f| f.name == name), overwrite)?;
+    done.removed = removed;
+    done.kept.extend(kept);
+    out.save()?;
     Ok(done)
 }

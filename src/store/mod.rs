@@ -236,11 +236,15 @@ fn sync_dir(dir: &Path) -> Result<()> {
     File::open(dir).and_then(|d| d.sync_all()).with_context(|| format!("cannot sync {}", dir.display()))
 }
 
+/// How [`write_atomic`]'s temporary files begin, so that one a crash left behind is known for
+/// wespr's (and not mistaken for a user's file in a directory wespr writes into).
+pub const TMP_PREFIX: &str = ".wespr-tmp-";
+
 /// Writes `bytes` to `path` so that a reader sees the old file or the new one, never half.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     let dir = path.parent().unwrap_or(Path::new("."));
     fs::create_dir_all(dir)?;
-    let mut tmp = tempfile::NamedTempFile::new_in(dir)?;
+    let mut tmp = tempfile::Builder::new().prefix(TMP_PREFIX).tempfile_in(dir)?;
     std::io::Write::write_all(&mut tmp, bytes)?;
     // Temporary files are private (0600); the result is an ordinary file for other tools.
     #[cfg(unix)]
