@@ -17,6 +17,7 @@ pub mod perception;
 pub mod plan;
 pub mod report;
 pub mod scene;
+pub mod scene_family;
 pub mod stages;
 pub mod store;
 pub mod wind;

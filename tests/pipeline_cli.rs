@@ -621,6 +621,29 @@ fn a_suite_reports_across_its_pipelines() {
     // `wespr report` is the same run.
     let report = s.ok(&["report", suite.to_str().unwrap()]);
     assert!(report.contains("all: 1 stages, 0 ran"), "{report}");
+    // A variant is the pipeline again under its own name with parameters changed, checked as a
+    // pipeline file's own would be.
+    let variant = |set: &str| {
+        format!(
+            "name = \"all\"\npipelines = [\"env2.toml\"]\n[report]\ndir = \"reports\"\n[[variant]]\npipeline = \"env2.toml\"\nname = \"env2-v\"\nset = {{ {set} }}\n"
+        )
+    };
+    std::fs::write(&suite, variant("\"costmap.model\" = \"original\", \"costmap.w_headwind\" = 3.0")).unwrap();
+    let run = s.ok(&["run", suite.to_str().unwrap()]);
+    // Scene, grid and field are env2's; the cost map and everything after it are its own.
+    assert!(run.contains("env2-v: 8 stages, 5 ran, 3 cached"), "{run}");
+    assert!(reports.join("env2-v/README.md").exists());
+    for (set, expected) in [
+        ("\"costmap.nope\" = 1", "unknown field `nope`"),
+        ("\"costmap.model\" = \"bogus\"", "unknown variant `bogus`"),
+        ("\"wind.speed\" = 1", "no stage table \"wind\""),
+        ("\"costmap.w_offset\" = -1.0", "[costmap] w_offset"),
+    ] {
+        std::fs::write(&suite, variant(set)).unwrap();
+        let bad = s.wespr(&["run", suite.to_str().unwrap()]);
+        let stderr = String::from_utf8_lossy(&bad.stderr);
+        assert!(!bad.status.success() && stderr.contains("[[variant]] \"env2-v\"") && stderr.contains(expected), "{set}: {stderr}");
+    }
     // A suite naming a pipeline twice, or tabulating one it does not run, is refused.
     std::fs::write(&suite, "name = \"all\"\npipelines = [\"env2.toml\"]\ntables = [\"env9\"]\n[report]\ndir = \"reports\"\n").unwrap();
     let bad = s.wespr(&["run", suite.to_str().unwrap()]);
@@ -706,5 +729,29 @@ fn the_shipped_captures_are_reproduced_by_wespr_capture_render() {
         let shipped = std::fs::read(Path::new(ROOT).join("datasets/env1/capture").join(name)).unwrap();
         let fresh = std::fs::read(out.join(name)).unwrap();
         assert!(shipped == fresh, "datasets/env1/capture/{name} differs from a fresh render");
+    }
+}
+
+/// The planner over a few generated scenes of every family, each run whole (`wespr bench
+/// families`): with the drag-offset model WESPR's path halves the mean wind it flies through on
+/// every jet_across scene, and where the wind is weak it is Base's path, within 5 % of its length.
+#[test]
+fn on_generated_families_the_drag_offset_planner_avoids_jets_and_not_weak_wind() {
+    let s = Sandbox::new();
+    let csv = s.dir.path().join("families.csv");
+    s.ok(&["-q", "bench", "families", "--count", "2", "--seed", "3", "--csv", csv.to_str().unwrap()]);
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap_or_else(|| panic!("no column {name}"));
+    let rows: Vec<Vec<&str>> = text.lines().skip(1).map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len(), 5 * 2 * 2, "{text}");
+    let num = |r: &[&str], name: &str| r[col(name)].parse::<f64>().unwrap();
+    for r in rows.iter().filter(|r| r[col("model")] == "drag_offset") {
+        let (wind, length) = (num(r, "wespr_mean_wind_mps") / num(r, "base_mean_wind_mps"), num(r, "wespr_length_m") / num(r, "base_length_m"));
+        match r[col("family")] {
+            "jet_across" => assert!(wind <= 0.5, "{}: WESPR flies through {wind:.2} of Base's mean wind", r[0]),
+            "weak" => assert!(length <= 1.05, "{}: WESPR's path is {length:.3}× Base's where there is nothing to avoid", r[0]),
+            _ => {}
+        }
     }
 }

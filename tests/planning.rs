@@ -6,12 +6,17 @@ mod common;
 
 use common::{RES, field, scene};
 use nalgebra::{Point2, Vector2};
+use wespr::plan::costmap::CostModel;
 use wespr::plan::{CostParams, PlanParams, PlannedPath, Planner, Variant, World, build_cost_map, plan};
 use wespr::scene::Scene;
 use wespr::wind::WindField;
 
 fn plan_both(scene: &Scene, field: &WindField) -> (PlannedPath, PlannedPath, Variant) {
-    let costmap = build_cost_map(scene, field, &CostParams::default());
+    plan_both_with(scene, field, CostModel::DragOffset)
+}
+
+fn plan_both_with(scene: &Scene, field: &WindField, model: CostModel) -> (PlannedPath, PlannedPath, Variant) {
+    let costmap = build_cost_map(scene, field, &CostParams { model, ..CostParams::default() });
     let world = World { scene, field, costmap: &costmap };
     let params = PlanParams::default();
     let base = plan(&world, Planner::Base, &params).unwrap();
@@ -89,16 +94,87 @@ fn wespr_avoids_a_headwind_jet_that_base_flies_through() {
     let s = scene([0.3, 0.9], [2.7, 0.9], &[]);
     let jet = |x: f64, y: f64| if (1.1..1.9).contains(&x) && (0.45..1.35).contains(&y) { Vector2::new(-3.0, 0.0) } else { Vector2::zeros() };
     let f = field(&s, jet);
-    let (base, wespr, _) = plan_both(&s, &f);
-    let (b, w) = (&base.summary, &wespr.summary);
+    for model in CostModel::ALL {
+        let (base, wespr, _) = plan_both_with(&s, &f, model);
+        let (b, w) = (&base.summary, &wespr.summary);
+        eprintln!(
+            "{model:?}: base: {:.3} m, headwind {:.3} m; wespr: {:.3} m, headwind {:.3} m",
+            b.length_m, b.headwind_exposure_m, w.length_m, w.headwind_exposure_m
+        );
+        assert!(
+            w.headwind_exposure_m < 0.5 * b.headwind_exposure_m,
+            "{model:?}: WESPR headwind {} vs Base {}",
+            w.headwind_exposure_m,
+            b.headwind_exposure_m
+        );
+        assert!(w.length_m > b.length_m * 1.02);
+        // Base flies the straight line through the jet: 2.4 m long, about 0.8 m of it in 3 m/s headwind.
+        assert!((b.length_m - 2.4).abs() < 0.02);
+    }
+}
+
+/// The failure the drag-offset model was built for: a 5 m/s jet across the route with calm air
+/// beyond its end, 1.2× as long a way round. The original formula prices calm air at no less than
+/// two thirds of the jet core, so it stays in the jet; the drag-offset model goes round.
+#[test]
+fn the_drag_offset_model_takes_a_calm_detour_round_a_crossing_jet() {
+    let s = scene([0.3, 0.5], [2.7, 0.5], &[]);
+    let jet = |x: f64, y: f64| if (1.35..1.65).contains(&x) && y < 1.1 { Vector2::new(0.0, 5.0) } else { Vector2::zeros() };
+    let f = field(&s, jet);
+    let (base, wespr, _) = plan_both_with(&s, &f, CostModel::DragOffset);
+    let (_, original, _) = plan_both_with(&s, &f, CostModel::Original);
     eprintln!(
-        "base: {:.3} m, headwind {:.3} m; wespr: {:.3} m, headwind {:.3} m",
-        b.length_m, b.headwind_exposure_m, w.length_m, w.headwind_exposure_m
+        "mean wind along: base {:.3}, drag_offset {:.3} ({:.3} m), original {:.3} ({:.3} m)",
+        base.mean_wind_along(),
+        wespr.mean_wind_along(),
+        wespr.summary.length_m,
+        original.mean_wind_along(),
+        original.summary.length_m
     );
-    assert!(w.headwind_exposure_m < 0.5 * b.headwind_exposure_m, "WESPR headwind {} vs Base {}", w.headwind_exposure_m, b.headwind_exposure_m);
-    assert!(w.length_m > b.length_m * 1.02);
-    // Base flies the straight line through the jet: 2.4 m long, about 0.8 m of it in 3 m/s headwind.
-    assert!((b.length_m - 2.4).abs() < 0.02);
+    assert!(wespr.mean_wind_along() < 0.1 * base.mean_wind_along(), "{} vs {}", wespr.mean_wind_along(), base.mean_wind_along());
+    assert!(wespr.peak_crosswind() < 0.1 * base.peak_crosswind());
+    // The way round: up past the jet's end (y 1.1 plus the 0.1 m dilation) and back.
+    let around = 2.0 * (1.2f64.powi(2) + 0.7f64.powi(2)).sqrt();
+    assert!(wespr.summary.length_m > around * 0.98 && wespr.summary.length_m < around * 1.15, "{} vs {around}", wespr.summary.length_m);
+}
+
+/// The drag-offset cost is 1 + λ (κ/k_p)² (|ū|² + u'²) / d², whatever the wind's direction, calm
+/// air costs exactly 1, and obstacles cast no halo on the free cells beside them.
+#[test]
+fn the_drag_offset_cost_is_the_mean_square_offset_over_the_margin() {
+    let s = scene([0.3, 0.9], [2.7, 0.9], &[([1.5, 0.9], [0.4, 0.6])]);
+    let params = CostParams::default();
+    assert_eq!(params.model, CostModel::DragOffset, "the default for new pipelines");
+    // κ/k_p: the Crazyflie's 0.21 1/s linear drag (Förster 2015) over the Lee position gain 7 1/s².
+    assert!((params.offset_per_wind_s - 0.03).abs() < 1e-12);
+    let d = params.buffer_m + s.drone_radius;
+    let k = 45 * 150 + 30; // cell (30, 45) of the 150 × 90 planning grid: far from obstacles and edges
+    for (speed, rms) in [(0.0, 0.0), (1.0, 0.0), (3.0, 0.5), (5.0, 1.0)] {
+        let mut costs = Vec::new();
+        for angle_deg in [0.0f64, 60.0, 120.0, 180.0] {
+            let a = angle_deg.to_radians();
+            let mut f = field(&s, |_, _| Vector2::new(a.cos(), a.sin()) * speed);
+            f.rms.iter_mut().for_each(|r| *r = rms as f32);
+            let costmap = build_cost_map(&s, &f, &params);
+            costs.push(costmap.wespr[k] as f64);
+            assert_eq!(costmap.info.variant, Variant::Normal, "no against-flow variant in this model");
+        }
+        let expected = (1.0 + params.w_offset * (params.offset_per_wind_s / d).powi(2) * (speed * speed + rms * rms)).min(20.0);
+        for c in costs {
+            assert!((c - expected).abs() < 1e-4 * expected, "speed {speed}, rms {rms}: {c} vs {expected}");
+        }
+    }
+    // Calm air right beside the dilated box costs what calm air costs anywhere.
+    let f = field(&s, |_, _| Vector2::zeros());
+    let costmap = build_cost_map(&s, &f, &params);
+    let (nx, ny) = (costmap.frame.nx, costmap.frame.ny);
+    let near_box = |c: usize| (costmap.frame.centre(c % nx, c / nx) - Point2::new(1.5, 0.9)).abs() < Vector2::new(0.4, 0.55);
+    let beside: Vec<usize> = (1..ny - 1)
+        .flat_map(|j| (1..nx - 1).map(move |i| j * nx + i))
+        .filter(|&c| !costmap.obstacle[c] && near_box(c) && [c + 1, c - 1, c + nx, c - nx].iter().any(|&n| costmap.obstacle[n]))
+        .collect();
+    assert!(!beside.is_empty());
+    assert!(beside.iter().all(|&c| (costmap.wespr[c] - 1.0).abs() < 1e-5), "a halo beside the box");
 }
 
 #[test]
@@ -129,7 +205,7 @@ fn against_flow_variant_triggers_exactly_below_minus_0_3() {
     for (alignment, expected) in [(-0.29, Variant::Normal), (-0.31, Variant::AgainstFlow), (0.5, Variant::Normal), (-0.9, Variant::AgainstFlow)] {
         let angle: f64 = f64::acos(alignment);
         let f = field(&s, |_, _| Vector2::new(angle.cos(), angle.sin()) * 2.0);
-        let costmap = build_cost_map(&s, &f, &CostParams::default());
+        let costmap = build_cost_map(&s, &f, &CostParams { model: CostModel::Original, ..CostParams::default() });
         assert!((costmap.info.alignment - alignment).abs() < 1e-6, "{} vs {alignment}", costmap.info.alignment);
         assert_eq!(costmap.info.variant, expected, "alignment {alignment}");
     }
@@ -138,7 +214,7 @@ fn against_flow_variant_triggers_exactly_below_minus_0_3() {
 #[test]
 fn wespr_cost_follows_the_spec_formula_and_dilation_matches_exact_clearance() {
     let s = scene([0.3, 0.9], [2.7, 0.9], &[([1.5, 0.9], [0.4, 0.6])]);
-    let params = CostParams::default();
+    let params = CostParams { model: CostModel::Original, ..CostParams::default() };
     for angle_deg in [0.0f64, 60.0, 120.0, 180.0] {
         let a = angle_deg.to_radians();
         let f = field(&s, |_, _| Vector2::new(a.cos(), a.sin()) * 2.0);

@@ -16,7 +16,8 @@ use crate::perception::cloud::{CloudFormat, read_cloud, write_ply_binary};
 use crate::perception::occupancy::{PerceptionParams, occupancy};
 use crate::perception::outline::obstacles;
 use crate::perception::synth::{CaptureNoise, render_cloud};
-use crate::plan::{Planner, World, build_cost_map, finish, refine, search};
+use crate::plan::costmap::CostModel;
+use crate::plan::{CostParams, Planner, World, build_cost_map, finish, refine, search};
 use crate::stages::field::compute_field;
 use crate::stages::grid::GridParams;
 
@@ -47,6 +48,15 @@ pub struct BenchArgs {
     /// Points of the synthetic cloud (capture).
     #[arg(long, default_value_t = 1_000_000)]
     points: usize,
+    /// Scenes per family (families).
+    #[arg(long, default_value_t = 20)]
+    count: usize,
+    /// Seed of the generated scenes (families).
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Also write one row per scene and cost model here (families).
+    #[arg(long, value_name = "FILE.csv")]
+    csv: Option<PathBuf>,
 }
 
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
@@ -61,15 +71,20 @@ enum BenchTarget {
     /// Perception: a synthetic binary-PLY cloud of --points points of the scene, parsed, binned,
     /// cleaned and outlined into obstacles; best of --repeats.
     Capture,
+    /// The planner's behaviour over --count generated scenes of each family (jet_across, weak,
+    /// random), each run whole with both cost models: how often WESPR halves the wind it flies
+    /// through, its length cost, peak crosswind and η_r with a bootstrap interval over scenes.
+    Families,
 }
 
 pub fn bench(args: &BenchArgs) -> Result<()> {
-    let pipeline = Pipeline::load(&args.pipeline)?;
+    let pipeline = || Pipeline::load(&args.pipeline);
     match args.target {
-        BenchTarget::Lbm => bench_lbm(&pipeline, args),
-        BenchTarget::Plan => bench_plan(&pipeline, args.repeats),
+        BenchTarget::Lbm => bench_lbm(&pipeline()?, args),
+        BenchTarget::Plan => bench_plan(&pipeline()?, args.repeats),
         BenchTarget::Pipeline => bench_pipeline(&args.pipeline, args.repeats.clamp(1, 5)),
-        BenchTarget::Capture => bench_capture(&pipeline, args.points, args.repeats),
+        BenchTarget::Capture => bench_capture(&pipeline()?, args.points, args.repeats),
+        BenchTarget::Families => super::families::bench_families(args.count.max(1), args.seed, args.csv.as_deref()),
     }
 }
 
@@ -157,41 +172,54 @@ fn bench_plan(pipeline: &Pipeline, repeats: usize) -> Result<()> {
     let field = compute_field(&pipeline.scene, &grid, &pipeline.field, &|_, _| indicatif::ProgressBar::hidden())?;
     let best = |f: &mut dyn FnMut()| best_of(repeats, f);
     let scene = &pipeline.scene;
-    let mut costmap = None;
-    let t_costmap = best(&mut || costmap = Some(build_cost_map(scene, &field, &pipeline.costmap)));
-    let costmap = costmap.expect("measured at least once");
-    let world = World { scene, field: &field, costmap: &costmap };
-    println!(
-        "{:<8} {:>8} {:>10} {:>10} {:>9} {:>11} {:>8} {:>8} {:>11}",
-        "planner", "A* ms", "refine ms", "sample ms", "length m", "duration s", "v_max", "a_max", "mean jerk"
-    );
-    let mut total = t_costmap;
-    for planner in Planner::ALL {
-        let mut found = None;
-        let t_search = best(&mut || found = Some(search(&world, planner)));
-        let found = found.expect("measured")?;
-        let mut refined = None;
-        let t_refine = best(&mut || refined = Some(refine(&world, &found.simplified, &pipeline.plan)));
-        let refined = refined.expect("measured")?;
-        let mut path = None;
-        let t_finish = best(&mut || path = Some(finish(&world, found.clone(), refined.clone(), &pipeline.plan)));
-        let path = path.expect("measured");
-        let s = &path.summary;
+    for model in CostModel::ALL {
+        let params = CostParams { model, ..pipeline.costmap.clone() };
+        let mut costmap = None;
+        let t_costmap = best(&mut || costmap = Some(build_cost_map(scene, &field, &params)));
+        let costmap = costmap.expect("measured at least once");
+        let world = World { scene, field: &field, costmap: &costmap };
         println!(
-            "{:<8} {:>8.2} {:>10.2} {:>10.2} {:>9.3} {:>11.2} {:>8.2} {:>8.2} {:>11.2}",
-            planner.name(),
-            1e3 * t_search,
-            1e3 * t_refine,
-            1e3 * t_finish,
-            s.length_m,
-            s.duration_s,
-            s.max_speed,
-            s.max_acceleration,
-            s.jerk.mean
+            "\n[costmap] model = {:?}{}\n{:<8} {:>8} {:>10} {:>10} {:>9} {:>11} {:>8} {:>8} {:>11}",
+            model.name(),
+            if model == pipeline.costmap.model { " (the pipeline's)" } else { "" },
+            "planner",
+            "A* ms",
+            "refine ms",
+            "sample ms",
+            "length m",
+            "duration s",
+            "v_max",
+            "a_max",
+            "mean jerk"
         );
-        total += t_search + t_refine + t_finish;
+        let mut total = t_costmap;
+        for planner in Planner::ALL {
+            let mut found = None;
+            let t_search = best(&mut || found = Some(search(&world, planner)));
+            let found = found.expect("measured")?;
+            let mut refined = None;
+            let t_refine = best(&mut || refined = Some(refine(&world, &found.simplified, &pipeline.plan)));
+            let refined = refined.expect("measured")?;
+            let mut path = None;
+            let t_finish = best(&mut || path = Some(finish(&world, found.clone(), refined.clone(), &pipeline.plan)));
+            let path = path.expect("measured");
+            let s = &path.summary;
+            println!(
+                "{:<8} {:>8.2} {:>10.2} {:>10.2} {:>9.3} {:>11.2} {:>8.2} {:>8.2} {:>11.2}",
+                planner.name(),
+                1e3 * t_search,
+                1e3 * t_refine,
+                1e3 * t_finish,
+                s.length_m,
+                s.duration_s,
+                s.max_speed,
+                s.max_acceleration,
+                s.jerk.mean
+            );
+            total += t_search + t_refine + t_finish;
+        }
+        println!("cost maps (both) {:.2} ms; total for both planners {:.2} ms (best of {repeats})", 1e3 * t_costmap, 1e3 * total);
     }
-    println!("cost maps (both) {:.2} ms; total for both planners {:.2} ms (best of {repeats})", 1e3 * t_costmap, 1e3 * total);
     Ok(())
 }
 

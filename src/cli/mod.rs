@@ -4,10 +4,12 @@ mod bench;
 mod calibrate;
 mod capture;
 mod export;
+mod families;
 mod gc;
 mod import;
 mod inspect;
 mod run;
+mod scenes;
 mod validate;
 mod view;
 
@@ -88,6 +90,9 @@ enum Command {
     /// Synthetic captures for the perception path: a scene rendered as a point cloud and as an
     /// overhead depth image, with tags, ready for a pipeline's `[scene] capture`.
     Capture(capture::CaptureArgs),
+    /// Generated families of scenes (a jet across the route with a calm lane, weak wind,
+    /// random arenas), each with a pipeline, for judging the planner over many scenes.
+    Scenes(scenes::ScenesArgs),
     /// Check the wind solver against analytic solutions and published benchmarks.
     Validate(validate::ValidateArgs),
     /// Measure performance (MLUPS of the wind solver).
@@ -169,6 +174,7 @@ fn dispatch(cli: Cli) -> Result<()> {
         Command::CalibrateFan(args) => calibrate::calibrate_fan(&args),
         Command::Validate(args) => validate::validate(&args),
         Command::Capture(args) => capture::capture(&args),
+        Command::Scenes(args) => scenes::scenes(&args, cli.quiet),
         Command::View(args) => view::view(&args),
     }
 }

@@ -246,8 +246,16 @@ fn run_suite(job: &Job, suite: &Suite) -> Result<()> {
             .with_context(|| format!("{}: [[replay]] of {}", suite.path.display(), r.pipeline.display()))
             .map(|l| (l, &r.pipeline))
     });
+    let variants = suite.variants.iter().map(|v| {
+        let pipeline = load_pipeline(&v.pipeline, job.solver)?
+            .variant(&v.name, &v.set)
+            .map_err(anyhow::Error::msg)
+            .with_context(|| format!("{}: [[variant]] {:?} of {}", suite.path.display(), v.name, v.pipeline.display()))?;
+        let dag = Dag::new(crate::stages::for_pipeline(&pipeline))?;
+        Ok(((pipeline, dag), &v.pipeline))
+    });
     let pipelines = suite.pipelines.iter().map(|file| load(file, job.solver).map(|l| (l, file)));
-    for loaded_pipeline in pipelines.chain(replays) {
+    for loaded_pipeline in pipelines.chain(variants).chain(replays) {
         let ((pipeline, dag), file) = loaded_pipeline?;
         if loaded.iter().any(|(p, _, _): &(Pipeline, _, _)| p.name == pipeline.name) {
             anyhow::bail!("{}: two pipelines are named {:?}; their run records would collide", suite.path.display(), pipeline.name);

@@ -1,8 +1,10 @@
 //! The pipeline TOML: a name, the scene (a file or inline), and one parameter table per stage.
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use serde::Deserialize;
+use serde::de::DeserializeOwned;
+use serde::{Deserialize, Serialize};
 use toml::Spanned;
 
 use super::scene::SceneDoc;
@@ -150,6 +152,47 @@ impl Pipeline {
         let report_dir = report_root.join(&name);
         Ok(Pipeline { name, path: path.to_owned(), scene, scene_source, grid, field, costmap, plan, fly, replay, report_dir })
     }
+}
+
+impl Pipeline {
+    /// This pipeline named `name`, with `set` applied to its stage tables: each key is
+    /// `table.key` (e.g. `"costmap.model"`) over `grid`, `field`, `costmap`, `plan` or `fly`,
+    /// checked as the file's own tables are. Its report goes beside this one's, under `name`.
+    pub fn variant(&self, name: &str, set: &BTreeMap<String, toml::Value>) -> Result<Pipeline, String> {
+        if !super::is_valid_name(name) {
+            return Err(format!("variant name {name:?} must be non-empty letters, digits, '-' or '_'"));
+        }
+        let mut p = self.clone();
+        for (path, value) in set {
+            let (table, key) = path.split_once('.').ok_or_else(|| format!("set key {path:?} must be TABLE.KEY, e.g. \"costmap.model\""))?;
+            let done = match table {
+                "grid" => set_key(&mut p.grid, key, value),
+                "field" => set_key(&mut p.field, key, value),
+                "costmap" => set_key(&mut p.costmap, key, value),
+                "plan" => set_key(&mut p.plan, key, value),
+                "fly" => set_key(&mut p.fly, key, value),
+                _ => return Err(format!("set key {path:?}: no stage table {table:?}; use grid, field, costmap, plan or fly")),
+            };
+            done.map_err(|e| format!("set {path:?}: {e}"))?;
+        }
+        p.grid.validate(&p.scene).map_err(|m| format!("[grid] {m}"))?;
+        p.field.validate(p.grid.resolution_m).map_err(|m| format!("[field] {m}"))?;
+        p.costmap.validate(&p.scene).map_err(|m| format!("[costmap] {m}"))?;
+        p.plan.validate().map_err(|m| format!("[plan] {m}"))?;
+        p.fly.validate().map_err(|m| format!("[fly] {m}"))?;
+        p.report_dir = self.report_dir.with_file_name(name);
+        p.name = name.to_owned();
+        Ok(p)
+    }
+}
+
+/// Sets `key` of `params` to `value` through the table's own serde shape, so an unknown key or a
+/// value of the wrong type is refused as in a file.
+fn set_key<T: Serialize + DeserializeOwned>(params: &mut T, key: &str, value: &toml::Value) -> Result<(), String> {
+    let mut table = toml::Table::try_from(&*params).map_err(|e| e.to_string())?;
+    table.insert(key.to_owned(), value.clone());
+    *params = table.try_into::<T>().map_err(|e| e.message().to_owned())?;
+    Ok(())
 }
 
 /// A stage's parameter table (its defaults when absent) and where it was written.

@@ -1,6 +1,7 @@
 //! A suite file (`pipelines/all.toml`): several pipelines run one after the other, then the
 //! cross-environment report over some of them.
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
@@ -21,6 +22,26 @@ struct SuiteDoc {
     /// Recorded flights replayed through a pipeline, each run as `<pipeline name>-replay`.
     #[serde(default)]
     replay: Vec<ReplayEntryDoc>,
+    /// A pipeline run again under another name with some parameters changed.
+    #[serde(default)]
+    variant: Vec<VariantEntryDoc>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct VariantEntryDoc {
+    pipeline: Spanned<String>,
+    name: String,
+    /// `"table.key" = value`, e.g. `"costmap.model" = "drag_offset"`.
+    set: BTreeMap<String, toml::Value>,
+}
+
+/// One `[[variant]]` of a suite.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SuiteVariant {
+    pub pipeline: PathBuf,
+    pub name: String,
+    pub set: BTreeMap<String, toml::Value>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -52,6 +73,7 @@ pub struct Suite {
     pub path: PathBuf,
     pub pipelines: Vec<PathBuf>,
     pub replays: Vec<SuiteReplay>,
+    pub variants: Vec<SuiteVariant>,
     /// Pipeline names in the cross-environment tables, in order.
     pub tables: Option<Vec<String>>,
     /// The report root: the suite's report goes to `<dir>/<name>/`, its index to `<dir>/README.md`.
@@ -91,7 +113,12 @@ impl Suite {
             .iter()
             .map(|r| Ok(SuiteReplay { pipeline: pipeline_file(&r.pipeline)?, logs: r.logs.clone(), format: r.format.clone() }))
             .collect::<Result<Vec<_>, ConfigError>>()?;
+        let variants = doc
+            .variant
+            .iter()
+            .map(|v| Ok(SuiteVariant { pipeline: pipeline_file(&v.pipeline)?, name: v.name.clone(), set: v.set.clone() }))
+            .collect::<Result<Vec<_>, ConfigError>>()?;
         let tables = doc.tables.map(|t| t.into_inner().into_iter().map(Spanned::into_inner).collect());
-        Ok(Suite { name, path: path.to_owned(), pipelines, replays, tables, report_root: dir.join(doc.report.dir) })
+        Ok(Suite { name, path: path.to_owned(), pipelines, replays, variants, tables, report_root: dir.join(doc.report.dir) })
     }
 }

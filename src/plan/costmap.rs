@@ -1,14 +1,17 @@
-//! The wind-aware and wind-agnostic cost maps (SPEC §4) on the planning grid.
+//! The wind-aware and wind-agnostic cost maps on the planning grid: SPEC §4's original formula
+//! and the drag-offset model (derived in ARCHITECTURE.md).
 
 use nalgebra::{Point2, Vector2};
 use serde::{Deserialize, Serialize};
 
 use super::distance::{distance_transform, gaussian_smooth};
+use crate::flight::controller::LeeGains;
+use crate::flight::crazyflie;
 use crate::grid::{GridFrame, cells_along};
 use crate::scene::Scene;
 use crate::wind::WindField;
 
-/// `[costmap]` in a pipeline. Weights and thresholds follow SPEC §4.
+/// `[costmap]` in a pipeline. The `original` model's weights and thresholds follow SPEC §4.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct CostParams {
@@ -16,21 +19,29 @@ pub struct CostParams {
     pub resolution_m: f64,
     /// Safety margin added to the drone radius when obstacles are dilated, metres.
     pub buffer_m: f64,
-    /// w_s: weight of the speed term s / max s.
+    /// What the wind-aware cost measures.
+    pub model: CostModel,
+    /// λ of the `drag_offset` model: the extra cost per metre, in metres of calm air, of air
+    /// whose mean-square drag offset equals the square of the safety margin.
+    pub w_offset: f64,
+    /// Quasi-static offset of the drone per m/s of wind, s: κ / k_p, the linear rotor drag per
+    /// unit mass over the position gain of the controller that flies the plan.
+    pub offset_per_wind_s: f64,
+    /// original: w_s, weight of the speed term s / max s.
     pub w_speed: f64,
-    /// w_d: weight of the headwind term 1 − (α+1)/2.
+    /// original: w_d, weight of the headwind term 1 − (α+1)/2.
     pub w_headwind: f64,
-    /// w_a: weight of the crosswind term 1 − |α|.
+    /// original: w_a, weight of the crosswind term 1 − |α|.
     pub w_crosswind: f64,
-    /// w_t: weight of RMS / max RMS, the unsteadiness term (not in the original; off by default).
+    /// original: w_t, weight of RMS / max RMS, the unsteadiness term (not in the original; off by default).
     pub w_turbulence: f64,
     /// Cost recorded on obstacle cells (they are never entered) and blurred into their halo.
     pub wall_penalty: f64,
     /// σ of the Gaussian smoothing of the wind-aware map, metres (0 = none).
     pub smoothing_sigma_m: f64,
-    /// Goal alignment of the flow below which the against-flow variant runs.
+    /// original: goal alignment of the flow below which the against-flow variant runs.
     pub against_flow_threshold: f64,
-    /// Factor on the speed term in the against-flow variant.
+    /// original: factor on the speed term in the against-flow variant.
     pub against_flow_factor: f64,
     /// Cost of every free cell for the Base planner.
     pub base_cost: f64,
@@ -41,6 +52,9 @@ impl Default for CostParams {
         CostParams {
             resolution_m: 0.02,
             buffer_m: 0.05,
+            model: CostModel::DragOffset,
+            w_offset: 4.0,
+            offset_per_wind_s: crazyflie::DRAG_PER_MASS[0] / LeeGains::default().kp.x,
             w_speed: 1.0,
             w_headwind: 2.0,
             w_crosswind: 1.0,
@@ -50,6 +64,30 @@ impl Default for CostParams {
             against_flow_threshold: -0.3,
             against_flow_factor: 2.5,
             base_cost: 0.5,
+        }
+    }
+}
+
+/// The wind-aware cost's formula.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CostModel {
+    /// SPEC §4 as the original wrote it: speed relative to the arena's fastest cell, and the
+    /// flow's direction against the start → goal line. Kept for the reproduction tables.
+    Original,
+    /// 1 + λ·e²/d²: e² the mean-square quasi-static offset the wind forces on the drone, d the
+    /// safety margin (buffer + drone radius). Calm air is the cheapest; ARCHITECTURE.md derives it.
+    DragOffset,
+}
+
+impl CostModel {
+    pub const ALL: [CostModel; 2] = [CostModel::Original, CostModel::DragOffset];
+
+    /// The name `[costmap] model` takes.
+    pub fn name(self) -> &'static str {
+        match self {
+            CostModel::Original => "original",
+            CostModel::DragOffset => "drag_offset",
         }
     }
 }
@@ -70,6 +108,8 @@ impl CostParams {
             ("w_headwind", self.w_headwind),
             ("w_crosswind", self.w_crosswind),
             ("w_turbulence", self.w_turbulence),
+            ("w_offset", self.w_offset),
+            ("offset_per_wind_s", self.offset_per_wind_s),
             ("smoothing_sigma_m", self.smoothing_sigma_m),
             ("against_flow_factor", self.against_flow_factor),
         ])?;
@@ -185,8 +225,11 @@ pub fn build_cost_map(scene: &Scene, field: &WindField, params: &CostParams) -> 
     let (along, total): (f64, f64) =
         free().map(|k| (ux[k] as f64 * g.x + uy[k] as f64 * g.y, speed[k] as f64)).fold((0.0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1));
     let alignment = if total > 0.0 { along / total } else { 0.0 };
-    let variant = if alignment < params.against_flow_threshold { Variant::AgainstFlow } else { Variant::Normal };
-    let w_speed = params.w_speed * if variant == Variant::AgainstFlow { params.against_flow_factor } else { 1.0 };
+    let against_flow = params.model == CostModel::Original && alignment < params.against_flow_threshold;
+    let variant = if against_flow { Variant::AgainstFlow } else { Variant::Normal };
+    let w_speed = params.w_speed * if against_flow { params.against_flow_factor } else { 1.0 };
+    // drag_offset: e² / d² = (κ/k_p)² (|ū|² + u'²) / d², per (m/s)².
+    let offset_scale = (params.offset_per_wind_s / dilation).powi(2);
 
     let wall = params.wall_penalty as f32;
     let raw: Vec<f32> = (0..cells)
@@ -196,15 +239,34 @@ pub fn build_cost_map(scene: &Scene, field: &WindField, params: &CostParams) -> 
             }
             let u = Vector2::new(ux[k] as f64, uy[k] as f64);
             let s = speed[k] as f64;
-            let (c_s, alpha) = if max_speed > 0.0 { (s / max_speed, u.dot(&g) / u.norm().max(DIRECTION_FLOOR * max_speed)) } else { (0.0, 0.0) };
-            let c_d = 1.0 - (alpha + 1.0) / 2.0;
-            let c_a = 1.0 - alpha.abs();
-            let c_t = if max_rms > 0.0 { rms[k] as f64 / max_rms } else { 0.0 };
-            let c = w_speed * c_s + params.w_headwind * c_d + params.w_crosswind * c_a + params.w_turbulence * c_t;
+            let c = match params.model {
+                CostModel::Original => {
+                    let (c_s, alpha) =
+                        if max_speed > 0.0 { (s / max_speed, u.dot(&g) / u.norm().max(DIRECTION_FLOOR * max_speed)) } else { (0.0, 0.0) };
+                    let c_d = 1.0 - (alpha + 1.0) / 2.0;
+                    let c_a = 1.0 - alpha.abs();
+                    let c_t = if max_rms > 0.0 { rms[k] as f64 / max_rms } else { 0.0 };
+                    w_speed * c_s + params.w_headwind * c_d + params.w_crosswind * c_a + params.w_turbulence * c_t
+                }
+                CostModel::DragOffset => 1.0 + params.w_offset * offset_scale * (s * s + (rms[k] as f64).powi(2)),
+            };
             c.clamp(COST_MIN, COST_MAX) as f32
         })
         .collect();
-    let smoothed = gaussian_smooth(frame.nx, frame.ny, &raw, params.smoothing_sigma_m / res);
+    let sigma = params.smoothing_sigma_m / res;
+    let smoothed = match params.model {
+        // SPEC §4 smooths the wall cost into the free cells beside it (a halo).
+        CostModel::Original => gaussian_smooth(frame.nx, frame.ny, &raw, sigma),
+        // The dilation already keeps the margin and the refinement's J_wall the clearance, so
+        // here only the wind is smoothed: a Gaussian over free cells, normalised by the free
+        // weight it covered.
+        CostModel::DragOffset => {
+            let free: Vec<f32> = obstacle.iter().map(|&o| if o { 0.0 } else { 1.0 }).collect();
+            let masked: Vec<f32> = raw.iter().zip(&free).map(|(c, f)| c * f).collect();
+            let (num, den) = (gaussian_smooth(frame.nx, frame.ny, &masked, sigma), gaussian_smooth(frame.nx, frame.ny, &free, sigma));
+            num.iter().zip(&den).map(|(n, d)| if *d > 1e-6 { n / d } else { COST_MIN as f32 }).collect()
+        }
+    };
     let wespr = smoothed.iter().zip(&obstacle).map(|(&c, &o)| if o { wall } else { c.clamp(COST_MIN as f32, COST_MAX as f32) }).collect();
     let base = obstacle.iter().map(|&o| if o { wall } else { params.base_cost as f32 }).collect();
     CostMap {

@@ -123,6 +123,25 @@ pub struct PlanSet {
     pub paths: Vec<PlannedPath>,
 }
 
+impl PlannedPath {
+    /// Mean wind speed along the path, ∫|u| ds / ∫ds over the samples, m/s: how much wind the
+    /// path flies through, whatever its direction.
+    pub fn mean_wind_along(&self) -> f64 {
+        let (mut weighted, mut length) = (0.0, 0.0);
+        for w in self.samples.windows(2) {
+            let ds = (w[1].position - w[0].position).norm();
+            weighted += 0.5 * (w[0].wind.norm() + w[1].wind.norm()) * ds;
+            length += ds;
+        }
+        if length > 0.0 { weighted / length } else { 0.0 }
+    }
+
+    /// Largest wind component across the direction of motion at any sample, m/s.
+    pub fn peak_crosswind(&self) -> f64 {
+        self.samples.iter().filter_map(|s| s.velocity.try_normalize(1e-9).map(|t| (s.wind.x * t.y - s.wind.y * t.x).abs())).fold(0.0, f64::max)
+    }
+}
+
 impl PlanSet {
     pub fn get(&self, planner: Planner) -> Option<&PlannedPath> {
         self.paths.iter().find(|p| p.planner == planner)

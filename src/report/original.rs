@@ -2,9 +2,10 @@
 //! method's specification (SPEC §7), for the side-by-side columns of the report tables. Nothing is
 //! derived from these; they are printed next to ours so a reader can compare.
 
-/// The original's environment for one of ours: pipelines `env1`…`env3` are its E1…E3.
+/// The original's environment for one of ours: pipelines `env1`…`env3` are its E1…E3, and so
+/// are their replays and variants (`env1-replay`, `env1-drag_offset`).
 pub fn environment(pipeline: &str) -> Option<usize> {
-    match pipeline {
+    match pipeline.split('-').next().unwrap_or(pipeline) {
         "env1" => Some(0),
         "env2" => Some(1),
         "env3" => Some(2),
