@@ -18,6 +18,7 @@ use crate::perception::outline::obstacles;
 use crate::perception::synth::{CaptureNoise, render_cloud};
 use crate::plan::costmap::CostModel;
 use crate::plan::{CostParams, Planner, World, build_cost_map, finish, refine, search};
+use crate::scene_family::Family;
 use crate::stages::field::compute_field;
 use crate::stages::grid::GridParams;
 
@@ -51,6 +52,9 @@ pub struct BenchArgs {
     /// Scenes per family (families).
     #[arg(long, default_value_t = 20)]
     count: usize,
+    /// Which families, comma-separated (families) [default: all].
+    #[arg(long, value_enum, value_delimiter = ',')]
+    family: Vec<Family>,
     /// Seed of the generated scenes (families).
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -84,7 +88,10 @@ pub fn bench(args: &BenchArgs) -> Result<()> {
         BenchTarget::Plan => bench_plan(&pipeline()?, args.repeats),
         BenchTarget::Pipeline => bench_pipeline(&args.pipeline, args.repeats.clamp(1, 5)),
         BenchTarget::Capture => bench_capture(&pipeline()?, args.points, args.repeats),
-        BenchTarget::Families => super::families::bench_families(args.count.max(1), args.seed, args.csv.as_deref()),
+        BenchTarget::Families => {
+            let families = if args.family.is_empty() { Family::ALL.to_vec() } else { args.family.clone() };
+            super::families::bench_families(&families, args.count.max(1), args.seed, args.csv.as_deref())
+        }
     }
 }
 

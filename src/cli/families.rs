@@ -39,13 +39,12 @@ impl SceneResult {
     }
 }
 
-pub fn bench_families(count: usize, seed: u64, csv: Option<&Path>) -> Result<()> {
+pub fn bench_families(families: &[Family], count: usize, seed: u64, csv: Option<&Path>) -> Result<()> {
     let work = tempfile::tempdir().context("cannot create a temporary directory")?;
     let store = work.path().join("store");
-    let families = Family::ALL;
     let bar = crate::logging::progress_bar((families.len() * count * CostModel::ALL.len()) as u64, "scenes");
     let mut results = Vec::new();
-    for family in families {
+    for &family in families {
         for i in 0..count {
             let g = generate(family, seed, i, None)?;
             let scene_file = format!("{}.scene.toml", g.name);
@@ -80,7 +79,7 @@ pub fn bench_families(count: usize, seed: u64, csv: Option<&Path>) -> Result<()>
         }
     }
     bar.finish_and_clear();
-    print!("{}", table(&results, count, seed));
+    print!("{}", table(families, &results, count, seed));
     if let Some(path) = csv {
         write_atomic(path, per_scene_csv(&results).as_bytes()).with_context(|| format!("cannot write {}", path.display()))?;
     }
@@ -89,13 +88,13 @@ pub fn bench_families(count: usize, seed: u64, csv: Option<&Path>) -> Result<()>
 
 /// Model × family: how often WESPR's path halves the mean wind it flies through, what that
 /// costs in length, the peak crosswind against Base's, and η_r with its interval over scenes.
-fn table(results: &[SceneResult], count: usize, seed: u64) -> String {
+fn table(families: &[Family], results: &[SceneResult], count: usize, seed: u64) -> String {
     let mut out = format!(
         "scene families, {count} scenes each (seed {seed}), every scene a whole pipeline (5 trials per planner and condition)\n\n\
          | family | model | wind halved | WESPR/Base length: mean (max) | WESPR/Base mean wind | WESPR/Base peak crosswind | η_r Max Dev (%) [95 % CI over scenes] |\n\
          |---|---|---|---|---|---|---|\n"
     );
-    for family in Family::ALL {
+    for &family in families {
         for model in CostModel::ALL {
             let rows: Vec<&SceneResult> = results.iter().filter(|r| r.family == family && r.model == model).collect();
             if rows.is_empty() {
