@@ -625,7 +625,7 @@ fn a_suite_reports_across_its_pipelines() {
     // pipeline file's own would be.
     let variant = |set: &str| {
         format!(
-            "name = \"all\"\npipelines = [\"env2.toml\"]\n[report]\ndir = \"reports\"\n[[variant]]\npipeline = \"env2.toml\"\nname = \"env2-v\"\nset = {{ {set} }}\n"
+            "name = \"all\"\npipelines = [\"env2.toml\"]\n[report]\ndir = \"reports\"\n[[variant]]\npipeline = \"env2.toml\"\nname = \"env2-v\"\nset = {{ {set} }}\n[[cross_report]]\nname = \"across-v\"\ntables = [\"env2-v\"]\n"
         )
     };
     std::fs::write(&suite, variant("\"costmap.model\" = \"original\", \"costmap.w_headwind\" = 3.0")).unwrap();
@@ -633,6 +633,10 @@ fn a_suite_reports_across_its_pipelines() {
     // Scene, grid and field are env2's; the cost map and everything after it are its own.
     assert!(run.contains("env2-v: 8 stages, 5 ran, 3 cached"), "{run}");
     assert!(reports.join("env2-v/README.md").exists());
+    // A [[cross_report]] tabulates its own pipelines into its own directory, and the index links it.
+    let across = std::fs::read_to_string(reports.join("across-v/comparison.md")).unwrap();
+    assert!(across.contains("| env2-v | Max Dev | Base |") && !across.contains("| env2 | Max Dev"), "{across}");
+    assert!(std::fs::read_to_string(reports.join("README.md")).unwrap().contains("[across-v](across-v/README.md)"));
     for (set, expected) in [
         ("\"costmap.nope\" = 1", "unknown field `nope`"),
         ("\"costmap.model\" = \"bogus\"", "unknown variant `bogus`"),

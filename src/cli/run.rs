@@ -263,26 +263,35 @@ fn run_suite(job: &Job, suite: &Suite) -> Result<()> {
         loaded.push((pipeline, dag, file));
     }
     let names: Vec<String> = loaded.iter().map(|(p, _, _)| p.name.clone()).collect();
-    let tabulated: Vec<String> = suite.tables.clone().unwrap_or_else(|| names.clone());
-    if let Some(missing) = tabulated.iter().find(|t| !names.contains(t)) {
-        anyhow::bail!("{}: tables names {missing:?}, which is not one of its pipelines ({})", suite.path.display(), names.join(", "));
+    // Each cross-environment report: the suite's own, then its [[cross_report]]s.
+    let cross: Vec<(String, Vec<String>)> = std::iter::once((suite.name.clone(), suite.tables.clone().unwrap_or_else(|| names.clone())))
+        .chain(suite.cross_reports.iter().map(|c| (c.name.clone(), c.tables.clone())))
+        .collect();
+    for (report, tables) in &cross {
+        if let Some(missing) = tables.iter().find(|t| !names.contains(t)) {
+            anyhow::bail!("{}: {report}'s tables names {missing:?}, which is not one of its pipelines ({})", suite.path.display(), names.join(", "));
+        }
+        if names.contains(report) {
+            anyhow::bail!("{}: the cross-environment report {report:?} has a pipeline's name; their run records would collide", suite.path.display());
+        }
     }
+    let cross_names: Vec<String> = cross.iter().map(|(n, _)| n.clone()).collect();
     // The index goes into the reports root beside the pipelines' directories: refuse a root that
     // is someone else's before anything runs.
     let reports = job.reports.map_or_else(|| suite.report_root.clone(), Path::to_owned);
-    let index = report_index(&names, &suite.name);
+    let index = report_index(&names, &cross_names);
     let mut root = if job.dry_run { None } else { Some(OutputDir::open(&reports).context("the reports root")?) };
     if let Some(root) = &root {
         let index_hash = blake3::hash(index.as_bytes()).to_hex().to_string();
         job.publish.check_dir(root, |name, existing| match existing {
-            Existing::Dir => name == suite.name || names.iter().any(|n| n == name),
+            Existing::Dir => cross_names.iter().chain(&names).any(|n| n == name),
             _ => name == "README.md" && *existing == Existing::File { blake3: index_hash.clone() },
         })?;
     }
     let mut envs = Vec::new();
     for (pipeline, dag, file) in loaded {
         let record = job.run(&pipeline, dag, file)?;
-        if let Some(record) = record.filter(|_| tabulated.contains(&pipeline.name)) {
+        if let Some(record) = record.filter(|_| cross.iter().any(|(_, t)| t.contains(&pipeline.name))) {
             let key = |stage: &str| record.stage(stage).map(|s| s.key.clone()).with_context(|| format!("{}: no {stage} stage", pipeline.name));
             envs.push(EnvKeys { pipeline: pipeline.name.clone(), metrics: key("metrics")?, plan: key("plan")? });
         }
@@ -290,9 +299,11 @@ fn run_suite(job: &Job, suite: &Suite) -> Result<()> {
     if job.dry_run {
         return Ok(());
     }
-    envs.sort_by_key(|e| tabulated.iter().position(|t| *t == e.pipeline));
-    let dag = Dag::new(vec![Box::new(SuiteReportStage { suite: suite.name.clone(), envs })])?;
-    job.run_dag(&suite.name, &dag, &suite.path, ("suite_report", &reports.join(&suite.name)))?;
+    for (report, tables) in &cross {
+        let envs: Vec<EnvKeys> = tables.iter().filter_map(|t| envs.iter().find(|e| e.pipeline == *t).cloned()).collect();
+        let dag = Dag::new(vec![Box::new(SuiteReportStage { suite: report.clone(), envs })])?;
+        job.run_dag(report, &dag, &suite.path, ("suite_report", &reports.join(report)))?;
+    }
     let Some(root) = root.as_mut() else { return Ok(()) };
     if let Put::Kept(kept) = root.put("README.md", index.as_bytes(), job.publish.overwrite())? {
         tracing::warn!("{kept}");

@@ -25,6 +25,17 @@ struct SuiteDoc {
     /// A pipeline run again under another name with some parameters changed.
     #[serde(default)]
     variant: Vec<VariantEntryDoc>,
+    /// Further cross-environment reports, each over its own pipelines.
+    #[serde(default)]
+    cross_report: Vec<CrossReport>,
+}
+
+/// A `[[cross_report]]`: the cross-environment tables over `tables`, published as `<dir>/<name>/`.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CrossReport {
+    pub name: String,
+    pub tables: Vec<String>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -76,6 +87,7 @@ pub struct Suite {
     pub variants: Vec<SuiteVariant>,
     /// Pipeline names in the cross-environment tables, in order.
     pub tables: Option<Vec<String>>,
+    pub cross_reports: Vec<CrossReport>,
     /// The report root: the suite's report goes to `<dir>/<name>/`, its index to `<dir>/README.md`.
     pub report_root: PathBuf,
 }
@@ -119,6 +131,18 @@ impl Suite {
             .map(|v| Ok(SuiteVariant { pipeline: pipeline_file(&v.pipeline)?, name: v.name.clone(), set: v.set.clone() }))
             .collect::<Result<Vec<_>, ConfigError>>()?;
         let tables = doc.tables.map(|t| t.into_inner().into_iter().map(Spanned::into_inner).collect());
-        Ok(Suite { name, path: path.to_owned(), pipelines, replays, variants, tables, report_root: dir.join(doc.report.dir) })
+        if let Some(bad) = doc.cross_report.iter().find(|c| !super::is_valid_name(&c.name) || c.name == name) {
+            return Err(src.error(None, format!("[[cross_report]] name {:?} must be letters, digits, '-' or '_', and not the suite's own", bad.name)));
+        }
+        Ok(Suite {
+            name,
+            path: path.to_owned(),
+            pipelines,
+            replays,
+            variants,
+            tables,
+            cross_reports: doc.cross_report,
+            report_root: dir.join(doc.report.dir),
+        })
     }
 }
