@@ -167,9 +167,7 @@ impl OutputDir {
             other => other.with_context(|| format!("cannot read {}", path.display()))?,
         };
         Ok(if meta.is_file() {
-            let mut hasher = blake3::Hasher::new();
-            hasher.update_reader(fs::File::open(&path)?).with_context(|| format!("cannot read {}", path.display()))?;
-            Existing::File { blake3: hasher.finalize().to_hex().to_string() }
+            Existing::File { blake3: hash_file(&path)? }
         } else if meta.is_dir() {
             Existing::Dir
         } else {
@@ -215,20 +213,13 @@ impl OutputDir {
     /// Writes `bytes` as `name` unless that would replace a file wespr did not write or that
     /// was edited since.
     pub fn put(&mut self, name: &str, bytes: &[u8], overwrite: Overwrite) -> Result<Put> {
-        self.put_hashed(name, &blake3::hash(bytes).to_hex(), || Ok(bytes.to_vec()), overwrite)
+        self.place(name, &blake3::hash(bytes).to_hex(), overwrite, |target| write_atomic(target, bytes))
     }
 
     /// [`put`](Self::put) for bytes whose BLAKE3 is known: `bytes` is called only if the file
     /// is to be written.
     pub fn put_hashed(&mut self, name: &str, blake3: &str, bytes: impl FnOnce() -> Result<Vec<u8>>, overwrite: Overwrite) -> Result<Put> {
-        let decision = self.decide(name, blake3, overwrite)?;
-        if decision == Put::Written {
-            write_atomic(&self.path.join(name), &bytes()?)?;
-        }
-        if !matches!(decision, Put::Kept(_)) {
-            self.written.insert(name.to_owned(), blake3.to_owned());
-        }
-        Ok(decision)
+        self.place(name, blake3, overwrite, |target| write_atomic(target, &bytes()?))
     }
 
     /// Like [`put`](Self::put) for many files, all or nothing: when any would be kept, nothing
@@ -252,27 +243,24 @@ impl OutputDir {
     /// Moves the finished file `tmp` (in this directory) to `name`, on [`put`](Self::put)'s terms;
     /// `tmp` is gone afterwards whatever happened.
     pub fn put_file(&mut self, name: &str, tmp: &Path, overwrite: Overwrite) -> Result<Put> {
-        let decided = (|| {
-            let mut hasher = blake3::Hasher::new();
-            hasher.update_reader(fs::File::open(tmp)?)?;
-            let blake3 = hasher.finalize().to_hex().to_string();
-            anyhow::Ok((self.decide(name, &blake3, overwrite)?, blake3))
-        })();
-        let (decision, blake3) = match decided {
-            Ok(d) => d,
-            Err(e) => {
-                let _ = fs::remove_file(tmp);
-                return Err(e);
-            }
-        };
-        if decision == Put::Written {
-            let target = self.path.join(name);
-            fs::rename(tmp, &target).with_context(|| format!("cannot write {}", target.display()))?;
-        } else {
+        let placed = hash_file(tmp).and_then(|blake3| {
+            self.place(name, &blake3, overwrite, |target| fs::rename(tmp, target).with_context(|| format!("cannot write {}", target.display())))
+        });
+        if fs::symlink_metadata(tmp).is_ok() {
             fs::remove_file(tmp).with_context(|| format!("cannot remove {}", tmp.display()))?;
         }
+        placed
+    }
+
+    /// The one way a file gets here: [`decide`](Self::decide), `write` the target if so, and
+    /// record what is now wespr's.
+    fn place(&mut self, name: &str, blake3: &str, overwrite: Overwrite, write: impl FnOnce(&Path) -> Result<()>) -> Result<Put> {
+        let decision = self.decide(name, blake3, overwrite)?;
+        if decision == Put::Written {
+            write(&self.path.join(name))?;
+        }
         if !matches!(decision, Put::Kept(_)) {
-            self.written.insert(name.to_owned(), blake3);
+            self.written.insert(name.to_owned(), blake3.to_owned());
         }
         Ok(decision)
     }
@@ -335,6 +323,13 @@ impl OutputDir {
             Existing::Other => kept(Reason::NotAFile),
         })
     }
+}
+
+/// BLAKE3 (hex) of the file at `path`, streamed.
+fn hash_file(path: &Path) -> Result<String> {
+    let mut hasher = blake3::Hasher::new();
+    fs::File::open(path).and_then(|f| hasher.update_reader(f).map(|_| ())).with_context(|| format!("cannot read {}", path.display()))?;
+    Ok(hasher.finalize().to_hex().to_string())
 }
 
 /// A file name wespr may write: one plain path component, so nothing lands outside the directory.

@@ -75,8 +75,8 @@ enum BenchTarget {
     /// Perception: a synthetic binary-PLY cloud of --points points of the scene, parsed, binned,
     /// cleaned and outlined into obstacles; best of --repeats.
     Capture,
-    /// The planner's behaviour over --count generated scenes of each family (jet_across, weak,
-    /// random), each run whole with both cost models: how often WESPR halves the wind it flies
+    /// The planner's behaviour over --count generated scenes of each family (jet_across,
+    /// headwind, tailwind, weak, random; --family for some), each run whole with both cost models: how often WESPR halves the wind it flies
     /// through, its length cost, peak crosswind and η_r with a bootstrap interval over scenes.
     Families,
 }

@@ -42,6 +42,7 @@ impl SceneResult {
 pub fn bench_families(families: &[Family], count: usize, seed: u64, csv: Option<&Path>) -> Result<()> {
     let work = tempfile::tempdir().context("cannot create a temporary directory")?;
     let store = work.path().join("store");
+    let opened = Store::open(&store)?;
     let bar = crate::logging::progress_bar((families.len() * count * CostModel::ALL.len()) as u64, "scenes");
     let mut results = Vec::new();
     for &family in families {
@@ -55,7 +56,6 @@ pub fn bench_families(families: &[Family], count: usize, seed: u64, csv: Option<
                 write_atomic(&pipeline, pipeline_toml(&name, &g, &scene_file, model).as_bytes())?;
                 let record = super::run::run_for_bench(&store, &pipeline, &work.path().join("reports"))
                     .with_context(|| format!("{}: the generated pipeline failed", g.name))?;
-                let opened = Store::open(&store)?;
                 let key = |stage: &str| record.stage(stage).map(|s| s.key.clone()).with_context(|| format!("{name}: no {stage} stage"));
                 let plans = PlanSet::read(&opened.file(&key("plan")?, PlanSet::FILE_NAME))?.0;
                 let summary = MetricsSummary::read(&opened.file(&key("metrics")?, MetricsSummary::FILE_NAME))?.0;

@@ -90,8 +90,9 @@ enum Command {
     /// Synthetic captures for the perception path: a scene rendered as a point cloud and as an
     /// overhead depth image, with tags, ready for a pipeline's `[scene] capture`.
     Capture(capture::CaptureArgs),
-    /// Generated families of scenes (a jet across the route with a calm lane, weak wind,
-    /// random arenas), each with a pipeline, for judging the planner over many scenes.
+    /// Generated families of scenes (a jet across the route with a calm lane, a headwind with a
+    /// shelter, a tailwind corridor, weak wind, random arenas), each with a pipeline, for judging
+    /// the planner over many scenes.
     Scenes(scenes::ScenesArgs),
     /// Check the wind solver against analytic solutions and published benchmarks.
     Validate(validate::ValidateArgs),

@@ -123,18 +123,23 @@ impl Pipeline {
                 ));
             }
         };
-        grid.validate(&scene).map_err(|m| match grid_span {
-            Some(span) => src.error(Some(span), format!("[grid] {m}")),
-            None => src.error(None, format!("the default [grid] {m}; add a [grid] table with a resolution_m that fits")),
-        })?;
         let (field, field_span) = table(&doc.field);
-        field.validate(grid.resolution_m).map_err(|m| src.error(field_span, format!("[field] {m}")))?;
         let (costmap, costmap_span) = table(&doc.costmap);
-        costmap.validate(&scene).map_err(|m| src.error(costmap_span, format!("[costmap] {m}")))?;
         let (plan, plan_span) = table(&doc.plan);
-        plan.validate().map_err(|m| src.error(plan_span, format!("[plan] {m}")))?;
         let (fly, fly_span) = table(&doc.fly);
-        fly.validate().map_err(|m| src.error(fly_span, format!("[fly] {m}")))?;
+        check_tables(&scene, &grid, &field, &costmap, &plan, &fly).map_err(|(table, m)| {
+            let span = match table {
+                "grid" => grid_span,
+                "field" => field_span,
+                "costmap" => costmap_span,
+                "plan" => plan_span,
+                _ => fly_span,
+            };
+            match (table, span) {
+                ("grid", None) => src.error(None, format!("the default [grid] {m}; add a [grid] table with a resolution_m that fits")),
+                (_, span) => src.error(span, format!("[{table}] {m}")),
+            }
+        })?;
         let replay = match &doc.replay {
             Some(r) => {
                 Some(r.get_ref().resolve(path.parent().unwrap_or(Path::new("."))).map_err(|m| src.error(Some(r.span()), format!("[replay] {m}")))?)
@@ -175,15 +180,28 @@ impl Pipeline {
             };
             done.map_err(|e| format!("set {path:?}: {e}"))?;
         }
-        p.grid.validate(&p.scene).map_err(|m| format!("[grid] {m}"))?;
-        p.field.validate(p.grid.resolution_m).map_err(|m| format!("[field] {m}"))?;
-        p.costmap.validate(&p.scene).map_err(|m| format!("[costmap] {m}"))?;
-        p.plan.validate().map_err(|m| format!("[plan] {m}"))?;
-        p.fly.validate().map_err(|m| format!("[fly] {m}"))?;
+        check_tables(&p.scene, &p.grid, &p.field, &p.costmap, &p.plan, &p.fly).map_err(|(table, m)| format!("[{table}] {m}"))?;
         p.report_dir = self.report_dir.with_file_name(name);
         p.name = name.to_owned();
         Ok(p)
     }
+}
+
+/// Checks the stage tables against the scene and each other, in stage order; on failure, which
+/// table and why.
+fn check_tables(
+    scene: &Scene,
+    grid: &GridParams,
+    field: &FieldParams,
+    costmap: &CostParams,
+    plan: &PlanParams,
+    fly: &FlyParams,
+) -> Result<(), (&'static str, String)> {
+    grid.validate(scene).map_err(|m| ("grid", m))?;
+    field.validate(grid.resolution_m).map_err(|m| ("field", m))?;
+    costmap.validate(scene).map_err(|m| ("costmap", m))?;
+    plan.validate().map_err(|m| ("plan", m))?;
+    fly.validate().map_err(|m| ("fly", m))
 }
 
 /// Sets `key` of `params` to `value` through the table's own serde shape, so an unknown key or a
