@@ -115,6 +115,11 @@ impl FanSetting {
 pub const CALIBRATED_RE: f64 = 15.625;
 
 impl Scene {
+    /// Speed of the fastest fan, m/s (0 without fans): the velocity scale of the wind problem.
+    pub fn fastest_fan_mps(&self) -> f64 {
+        self.fans.iter().map(|f| f.speed_mps).fold(0.0, f64::max)
+    }
+
     /// Obstacles tall enough to block flight at `h_min`.
     pub fn blocking_obstacles(&self) -> impl Iterator<Item = &Obstacle> {
         self.obstacles.iter().filter(|o| o.height > self.h_min)

@@ -62,7 +62,7 @@ impl WindField {
             density: vec![1.0; n],
             info: FieldInfo {
                 solver: "constructed".into(),
-                lattice: LatticeParams::new(crate::lbm::Collision::Trt, 0.1, 100.0, 40.0, 3.0 / 16.0).expect("valid lattice"),
+                lattice: LatticeParams::new(crate::lbm::Collision::Trt, 0.1, 100.0, 40.0, 3.0 / 16.0, None).expect("valid lattice"),
                 metres_per_second_per_lattice: 1.0,
                 steps: 0,
                 residual: 0.0,

@@ -16,7 +16,7 @@ use wespr::config::Pipeline;
 use wespr::grid::rasterise;
 use wespr::lbm::gpu::{Adapters, GpuContext};
 use wespr::lbm::solver::fluid_mask;
-use wespr::lbm::validation::{Setup, cavity_setup, cylinder_setup, poiseuille_setup};
+use wespr::lbm::validation::{Setup, cavity_setup, cylinder_setup, plane_jet_setup, poiseuille_setup};
 use wespr::lbm::{Collision, Control, LatticeParams, Solution, SolveError, SolverChoice, solve_with};
 use wespr::stages::field::compute_field;
 
@@ -68,15 +68,15 @@ fn validation_flows_agree_to_round_off() {
     // (moving lid); the cylinder at Re 20 (bounce-back inflow, open outflow). The channels and
     // the cylinder are cut short (the software adapter CI runs on takes ~0.5 ms a step however
     // small the lattice): both backends stop at the same step, converged or not.
-    let (cylinder, _) = cylinder_setup(20.0, 12, 6_000).unwrap();
+    let (cylinder, _) = cylinder_setup(20.0, 12, 6_000, None).unwrap();
     let short = |mut setup: Setup| {
         setup.control = Control { max_steps: 6_000, window_steps: 3_000, ..setup.control };
         setup
     };
     let cases = [
-        ("poiseuille trt τ 1.5", short(poiseuille_setup(Collision::Trt, 1.5, 24).unwrap()), 0.05),
-        ("poiseuille bgk τ 0.933", short(poiseuille_setup(Collision::Bgk, 0.933, 24).unwrap()), 0.05),
-        ("cavity Re 100, 48²", cavity_setup(100.0, 48, 40_000).unwrap(), 0.1),
+        ("poiseuille trt τ 1.5", short(poiseuille_setup(Collision::Trt, 1.5, 24, None).unwrap()), 0.05),
+        ("poiseuille bgk τ 0.933", short(poiseuille_setup(Collision::Bgk, 0.933, 24, None).unwrap()), 0.05),
+        ("cavity Re 100, 48²", cavity_setup(100.0, 48, 40_000, None).unwrap(), 0.1),
         ("cylinder Re 20, D 12", cylinder, 0.1),
     ];
     for (name, setup, speed) in cases {
@@ -89,6 +89,42 @@ fn validation_flows_agree_to_round_off() {
         let rho = cpu.mean_rho.iter().zip(&gpu.mean_rho).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
         assert!(rho < 1e-5, "{name}: densities differ by {rho:.2e}");
     }
+}
+
+#[test]
+fn a_turbulent_jet_has_the_same_statistics_on_both_backends() {
+    if gpu_or_skip().is_none() {
+        return;
+    }
+    // With the Smagorinsky model at Re 30 000 the jet is chaotic: round-off differences grow
+    // until the two runs are different realisations, so they agree only in a statistical
+    // sense. Each run's batch means give its mean's relative standard error e (the solver's
+    // residual); two independent estimates differ by √2·e in expectation, so 3√2·e bounds the
+    // difference (and runs that are still correlated agree better).
+    let mut setup = plane_jet_setup(3e4, 4, 3_000, Some(0.1)).unwrap();
+    setup.control = Control { window_steps: 500, spin_up_steps: Some(1_000), tolerance: 1e-9, ..setup.control };
+    let (cpu, gpu) = both(&setup);
+    let fluid = fluid_mask(&setup.domain);
+    let norm = |s: &Solution| {
+        fluid.iter().enumerate().filter(|(_, f)| **f).map(|(k, _)| (s.mean_ux[k] as f64).powi(2) + (s.mean_uy[k] as f64).powi(2)).sum::<f64>()
+    };
+    let diff: f64 = fluid
+        .iter()
+        .enumerate()
+        .filter(|(_, f)| **f)
+        .map(|(k, _)| ((cpu.mean_ux[k] - gpu.mean_ux[k]) as f64).powi(2) + ((cpu.mean_uy[k] - gpu.mean_uy[k]) as f64).powi(2))
+        .sum();
+    let relative = (diff / norm(&cpu)).sqrt();
+    let e = cpu.residual.max(gpu.residual);
+    let max_rms = |s: &Solution| s.rms.iter().fold(0.0f32, |a, &b| a.max(b));
+    let _ = writeln!(
+        std::io::stderr(),
+        "turbulent jet: GPU − CPU mean {relative:.2e} (relative L2), standard error {e:.3}; max RMS {:.4} / {:.4}",
+        max_rms(&cpu),
+        max_rms(&gpu)
+    );
+    assert!(max_rms(&cpu) > 0.005 && max_rms(&gpu) > 0.005, "both turbulent");
+    assert!(relative < 3.0 * 2f64.sqrt() * e, "means differ by {relative:.3}, more than 3√2 standard errors ({e:.3})");
 }
 
 fn env_pipeline(env: &str) -> Pipeline {
@@ -140,11 +176,11 @@ fn a_diverging_run_stops_on_the_gpu_too() {
         return;
     }
     // The CPU solver's divergence case: BGK at τ a hair above ½ and a fast lid.
-    let mut params = LatticeParams::new(Collision::Bgk, 0.1, 10.0, 32.0, 0.1875).unwrap();
+    let mut params = LatticeParams::new(Collision::Bgk, 0.1, 10.0, 32.0, 0.1875, None).unwrap();
     params.omega_plus = 1.9995;
     params.omega_minus = 1.9995;
-    let Setup { domain, .. } = cavity_setup(10.0, 32, 20_000).unwrap();
-    let control = Control { max_steps: 20_000, window_steps: 1_000, sample_every: 10, tolerance: 1e-9 };
+    let Setup { domain, .. } = cavity_setup(10.0, 32, 20_000, None).unwrap();
+    let control = Control { max_steps: 20_000, window_steps: 1_000, sample_every: 10, tolerance: 1e-9, spin_up_steps: None };
     let run = |solver| solve_with(solver, &domain, &params, &control, &|_| ()).map(|s| s.solution.steps);
     match (run(SolverChoice::Cpu), run(SolverChoice::Gpu)) {
         (Err(SolveError::Diverged { step: cpu, .. }), Err(e @ SolveError::Diverged { step, i, j, .. })) => {
@@ -161,7 +197,7 @@ fn a_diverging_run_stops_on_the_gpu_too() {
 #[test]
 fn auto_takes_a_hardware_gpu_and_otherwise_the_cpu() {
     let Some(_) = gpu_or_skip() else { return };
-    let Setup { domain, params, mut control } = cavity_setup(100.0, 16, 4_000).unwrap();
+    let Setup { domain, params, mut control } = cavity_setup(100.0, 16, 4_000, None).unwrap();
     control.max_steps = 4_000;
     let solved = solve_with(SolverChoice::Auto, &domain, &params, &control, &|_| ()).unwrap();
     match GpuContext::shared(Adapters::Hardware) {
@@ -204,7 +240,7 @@ fn the_gpu_field_is_the_same_on_every_run() {
     }
     // Every population slot and every cell's sums have exactly one writer, and the divergence
     // slots keep a minimum and a maximum: nothing depends on the order invocations run in.
-    let Setup { domain, params, control } = cavity_setup(100.0, 24, 4_000).unwrap();
+    let Setup { domain, params, control } = cavity_setup(100.0, 24, 4_000, None).unwrap();
     let run = || solve_with(SolverChoice::Gpu, &domain, &params, &control, &|_| ()).unwrap().solution;
     let (a, b) = (run(), run());
     assert!(a.mean_ux.iter().zip(&b.mean_ux).chain(a.mean_uy.iter().zip(&b.mean_uy)).all(|(x, y)| x.to_bits() == y.to_bits()));

@@ -312,7 +312,7 @@ fn the_committed_pipelines_load_and_run_with_base_paths_near_the_originals() {
     for (env, original) in [("env1", 2.785), ("env2", 3.326), ("env3", 2.878)] {
         let pipeline = Path::new(ROOT).join("pipelines").join(format!("{env}.toml"));
         // The fans' inlet speeds are calibrated at this Re (FanSetting::calibrated_inlet_speed).
-        assert_eq!(wespr::config::Pipeline::load(&pipeline).unwrap().field.re, wespr::scene::CALIBRATED_RE, "{env}");
+        assert_eq!(wespr::config::Pipeline::load(&pipeline).unwrap().field.re, Some(wespr::scene::CALIBRATED_RE), "{env}");
         let run = s.ok(&["run", pipeline.to_str().unwrap(), "--reports", reports.to_str().unwrap()]);
         assert!(run.contains(&format!("{env}: 8 stages")), "{run}");
         let key = s.open_store().latest_run(env).unwrap().unwrap().stage("plan").unwrap().key.clone();

@@ -8,10 +8,10 @@ use anyhow::{Context, Result};
 
 use crate::config::Pipeline;
 use crate::grid::{GridFrame, rasterise};
-use crate::lbm::SolverChoice;
 use crate::lbm::bench::{Measurement, copy_bandwidth, solver, stepping_cpu};
 use crate::lbm::from_scene::wind_problem;
 use crate::lbm::kernel::{BYTES_PER_NODE, BYTES_PER_UPDATE};
+use crate::lbm::{Collision, SolverChoice};
 use crate::perception::cloud::{CloudFormat, read_cloud, write_ply_binary};
 use crate::perception::occupancy::{PerceptionParams, occupancy};
 use crate::perception::outline::obstacles;
@@ -19,7 +19,7 @@ use crate::perception::synth::{CaptureNoise, render_cloud};
 use crate::plan::costmap::CostModel;
 use crate::plan::{CostParams, Planner, World, build_cost_map, finish, refine, search};
 use crate::scene_family::Family;
-use crate::stages::field::compute_field;
+use crate::stages::field::{FieldParams, Turbulence, compute_field};
 use crate::stages::grid::GridParams;
 
 #[derive(Debug, clap::Args)]
@@ -245,17 +245,23 @@ fn lbm_cases(pipeline: &Pipeline, args: &BenchArgs) -> Result<Vec<LbmCase>> {
     if !args.no_large {
         resolutions.push((pipeline.scene.arena.x / 3000.0, "large", args.large_steps));
     }
-    resolutions
-        .into_iter()
-        .map(|(resolution, name, steps)| {
-            let shape = arena_shape(&pipeline.scene, resolution)?;
-            let grid = rasterise(&pipeline.scene, resolution, shape, &|| ());
-            let problem = wind_problem(&pipeline.scene, &grid, pipeline.field.u_lb).map_err(anyhow::Error::msg)?;
-            let params = pipeline.field.lattice(resolution).map_err(anyhow::Error::msg)?;
-            let label = format!("{} {name} ({} × {})", pipeline.name, shape.0, shape.1);
-            Ok(LbmCase { label, domain: problem.domain, params, steps, arena: name == "arena" })
-        })
-        .collect()
+    // Each size also with the Smagorinsky model at the fans' physical Re (BGK, the collision
+    // it runs with), so the model's cost is read off the same run.
+    let les =
+        FieldParams { turbulence: Turbulence::Smagorinsky, collision: Collision::Bgk, re: None, smagorinsky_cs: None, ..pipeline.field.clone() };
+    let fastest = pipeline.scene.fastest_fan_mps();
+    let mut cases = Vec::new();
+    for (resolution, name, steps) in resolutions {
+        let shape = arena_shape(&pipeline.scene, resolution)?;
+        let grid = rasterise(&pipeline.scene, resolution, shape, &|| ());
+        let problem = wind_problem(&pipeline.scene, &grid, pipeline.field.u_lb).map_err(anyhow::Error::msg)?;
+        for (field, model) in [(&pipeline.field, ""), (&les, " LES")] {
+            let params = field.lattice(resolution, fastest).map_err(anyhow::Error::msg)?;
+            let label = format!("{} {name}{model} ({} × {})", pipeline.name, shape.0, shape.1);
+            cases.push(LbmCase { label, domain: problem.domain.clone(), params, steps, arena: name == "arena" });
+        }
+    }
+    Ok(cases)
 }
 
 fn bench_lbm(pipeline: &Pipeline, args: &BenchArgs) -> Result<()> {

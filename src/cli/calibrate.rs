@@ -26,7 +26,7 @@ pub struct CalibrateArgs {
     #[arg(long)]
     fit_width: bool,
     /// Reynolds number of the jet simulation, on the [field] reference length (0.4 m).
-    #[arg(long, default_value_t = FieldParams::default().re)]
+    #[arg(long, default_value_t = crate::scene::CALIBRATED_RE)]
     re: f64,
     /// Also try Re of 1/64–2 × --re, an octave apart (one simulation each; a candidate that
     /// diverges is reported and skipped). Low Re stands in for the real jet's turbulent mixing.
@@ -50,7 +50,7 @@ pub fn calibrate_fan(args: &CalibrateArgs) -> Result<()> {
         }
         None => (measured_probes(args.setting), format!("WESPR anemometer readings, {} setting", args.setting.name())),
     };
-    let field = FieldParams { re: args.re, max_steps: args.max_steps, ..default_field_params() };
+    let field = FieldParams { re: Some(args.re), max_steps: args.max_steps, ..default_field_params() };
     let setup = CalibrationSetup::new(probes, args.resolution_m, args.width_m, field, args.fit_width, args.fit_re);
     let bar = crate::logging::progress_bar(setup.max_total_steps(), &format!("{} jet simulations", setup.candidates().len()));
     let result = calibrate(&setup, &|done| bar.set_position(done));

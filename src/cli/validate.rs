@@ -7,14 +7,14 @@ use anyhow::{Context, Result};
 
 use crate::artifact::{Artifact, Lineage};
 use crate::lbm::Collision;
-use crate::lbm::validation::{CaseResult, cavity, cylinder, poiseuille};
+use crate::lbm::validation::{CaseResult, cavity, cylinder, plane_jet, poiseuille, square_cylinder};
 
 #[derive(Debug, clap::Args)]
 pub struct ValidateArgs {
     /// Cases to run [default: all].
     #[arg(value_enum)]
     cases: Vec<Case>,
-    /// Reynolds numbers for the cavity and cylinder [default: cavity 100 and 400, cylinder 20 and 100].
+    /// Reynolds numbers for the cavity and cylinders [default: cavity 100 and 400, cylinder 20 and 100, square cylinder 150 and 1000].
     #[arg(long, num_args = 1..)]
     re: Vec<f64>,
     /// Cavity side in cells.
@@ -23,9 +23,19 @@ pub struct ValidateArgs {
     /// Cylinder diameter in cells.
     #[arg(long, default_value_t = 20)]
     cylinder_cells: usize,
+    /// Square cylinder side in cells.
+    #[arg(long, default_value_t = 10)]
+    square_cells: usize,
+    /// Plane-jet slot width in cells (the run is 5000 steps per cell of slot).
+    #[arg(long, default_value_t = 8)]
+    slot_cells: usize,
     /// Step limit per case.
     #[arg(long, default_value_t = 200_000)]
     max_steps: u64,
+    /// Run the laminar cases with the Smagorinsky subgrid model at this C_s (it must vanish
+    /// there: the bands stay the same).
+    #[arg(long, value_name = "CS")]
+    smagorinsky_cs: Option<f64>,
     /// Write each case's mean field as a wespr.field artifact into DIR.
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
@@ -36,6 +46,10 @@ enum Case {
     Poiseuille,
     Cavity,
     Cylinder,
+    /// Square cylinder shedding (Strouhal number), Re 150 and 1000, with the subgrid model.
+    SquareCylinder,
+    /// Turbulent plane jet from a slot at Re 30 000 with the subgrid model.
+    PlaneJet,
     All,
 }
 
@@ -46,22 +60,45 @@ pub fn validate(args: &ValidateArgs) -> Result<()> {
     let wants = |c: Case| args.cases.is_empty() || args.cases.contains(&Case::All) || args.cases.contains(&c);
     let res = |defaults: &[f64]| if args.re.is_empty() { defaults.to_vec() } else { args.re.clone() };
     let mut runs: Vec<(String, CaseRun)> = Vec::new();
+    let les = args.smagorinsky_cs;
+    let model = les.map_or(String::new(), |cs| format!(", LES C_s {cs}"));
     if wants(Case::Poiseuille) {
-        for (collision, tau) in [(Collision::Trt, 0.6), (Collision::Trt, 1.5), (Collision::Bgk, 0.6), (Collision::Bgk, 1.5)] {
-            runs.push((format!("Poiseuille {collision:?} τ={tau}"), Box::new(move || Ok((poiseuille(collision, tau, 24)?, 1.0 / 24.0)))));
+        // The subgrid model runs with BGK only; 0.933 is BGK's exact τ (Λ = 3/16).
+        let cases: &[(Collision, f64)] = if les.is_some() {
+            &[(Collision::Bgk, 0.6), (Collision::Bgk, 0.933), (Collision::Bgk, 1.5)]
+        } else {
+            &[(Collision::Trt, 0.6), (Collision::Trt, 1.5), (Collision::Bgk, 0.6), (Collision::Bgk, 1.5)]
+        };
+        for &(collision, tau) in cases {
+            runs.push((format!("Poiseuille {collision:?} τ={tau}{model}"), Box::new(move || Ok((poiseuille(collision, tau, 24, les)?, 1.0 / 24.0)))));
         }
     }
     if wants(Case::Cavity) {
         for re in res(&[100.0, 400.0]) {
             let (n, max_steps) = (args.cavity_cells, args.max_steps);
-            runs.push((format!("cavity Re {re} ({n}²)"), Box::new(move || Ok((cavity(re, n, max_steps)?, 1.0 / n as f64)))));
+            runs.push((format!("cavity Re {re} ({n}²){model}"), Box::new(move || Ok((cavity(re, n, max_steps, les)?, 1.0 / n as f64)))));
         }
     }
     if wants(Case::Cylinder) {
         for re in res(&[20.0, 100.0]) {
             let (d, max_steps) = (args.cylinder_cells, args.max_steps.min(100_000));
-            runs.push((format!("cylinder Re {re} (D = {d})"), Box::new(move || Ok((cylinder(re, d, max_steps)?, 0.1 / d as f64)))));
+            runs.push((format!("cylinder Re {re} (D = {d}){model}"), Box::new(move || Ok((cylinder(re, d, max_steps, les)?, 0.1 / d as f64)))));
         }
+    }
+    if wants(Case::SquareCylinder) {
+        let d = args.square_cells;
+        let cs = les.unwrap_or(crate::stages::field::DEFAULT_SMAGORINSKY_CS);
+        for re in res(&[150.0, 1000.0]) {
+            let label = format!("square cylinder Re {re} (D = {d}), LES C_s {cs}");
+            runs.push((label, Box::new(move || Ok((square_cylinder(re, d, 30_000, Some(cs))?, 1.0 / d as f64)))));
+        }
+    }
+    if wants(Case::PlaneJet) {
+        let (b, cs) = (args.slot_cells, les.unwrap_or(crate::stages::field::DEFAULT_SMAGORINSKY_CS));
+        runs.push((
+            format!("plane jet Re 30000 (slot {b}), LES C_s {cs}"),
+            Box::new(move || Ok((plane_jet(3e4, b, 5_000 * b as u64, Some(cs))?, 1.0 / b as f64))),
+        ));
     }
     if let Some(dir) = &args.out {
         std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;

@@ -198,7 +198,7 @@ fn check_tables(
     fly: &FlyParams,
 ) -> Result<(), (&'static str, String)> {
     grid.validate(scene).map_err(|m| ("grid", m))?;
-    field.validate(grid.resolution_m).map_err(|m| ("field", m))?;
+    field.validate(grid.resolution_m, scene).map_err(|m| ("field", m))?;
     costmap.validate(scene).map_err(|m| ("costmap", m))?;
     plan.validate().map_err(|m| ("plan", m))?;
     fly.validate().map_err(|m| ("fly", m))

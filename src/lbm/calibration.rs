@@ -106,7 +106,12 @@ impl CalibrationSetup {
     /// `width_m` and `field.re` alone, or the factor grids around them when fitting.
     pub fn new(probes: Vec<Probe>, resolution_m: f64, width_m: f64, field: FieldParams, fit_width: bool, fit_re: bool) -> CalibrationSetup {
         let widths_m = if fit_width { WIDTH_FACTORS.iter().map(|f| f * width_m).collect() } else { vec![width_m] };
-        let reynolds = if fit_re { RE_FACTORS.iter().map(|f| f * field.re).collect() } else { vec![field.re] };
+        // The jet is simulated at 1 m/s and scaled, which holds where the flow does not depend on
+        // Re: always for a laminar lattice at fixed Re, and for the physical Re of a turbulent
+        // jet (self-similar above Re ~ 10⁴, Pope 2000 §5.2) taken at the fastest reading.
+        let fastest = probes.iter().map(|p| p.speed_mps).fold(0.0, f64::max);
+        let re = field.reynolds(fastest);
+        let reynolds = if fit_re { RE_FACTORS.iter().map(|f| f * re).collect() } else { vec![re] };
         CalibrationSetup { probes, resolution_m, widths_m, reynolds, field }
     }
 
@@ -120,12 +125,17 @@ impl CalibrationSetup {
                 cells.push(n);
             }
         }
-        let stable: Vec<f64> =
-            self.reynolds.iter().copied().filter(|&re| FieldParams { re, ..self.field.clone() }.lattice(self.resolution_m).is_ok()).collect();
+        let stable: Vec<f64> = self.reynolds.iter().copied().filter(|&re| self.field.lattice_at(re, self.resolution_m).is_ok()).collect();
         cells.iter().flat_map(|&n| stable.iter().map(move |&re| (n as f64 * self.resolution_m, re))).collect()
     }
 
     /// Lattice steps of the whole calibration at most: the length of a progress bar.
+    /// Cells along the free-jet domain's longer side (the spin-up of an unsteady run scales with it).
+    fn longest_side_cells(&self) -> usize {
+        let farthest = self.probes.iter().map(|p| p.distance_m).fold(0.0, f64::max);
+        ((farthest + MARGIN_M).max(DOMAIN_WIDTH_M) / self.resolution_m).ceil() as usize
+    }
+
     pub fn max_total_steps(&self) -> u64 {
         self.candidates().len() as u64 * self.field.max_steps
     }
@@ -149,11 +159,11 @@ impl CalibrationSetup {
                 DOMAIN_WIDTH_M / 2.0
             ));
         }
-        self.field.control().validate()?;
+        self.field.control(self.longest_side_cells()).validate()?;
         if self.candidates().is_empty() {
             // No candidate Re is stable: say why for the first one.
-            let re = self.reynolds.first().copied().unwrap_or(self.field.re);
-            FieldParams { re, ..self.field.clone() }.lattice(self.resolution_m)?;
+            let re = self.reynolds.first().copied().unwrap_or(f64::NAN);
+            self.field.lattice_at(re, self.resolution_m)?;
             return Err("no (width, Re) candidates to simulate".into());
         }
         Ok(())
@@ -271,8 +281,8 @@ pub fn calibrate(setup: &CalibrationSetup, progress: &(dyn Fn(u64) + Sync)) -> R
 /// the inlet itself, and the centreline barely decays.
 fn jet_profile(setup: &CalibrationSetup, width_m: f64, re: f64, on_step: &(dyn Fn(u64) + Sync)) -> Result<Profile, String> {
     let res = setup.resolution_m;
-    let field = FieldParams { re, ..setup.field.clone() };
-    let lattice = field.lattice(res)?;
+    let field = &setup.field;
+    let lattice = field.lattice_at(re, res)?;
     let farthest = setup.probes.iter().map(|p| p.distance_m).fold(0.0, f64::max);
     let nx = ((farthest + MARGIN_M) / res).ceil() as usize;
     let outlet_cells = outlet_cells(width_m, res);
@@ -303,7 +313,7 @@ fn jet_profile(setup: &CalibrationSetup, width_m: f64, re: f64, on_step: &(dyn F
     };
     let grid = OccupancyGrid { nx, ny, resolution: res, origin: Point2::origin(), h_min: 0.0, solid: vec![false; nx * ny] };
     let problem = wind_problem(&scene, &grid, field.u_lb)?;
-    let solution = solve(&problem.domain, &lattice, &field.control(), on_step).map_err(|e| e.to_string())?;
+    let solution = solve(&problem.domain, &lattice, &field.control(nx.max(ny)), on_step).map_err(|e| e.to_string())?;
     let speed: Vec<f64> = solution.mean_ux.iter().zip(&solution.mean_uy).map(|(&x, &y)| (x as f64).hypot(y as f64)).collect();
     let per_unit_speed =
         setup.probes.iter().map(|p| bilinear(&speed, (nx, ny), res, p.distance_m, axis_y) * problem.metres_per_second_per_lattice).collect();
@@ -358,7 +368,7 @@ mod tests {
     /// A coarse, short free jet: mechanics only, a fraction of a second.
     fn small_setup(probes: Vec<Probe>) -> CalibrationSetup {
         // τ ≈ 0.6 on 8 cells per reference length; the field's Re 250 (τ ≈ 0.51) diverges here.
-        let field = FieldParams { re: 25.0, max_steps: 600, window_steps: 200, sample_every: 10, ..FieldParams::default() };
+        let field = FieldParams { re: Some(25.0), max_steps: 600, window_steps: 200, sample_every: 10, ..FieldParams::default() };
         CalibrationSetup::new(probes, 0.05, 0.3, field, false, false)
     }
 
@@ -410,7 +420,7 @@ mod tests {
     #[test]
     fn fit_candidates_snap_to_whole_cells_and_skip_unstable_reynolds_numbers() {
         // Re of 1/64–2 × 250, an octave apart.
-        let field = FieldParams { re: 250.0, ..FieldParams::default() };
+        let field = FieldParams { re: Some(250.0), ..FieldParams::default() };
         let setup = CalibrationSetup::new(measured_probes(FanSetting::High), 0.02, 0.3, field.clone(), true, true);
         let candidates = setup.candidates();
         let widths: Vec<usize> = candidates.iter().map(|c| (c.0 / 0.02).round() as usize).collect();

@@ -27,7 +27,7 @@ pub fn wind_problem(scene: &Scene, grid: &OccupancyGrid, u_lb: f64) -> Result<Wi
             }
         }
     }
-    let fastest = scene.fans.iter().map(|f| f.speed_mps).fold(0.0, f64::max);
+    let fastest = scene.fastest_fan_mps();
     let scale = if fastest > 0.0 { fastest / u_lb } else { 1.0 };
     let res = grid.resolution;
     let mut inlet_nodes = Vec::new();

@@ -24,7 +24,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 use super::domain::{Domain, Node};
 use super::lattice::{C, OPPOSITE, W, moments, shifted_equilibrium};
-use super::units::LatticeParams;
+use super::units::{LatticeParams, Subgrid};
 
 /// Bytes moved per lattice update: nine f32 loads and nine f32 stores.
 pub const BYTES_PER_UPDATE: usize = 9 * 4 * 2;
@@ -75,6 +75,7 @@ pub struct Lattice {
     omega_plus: f32,
     omega_minus: f32,
     force: [f32; 2],
+    subgrid: Option<Subgrid>,
     isa: Isa,
 }
 
@@ -166,6 +167,7 @@ impl Lattice {
             omega_plus: params.omega_plus as f32,
             omega_minus: params.omega_minus as f32,
             force: domain.force,
+            subgrid: Subgrid::of(params),
             isa: Isa::detect(),
         }
     }
@@ -225,14 +227,14 @@ impl Lattice {
     /// Collides and streams padded rows `rows`.
     fn sweep(&self, base: SharedSlots, rows: std::ops::Range<usize>, odd: bool) {
         let (width, nx) = (self.width, self.nx);
-        let rates = Rates { omega_plus: self.omega_plus, omega_minus: self.omega_minus, force: self.force };
+        let rates = Rates { omega_plus: self.omega_plus, omega_minus: self.omega_minus, force: self.force, subgrid: self.subgrid };
         for pj in rows {
             // SAFETY: an even step touches only row pj's own slots; an odd step touches, per
             // run r, row pj + c_r.y at columns 1 + c_r.x ..= nx + c_r.x. The pair (row − c_r.y,
             // r) identifies pj, so no two rows share a slot, and all lie inside the buffer (the
             // ghost ring absorbs the ±1 offsets). Boundary passes run only between sweeps.
             let runs = unsafe { base.runs(width, nx, pj, odd) };
-            self.isa.collide(runs, &self.relax[pj * width + 1..][..nx], rates, odd);
+            self.isa.collide(runs, &self.relax[pj * width + 1..][..nx], rates, odd, self.subgrid.is_some());
         }
     }
 
@@ -389,6 +391,8 @@ struct Rates {
     omega_plus: f32,
     omega_minus: f32,
     force: [f32; 2],
+    /// Local rates from each cell's strain; read only by the `LES` sweep.
+    subgrid: Option<Subgrid>,
 }
 
 /// Instruction-set level for the row sweep, picked once at start-up. Every level runs the same
@@ -420,47 +424,56 @@ impl Isa {
         Isa::Generic
     }
 
-    fn collide(self, runs: [&mut [f32]; 9], relax: &[f32], rates: Rates, odd: bool) {
-        match (self, odd) {
-            (Isa::Generic, false) => collide_row::<false>(runs, relax, rates),
-            (Isa::Generic, true) => collide_row::<true>(runs, relax, rates),
+    /// The row sweep for this level, parity and collision (`les`: a subgrid model sets each
+    /// cell's rates), all monomorphised so the inner loop carries no branch.
+    fn collide(self, runs: [&mut [f32]; 9], relax: &[f32], rates: Rates, odd: bool, les: bool) {
+        macro_rules! level {
+            ($row:ident) => {
+                match (odd, les) {
+                    (false, false) => $row::<false, false>(runs, relax, rates),
+                    (true, false) => $row::<true, false>(runs, relax, rates),
+                    (false, true) => $row::<false, true>(runs, relax, rates),
+                    (true, true) => $row::<true, true>(runs, relax, rates),
+                }
+            };
+        }
+        match self {
+            Isa::Generic => level!(collide_row),
             // SAFETY: `detect` chose these levels only where the CPU reports the features.
             #[cfg(target_arch = "x86_64")]
-            (Isa::Avx2, false) => unsafe { collide_row_avx2::<false>(runs, relax, rates) },
+            Isa::Avx2 => unsafe { level!(collide_row_avx2) },
             #[cfg(target_arch = "x86_64")]
-            (Isa::Avx2, true) => unsafe { collide_row_avx2::<true>(runs, relax, rates) },
-            #[cfg(target_arch = "x86_64")]
-            (Isa::Avx512, false) => unsafe { collide_row_avx512::<false>(runs, relax, rates) },
-            #[cfg(target_arch = "x86_64")]
-            (Isa::Avx512, true) => unsafe { collide_row_avx512::<true>(runs, relax, rates) },
+            Isa::Avx512 => unsafe { level!(collide_row_avx512) },
         }
     }
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn collide_row_avx2<const ODD: bool>(runs: [&mut [f32]; 9], relax: &[f32], rates: Rates) {
-    collide_row::<ODD>(runs, relax, rates)
+fn collide_row_avx2<const ODD: bool, const LES: bool>(runs: [&mut [f32]; 9], relax: &[f32], rates: Rates) {
+    collide_row::<ODD, LES>(runs, relax, rates)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-fn collide_row_avx512<const ODD: bool>(runs: [&mut [f32]; 9], relax: &[f32], rates: Rates) {
-    collide_row::<ODD>(runs, relax, rates)
+fn collide_row_avx512<const ODD: bool, const LES: bool>(runs: [&mut [f32]; 9], relax: &[f32], rates: Rates) {
+    collide_row::<ODD, LES>(runs, relax, rates)
 }
 
 /// Relaxes one row in place (TRT; BGK when the two rates agree) with the body force. Even:
 /// direction q is read from run q and its result written to run opp(q). Odd: read from run
-/// opp(q), written to run q.
+/// opp(q), written to run q. `LES`: each cell's rates come from its strain ([`Subgrid`]).
 #[inline(always)]
-fn collide_row<const ODD: bool>(runs: [&mut [f32]; 9], relax: &[f32], rates: Rates) {
+fn collide_row<const ODD: bool, const LES: bool>(runs: [&mut [f32]; 9], relax: &[f32], rates: Rates) {
     let n = relax.len();
     let [r0, r1, r2, r3, r4, r5, r6, r7, r8] = runs;
     // Re-sliced to exactly n, so the loop carries no bounds checks and vectorises at whatever
     // width the enclosing target feature allows.
     let (r0, r1, r2, r3, r4, r5, r6, r7, r8) =
         (&mut r0[..n], &mut r1[..n], &mut r2[..n], &mut r3[..n], &mut r4[..n], &mut r5[..n], &mut r6[..n], &mut r7[..n], &mut r8[..n]);
-    let Rates { omega_plus, omega_minus, force: [fx, fy] } = rates;
+    let Rates { omega_plus, omega_minus, force: [fx, fy], subgrid } = rates;
+    // Set whenever `LES` is (see `Lattice::sweep`); the default is never read.
+    let subgrid = subgrid.unwrap_or_default();
     const W0: f32 = 4.0 / 9.0;
     const W1: f32 = 1.0 / 9.0;
     const W2: f32 = 1.0 / 36.0;
@@ -478,7 +491,19 @@ fn collide_row<const ODD: bool>(runs: [&mut [f32]; 9], relax: &[f32], rates: Rat
         let ux = (f1 - f3 + f5 - f6 - f7 + f8 + 0.5 * fx) * inv;
         let uy = (f2 - f4 + f5 + f6 - f7 - f8 + 0.5 * fy) * inv;
         let usq = 1.5 * (ux * ux + uy * uy);
-        let (wp, wm) = (omega_plus * relax[k], omega_minus * relax[k]);
+        let (wp, wm) = if LES {
+            // Non-equilibrium momentum flux Π = Σ c c (f − f_eq) + ½(F u + u F) (the forcing's
+            // share of the stress, Krüger et al. 2017 §6.3); Σ c_x² w = ⅓ cancels the shift.
+            let third = drho * (1.0 / 3.0);
+            let pxx = f1 + f3 + f5 + f6 + f7 + f8 - third - rho * ux * ux + fx * ux;
+            let pyy = f2 + f4 + f5 + f6 + f7 + f8 - third - rho * uy * uy + fy * uy;
+            let pxy = f5 - f6 + f7 - f8 - rho * ux * uy + 0.5 * (fx * uy + fy * ux);
+            let flux = (pxx * pxx + pyy * pyy + 2.0 * pxy * pxy).sqrt();
+            let omega = subgrid.rate(flux * inv) * relax[k];
+            (omega, omega)
+        } else {
+            (omega_plus * relax[k], omega_minus * relax[k])
+        };
         let p = PairState { drho, rho, usq, wp, wm, source_scale: (1.0 - 0.5 * wm) * 3.0 * relax[k] };
         let g0 = f0 - wp * (f0 - W0 * (drho - rho * usq));
         let (g1, g3) = relax_pair(&p, f1, f3, W1, ux, fx);

@@ -20,13 +20,20 @@ pub struct Control {
     pub window_steps: u64,
     /// Steps between samples inside a window.
     pub sample_every: u64,
-    /// Converged when the relative L2 change between consecutive window means is below this.
+    /// Steady (`spin_up_steps` None): converged when the relative L2 change between
+    /// consecutive window means is below this. Unsteady: when the mean's relative standard
+    /// error is.
     pub tolerance: f64,
+    /// Unsteady statistics: after this many steps, every window is one batch of the mean and
+    /// RMS (batch means), and the run stops once the batch means pin the mean down (see
+    /// [`Batches`]). None: the flow is steady and the last window is the answer.
+    #[serde(default)]
+    pub spin_up_steps: Option<u64>,
 }
 
 impl Default for Control {
     fn default() -> Self {
-        Control { max_steps: 10_000, window_steps: 1_000, sample_every: 20, tolerance: 1e-3 }
+        Control { max_steps: 10_000, window_steps: 1_000, sample_every: 20, tolerance: 1e-3, spin_up_steps: None }
     }
 }
 
@@ -42,12 +49,26 @@ impl Control {
         if self.max_steps < 2 * self.window_steps {
             return Err(format!("max_steps ({}) must allow two windows of {} steps", self.max_steps, self.window_steps));
         }
+        if let Some(spin_up) = self.spin_up_steps
+            && spin_up + MIN_BATCHES * self.window_steps > self.max_steps
+        {
+            return Err(format!(
+                "max_steps ({}) must allow the spin-up ({spin_up} steps) and {MIN_BATCHES} averaging windows of {} steps; raise max_steps to at least {}",
+                self.max_steps,
+                self.window_steps,
+                spin_up + MIN_BATCHES * self.window_steps
+            ));
+        }
         if self.tolerance.is_nan() || self.tolerance <= 0.0 {
             return Err(format!("tolerance = {} must be positive", self.tolerance));
         }
         Ok(())
     }
 }
+
+/// Fewest windows an unsteady mean is estimated from: the standard error of fewer batch means
+/// is itself too uncertain to stop on.
+pub const MIN_BATCHES: u64 = 4;
 
 /// Interior fields in lattice units, row-major from the south row.
 #[derive(Debug, Clone, PartialEq)]
@@ -68,7 +89,7 @@ pub struct Solution {
 pub enum SolveError {
     #[error(
         "the flow diverged at step {step}: |u| = {speed} (lattice) at cell ({i}, {j}), above {DIVERGENCE_SPEED}; \
-         refine the grid, lower Re or u_lb, or (with BGK) use collision = \"trt\""
+         refine the grid, lower Re or u_lb, or (with BGK and no turbulence model) use collision = \"trt\""
     )]
     Diverged { step: u64, i: usize, j: usize, speed: f32 },
     #[error("{0}")]
@@ -133,27 +154,112 @@ pub fn fluid_mask(domain: &Domain) -> Vec<bool> {
     (0..domain.ny).flat_map(|j| (0..domain.nx).map(move |i| (i, j))).map(|(i, j)| domain.interior(i, j) == Node::Fluid).collect()
 }
 
-/// Windows until two consecutive means agree within the tolerance or `max_steps` would be
-/// passed; the backend only steps and sums, so every backend converges by the same test. The
-/// caller has validated `control` (before building its backend's lattice).
+/// Windows until the mean is known (see [`Control`]) or `max_steps` would be passed; the
+/// backend only steps and sums, so every backend stops by the same test. The caller has
+/// validated `control` (before building its backend's lattice).
 pub(crate) fn drive(stepper: &mut dyn Stepper, domain: &Domain, control: &Control, on_step: &(dyn Fn(u64) + Sync)) -> Result<Solution, SolveError> {
     let (nx, ny) = (domain.nx, domain.ny);
     let fluid = fluid_mask(domain);
     let mut sums = Sums::new(nx * ny);
     let mut previous: Option<(Vec<f32>, Vec<f32>)> = None;
+    let mut batches = Batches::new(nx * ny);
     let samples_per_window = (control.window_steps / control.sample_every) as f64;
     let mut step = 0u64;
     loop {
         stepper.window(control, step, &fluid, &mut sums, on_step)?;
+        let window_start = step;
         step += control.window_steps;
         let window = finish_window(&sums, samples_per_window, &fluid);
         sums.clear();
-        let residual = previous.as_ref().map_or(f64::INFINITY, |(ux, uy)| relative_change(ux, uy, &window.mean_ux, &window.mean_uy));
+        let last = step + control.window_steps > control.max_steps;
+        let (window, residual) = match control.spin_up_steps {
+            None => {
+                let residual = previous.as_ref().map_or(f64::INFINITY, |(ux, uy)| relative_change(ux, uy, &window.mean_ux, &window.mean_uy));
+                previous = Some((window.mean_ux.clone(), window.mean_uy.clone()));
+                (window, residual)
+            }
+            Some(spin_up) if window_start >= spin_up => {
+                batches.add(&window);
+                (batches.solution(&fluid), batches.relative_standard_error())
+            }
+            // Still spinning up: nothing converges yet.
+            Some(_) => (window, f64::INFINITY),
+        };
         let converged = residual < control.tolerance;
-        previous = Some((window.mean_ux.clone(), window.mean_uy.clone()));
-        if converged || step + control.window_steps > control.max_steps {
+        if converged || last {
             return Ok(Solution { nx, ny, steps: step, residual, converged, ..window });
         }
+    }
+}
+
+/// Batch means over the windows of an unsteady run: each window's mean and mean-square
+/// fluctuation is one batch. The mean is the batches' mean; the RMS adds the scatter of the
+/// window means to the fluctuation inside them (the law of total variance); the standard error
+/// of the mean is the batch means' scatter over √(n − 1). Windows must be longer than the
+/// flow's correlation time for the batches to be independent (Law & Kelton, Simulation
+/// Modeling and Analysis, §9.5.3): env2's 1000-step windows are 0.11 s, about two turnovers of
+/// a 0.3 m jet eddy at 5 m/s.
+struct Batches {
+    n: u64,
+    mean: [Vec<f64>; 2],
+    square: [Vec<f64>; 2],
+    within: Vec<f64>,
+    rho: Vec<f64>,
+}
+
+impl Batches {
+    fn new(cells: usize) -> Batches {
+        let zeros = || vec![0.0; cells];
+        Batches { n: 0, mean: [zeros(), zeros()], square: [zeros(), zeros()], within: zeros(), rho: zeros() }
+    }
+
+    fn add(&mut self, w: &Solution) {
+        self.n += 1;
+        for (k, (&ux, &uy)) in w.mean_ux.iter().zip(&w.mean_uy).enumerate() {
+            let (ux, uy) = (ux as f64, uy as f64);
+            self.mean[0][k] += ux;
+            self.mean[1][k] += uy;
+            self.square[0][k] += ux * ux;
+            self.square[1][k] += uy * uy;
+            self.within[k] += (w.rms[k] as f64).powi(2);
+            self.rho[k] += w.mean_rho[k] as f64;
+        }
+    }
+
+    /// Per cell: the mean velocity and the scatter of the batch means about it, |m_k − m̄|².
+    fn cell(&self, k: usize) -> ([f64; 2], f64) {
+        let n = self.n as f64;
+        let mean = [self.mean[0][k] / n, self.mean[1][k] / n];
+        let scatter = (self.square[0][k] / n - mean[0] * mean[0] + self.square[1][k] / n - mean[1] * mean[1]).max(0.0);
+        (mean, scatter)
+    }
+
+    /// ‖standard error of the mean‖₂ / ‖mean‖₂ over all cells; infinite below [`MIN_BATCHES`].
+    fn relative_standard_error(&self) -> f64 {
+        if self.n < MIN_BATCHES {
+            return f64::INFINITY;
+        }
+        let (mut error, mut norm) = (0.0f64, 0.0f64);
+        for k in 0..self.within.len() {
+            let (mean, scatter) = self.cell(k);
+            error += scatter / (self.n - 1) as f64;
+            norm += mean[0] * mean[0] + mean[1] * mean[1];
+        }
+        if norm == 0.0 { if error == 0.0 { 0.0 } else { f64::INFINITY } } else { (error / norm).sqrt() }
+    }
+
+    fn solution(&self, fluid: &[bool]) -> Solution {
+        let cells = self.within.len();
+        let n = self.n as f64;
+        let (mut mean_ux, mut mean_uy, mut rms, mut mean_rho) = (vec![0.0; cells], vec![0.0; cells], vec![0.0; cells], vec![1.0; cells]);
+        for k in (0..cells).filter(|&k| fluid[k]) {
+            let (mean, scatter) = self.cell(k);
+            mean_ux[k] = mean[0] as f32;
+            mean_uy[k] = mean[1] as f32;
+            rms[k] = (self.within[k] / n + scatter).sqrt() as f32;
+            mean_rho[k] = (self.rho[k] / n) as f32;
+        }
+        Solution { nx: 0, ny: 0, mean_ux, mean_uy, rms, mean_rho, steps: 0, residual: 0.0, converged: false }
     }
 }
 
@@ -253,10 +359,10 @@ mod tests {
     #[test]
     fn a_diverging_run_stops_with_the_step_and_the_cell() {
         // Bypass the stability check: BGK with τ a hair above ½ and a fast lid blows up.
-        let mut params = LatticeParams::new(Collision::Bgk, 0.1, 10.0, 32.0, 0.1875).unwrap();
+        let mut params = LatticeParams::new(Collision::Bgk, 0.1, 10.0, 32.0, 0.1875, None).unwrap();
         params.omega_plus = 1.9995;
         params.omega_minus = 1.9995;
-        let control = Control { max_steps: 20_000, window_steps: 1_000, sample_every: 10, tolerance: 1e-9 };
+        let control = Control { max_steps: 20_000, window_steps: 1_000, sample_every: 10, tolerance: 1e-9, spin_up_steps: None };
         match solve(&cavity(32), &params, &control, &|_| ()) {
             Err(e @ SolveError::Diverged { step, i, j, .. }) => {
                 assert!(step > 0 && step < 20_000 && i < 32 && j < 32);
@@ -268,8 +374,8 @@ mod tests {
 
     #[test]
     fn a_steady_flow_converges_before_max_steps_and_says_so() {
-        let params = LatticeParams::new(Collision::Trt, 0.1, 50.0, 32.0, 0.1875).unwrap();
-        let control = Control { max_steps: 100_000, window_steps: 1_000, sample_every: 10, tolerance: 1e-4 };
+        let params = LatticeParams::new(Collision::Trt, 0.1, 50.0, 32.0, 0.1875, None).unwrap();
+        let control = Control { max_steps: 100_000, window_steps: 1_000, sample_every: 10, tolerance: 1e-4, spin_up_steps: None };
         let s = solve(&cavity(32), &params, &control, &|_| ()).unwrap();
         assert!(s.converged && s.residual < 1e-4 && s.steps < 100_000, "{} steps, residual {}", s.steps, s.residual);
         // Steady: nothing fluctuates about the window mean.
@@ -286,8 +392,8 @@ mod tests {
         for pj in 26..=35 {
             domain.set(0, pj, Node::Inlet { ux: u_in, uy: 0.0 });
         }
-        let params = LatticeParams::new(Collision::Trt, u_in as f64, 30.0, 10.0, 0.1875).unwrap();
-        let control = Control { max_steps: 6_000, window_steps: 1_000, sample_every: 10, tolerance: 1e-9 };
+        let params = LatticeParams::new(Collision::Trt, u_in as f64, 30.0, 10.0, 0.1875, None).unwrap();
+        let control = Control { max_steps: 6_000, window_steps: 1_000, sample_every: 10, tolerance: 1e-9, spin_up_steps: None };
         let s = solve(&domain, &params, &control, &|_| ()).unwrap();
         let speed = |i: usize, j: usize| s.mean_ux[j * nx + i].hypot(s.mean_uy[j * nx + i]);
         // Beside the jet halfway along (entrainment near the inlet and the spread jet near the

@@ -28,6 +28,11 @@ pub struct CaseResult {
 
 const MAGIC: f64 = 3.0 / 16.0;
 
+/// TRT for the laminar cases; BGK with a subgrid model (the only collision it runs with).
+fn collision_for(subgrid: Option<f64>) -> Collision {
+    if subgrid.is_some() { Collision::Bgk } else { Collision::Trt }
+}
+
 /// A case's lattice problem, for solving it on any backend.
 #[derive(Debug, Clone)]
 pub struct Setup {
@@ -40,25 +45,25 @@ const POISEUILLE_U_MAX: f64 = 0.05;
 
 /// The channel of [`poiseuille`]: a body force that gives a centre speed of 0.05, run for
 /// twelve diffusion times.
-pub fn poiseuille_setup(collision: Collision, tau: f64, height: usize) -> Result<Setup, SolveError> {
+pub fn poiseuille_setup(collision: Collision, tau: f64, height: usize, subgrid: Option<f64>) -> Result<Setup, SolveError> {
     let h = height as f64;
     let nu = (tau - 0.5) / 3.0;
     let u_max = POISEUILLE_U_MAX;
     let force = 8.0 * nu * u_max / (h * h);
     // Re only sets ν here: chosen so that τ is as asked (U = u_max, L = H).
-    let params = LatticeParams::new(collision, u_max, u_max * h / nu, h, MAGIC).map_err(SolveError::Control)?;
+    let params = LatticeParams::new(collision, u_max, u_max * h / nu, h, MAGIC, subgrid).map_err(SolveError::Control)?;
     let mut domain = Domain::new(4, height, [Edge::Periodic, Edge::Periodic, Edge::STILL_WALL, Edge::STILL_WALL]);
     domain.force = [force as f32, 0.0];
     // Twelve diffusion times: the slowest mode has decayed by e^-118.
     let steps = ((12.0 * h * h / nu) as u64).div_ceil(1000) * 1000;
-    let control = Control { max_steps: steps, window_steps: steps / 2, sample_every: 10, tolerance: f64::MIN_POSITIVE };
+    let control = Control { max_steps: steps, window_steps: steps / 2, sample_every: 10, tolerance: f64::MIN_POSITIVE, spin_up_steps: None };
     Ok(Setup { domain, params, control })
 }
 
 /// Body-force channel, periodic along x, bounce-back walls at y = 0 and H (halfway): max error
 /// of u(y) against F/(2ρν)·y·(H − y), relative to the peak speed.
-pub fn poiseuille(collision: Collision, tau: f64, height: usize) -> Result<CaseResult, SolveError> {
-    let Setup { domain, params, control } = poiseuille_setup(collision, tau, height)?;
+pub fn poiseuille(collision: Collision, tau: f64, height: usize, subgrid: Option<f64>) -> Result<CaseResult, SolveError> {
+    let Setup { domain, params, control } = poiseuille_setup(collision, tau, height, subgrid)?;
     let h = height as f64;
     let nu = params.nu;
     let u_max = POISEUILLE_U_MAX;
@@ -142,19 +147,19 @@ pub const GHIA_V_RE400_SUSPECT_X: f64 = 0.9063;
 const CAVITY_LID: f64 = 0.1;
 
 /// The square cavity of [`cavity`]: `n` × `n` cells, TRT, lid speed 0.1 along +x.
-pub fn cavity_setup(re: f64, n: usize, max_steps: u64) -> Result<Setup, SolveError> {
+pub fn cavity_setup(re: f64, n: usize, max_steps: u64, subgrid: Option<f64>) -> Result<Setup, SolveError> {
     let u_lid = CAVITY_LID;
-    let params = LatticeParams::new(Collision::Trt, u_lid, re, n as f64, MAGIC).map_err(SolveError::Control)?;
+    let params = LatticeParams::new(collision_for(subgrid), u_lid, re, n as f64, MAGIC, subgrid).map_err(SolveError::Control)?;
     let domain = Domain::new(n, n, [Edge::STILL_WALL, Edge::STILL_WALL, Edge::STILL_WALL, Edge::Wall { ux: u_lid as f32, uy: 0.0 }]);
-    let control = Control { max_steps, window_steps: 2_000, sample_every: 20, tolerance: 1e-5 };
+    let control = Control { max_steps, window_steps: 2_000, sample_every: 20, tolerance: 1e-5, spin_up_steps: None };
     Ok(Setup { domain, params, control })
 }
 
 /// Lid-driven square cavity of `n` × `n` cells (TRT, lid speed 0.1): RMS deviation of the
 /// centreline profiles from Ghia et al., in units of the lid speed. Ghia tabulates Re 100 and
 /// 400; other Re run and report the field without reference values.
-pub fn cavity(re: f64, n: usize, max_steps: u64) -> Result<CaseResult, SolveError> {
-    let Setup { domain, params, control } = cavity_setup(re, n, max_steps)?;
+pub fn cavity(re: f64, n: usize, max_steps: u64, subgrid: Option<f64>) -> Result<CaseResult, SolveError> {
+    let Setup { domain, params, control } = cavity_setup(re, n, max_steps, subgrid)?;
     let u_lid = CAVITY_LID;
     let solution = solve(&domain, &params, &control, &|_| ())?;
     let at = |field: &[f32], i: usize, j: usize| field[j * n + i] as f64 / u_lid;
@@ -213,11 +218,11 @@ fn centre_profile(values: &[f64], at_1: f64, s: f64) -> f64 {
 const CYLINDER_U_MEAN: f64 = 0.1 * 2.0 / 3.0;
 
 /// The channel of [`cylinder`], and which interior cells are the cylinder.
-pub fn cylinder_setup(re: f64, diameter: usize, max_steps: u64) -> Result<(Setup, impl Fn(usize, usize) -> bool), SolveError> {
+pub fn cylinder_setup(re: f64, diameter: usize, max_steps: u64, subgrid: Option<f64>) -> Result<(Setup, impl Fn(usize, usize) -> bool), SolveError> {
     let d = diameter as f64;
     let (nx, ny) = ((22.0 * d).round() as usize, (4.1 * d).round() as usize);
     let u_mean = CYLINDER_U_MEAN;
-    let params = LatticeParams::new(Collision::Trt, u_mean, re, d, MAGIC).map_err(SolveError::Control)?;
+    let params = LatticeParams::new(collision_for(subgrid), u_mean, re, d, MAGIC, subgrid).map_err(SolveError::Control)?;
     let mut domain = Domain::new(nx, ny, [Edge::Open, Edge::Open, Edge::STILL_WALL, Edge::STILL_WALL]);
     let h = ny as f64;
     for pj in 1..=ny {
@@ -236,7 +241,7 @@ pub fn cylinder_setup(re: f64, diameter: usize, max_steps: u64) -> Result<(Setup
             }
         }
     }
-    let control = Control { max_steps, window_steps: 2_000, sample_every: 10, tolerance: 1e-6 };
+    let control = Control { max_steps, window_steps: 2_000, sample_every: 10, tolerance: 1e-6, spin_up_steps: None };
     Ok((Setup { domain, params, control }, in_body))
 }
 
@@ -245,8 +250,8 @@ const SCHAEFER_TUREK: &str = "Schäfer & Turek (1996), benchmark 2D-1 (Re 20) / 
 /// Flow past a cylinder in a channel (Schäfer & Turek's geometry: 2.2 × 0.41, D = 0.1 at
 /// (0.2, 0.2), parabolic inflow), D = `diameter` cells, TRT. Drag and lift coefficients by
 /// momentum exchange; the Strouhal number from the lift signal's zero crossings.
-pub fn cylinder(re: f64, diameter: usize, max_steps: u64) -> Result<CaseResult, SolveError> {
-    let (Setup { domain, params, control }, in_body) = cylinder_setup(re, diameter, max_steps)?;
+pub fn cylinder(re: f64, diameter: usize, max_steps: u64, subgrid: Option<f64>) -> Result<CaseResult, SolveError> {
+    let (Setup { domain, params, control }, in_body) = cylinder_setup(re, diameter, max_steps, subgrid)?;
     let d = diameter as f64;
     let (nx, ny) = (domain.nx, domain.ny);
     let u_mean = CYLINDER_U_MEAN;
@@ -262,9 +267,7 @@ pub fn cylinder(re: f64, diameter: usize, max_steps: u64) -> Result<CaseResult, 
     let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
     let max = |v: &[f64]| v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
     let cl_mean = mean(&cl);
-    let ups: Vec<usize> = (1..cl.len()).filter(|&k| cl[k - 1] < cl_mean && cl[k] >= cl_mean).collect();
-    let sample_steps = control.sample_every as usize;
-    let strouhal = (ups.len() >= 2).then(|| (ups.len() - 1) as f64 / (sample_steps * (ups[ups.len() - 1] - ups[0])) as f64 * d / u_mean);
+    let strouhal = strouhal(&cl, control.sample_every, d, u_mean);
     let steady = re <= 40.0;
     let reference = |lo: f64, hi: f64, applies: bool| applies.then_some((lo, hi));
     let mut checks = vec![
@@ -290,6 +293,149 @@ pub fn cylinder(re: f64, diameter: usize, max_steps: u64) -> Result<CaseResult, 
         });
     }
     Ok(CaseResult { name: format!("cylinder-re{re}"), checks, domain, params, solution, reference_speed: u_mean })
+}
+
+/// f·D/U of a lift signal sampled every `sample_every` steps, from its upward crossings of its
+/// mean; `None` below two crossings (no shedding in the window).
+fn strouhal(lift: &[f64], sample_every: u64, d: f64, u: f64) -> Option<f64> {
+    let mean = lift.iter().sum::<f64>() / lift.len() as f64;
+    let ups: Vec<usize> = (1..lift.len()).filter(|&k| lift[k - 1] < mean && lift[k] >= mean).collect();
+    (ups.len() >= 2).then(|| (ups.len() - 1) as f64 / (sample_every as usize * (ups[ups.len() - 1] - ups[0])) as f64 * d / u)
+}
+
+const SQUARE_CYLINDER: &str = "Okajima (1982), J. Fluid Mech. 123:379 (St ≈ 0.13–0.15, Re 150–1000); Sohankar et al. (1998), J. Fluid Mech. 326";
+const SQUARE_CYLINDER_U: f64 = 0.06;
+
+/// A square cylinder of side `side` cells in a uniform stream (moving-wall inflow at the west,
+/// open east edge, periodic north and south 20 sides apart: 5 % blockage), BGK with the
+/// subgrid model if given. Placed half a cell off the axis, so shedding starts from the
+/// asymmetry rather than waiting for round-off.
+pub fn square_cylinder_setup(re: f64, side: usize, max_steps: u64, subgrid: Option<f64>) -> Result<(Setup, [usize; 4]), SolveError> {
+    let d = side;
+    let (nx, ny) = (26 * d, 20 * d);
+    let u = SQUARE_CYLINDER_U;
+    let params = LatticeParams::new(collision_for(subgrid), u, re, d as f64, MAGIC, subgrid).map_err(SolveError::Control)?;
+    let mut domain = Domain::new(nx, ny, [Edge::Wall { ux: u as f32, uy: 0.0 }, Edge::Open, Edge::Periodic, Edge::Periodic]);
+    // Corners: the periodic rows continue the inflow rather than a still wall.
+    for pj in [0, ny + 1] {
+        domain.set(0, pj, Node::Periodic);
+        domain.set(nx + 1, pj, Node::Periodic);
+    }
+    let (i0, j0) = (6 * d, ny / 2 - d / 2 + 1);
+    for j in j0..j0 + d {
+        for i in i0..i0 + d {
+            domain.set_interior(i, j, Node::Solid { ux: 0.0, uy: 0.0 });
+        }
+    }
+    let control = Control { max_steps, window_steps: max_steps / 2, sample_every: 10, tolerance: f64::MIN_POSITIVE, spin_up_steps: None };
+    Ok((Setup { domain, params, control }, [i0, j0, i0 + d, j0 + d]))
+}
+
+/// The square cylinder's shedding frequency f·D/U from its lift over the second half of the run.
+pub fn square_cylinder(re: f64, side: usize, max_steps: u64, subgrid: Option<f64>) -> Result<CaseResult, SolveError> {
+    let (Setup { domain, params, control }, [i0, j0, i1, j1]) = square_cylinder_setup(re, side, max_steps, subgrid)?;
+    let is_body = |pi: usize, pj: usize| (i0 + 1..=i1).contains(&pi) && (j0 + 1..=j1).contains(&pj);
+    let mut lift = Vec::new();
+    let half = max_steps / 2;
+    let solution = solve_observed(&domain, &params, &control, &|_| (), &mut |lattice: &Lattice, step| {
+        if step > half {
+            lift.push(lattice.force_on(&is_body)[1]);
+        }
+    })?;
+    let checks = vec![Check {
+        quantity: "Strouhal f·D/U".into(),
+        measured: strouhal(&lift, control.sample_every, side as f64, SQUARE_CYLINDER_U).unwrap_or(0.0),
+        reference: Some((0.13, 0.15)),
+        source: SQUARE_CYLINDER,
+    }];
+    Ok(CaseResult { name: format!("square-cylinder-re{re}"), checks, domain, params, solution, reference_speed: SQUARE_CYLINDER_U })
+}
+
+const PLANE_JET: &str = "Gutmark & Wygnanski (1976), J. Fluid Mech. 73:465; Pope (2000), Turbulent Flows, §5.2";
+const PLANE_JET_U: f64 = 0.1;
+/// Stations (multiples of the slot width) where the jet is compared with the self-similar
+/// plane jet: past the potential core (~6 slots), short of the open east edge at 50.
+pub const PLANE_JET_STATIONS: [usize; 8] = [10, 12, 14, 16, 18, 20, 22, 24];
+
+/// A slot of `slot` cells in the west wall of a 50 × 40 slot room, open on the other sides,
+/// blowing a top-hat jet at lattice speed 0.1: Re on the slot width.
+pub fn plane_jet_setup(re: f64, slot: usize, max_steps: u64, subgrid: Option<f64>) -> Result<Setup, SolveError> {
+    let (nx, ny) = (50 * slot, 40 * slot);
+    let params = LatticeParams::new(collision_for(subgrid), PLANE_JET_U, re, slot as f64, MAGIC, subgrid).map_err(SolveError::Control)?;
+    let mut domain = Domain::new(nx, ny, [Edge::STILL_WALL, Edge::Open, Edge::Open, Edge::Open]);
+    let j0 = ny / 2 - slot / 2;
+    for pj in j0 + 1..=j0 + slot {
+        domain.set(0, pj, Node::Inlet { ux: PLANE_JET_U as f32, uy: 0.0 });
+    }
+    let control = Control { max_steps, window_steps: max_steps / 2, sample_every: 10, tolerance: f64::MIN_POSITIVE, spin_up_steps: None };
+    Ok(Setup { domain, params, control })
+}
+
+/// The plane jet of [`plane_jet_setup`], averaged over the second half of the run: the
+/// half-velocity width's spreading rate dy½/dx (least squares over the stations), the
+/// centreline decay exponent n of U_c ∝ (x − x₀)ⁿ (x₀ the width's virtual origin), and the
+/// axial turbulence intensity u'/U_c on the axis.
+pub fn plane_jet(re: f64, slot: usize, max_steps: u64, subgrid: Option<f64>) -> Result<CaseResult, SolveError> {
+    let Setup { domain, params, control } = plane_jet_setup(re, slot, max_steps, subgrid)?;
+    let ny = domain.ny;
+    let stations: Vec<usize> = PLANE_JET_STATIONS.iter().map(|s| s * slot).collect();
+    let (mut sum, mut sum2, mut samples) = (vec![vec![0.0f64; ny]; stations.len()], vec![vec![0.0f64; ny]; stations.len()], 0.0);
+    let half = max_steps / 2;
+    let solution = solve_observed(&domain, &params, &control, &|_| (), &mut |lattice: &Lattice, step| {
+        if step <= half {
+            return;
+        }
+        samples += 1.0;
+        for (k, &i) in stations.iter().enumerate() {
+            for j in 0..ny {
+                let u = lattice.macroscopic(i, j).1 as f64;
+                sum[k][j] += u;
+                sum2[k][j] += u * u;
+            }
+        }
+    })?;
+    let b = slot as f64;
+    let (mut xs, mut widths, mut centre, mut intensity) = (vec![], vec![], vec![], vec![]);
+    for (k, &i) in stations.iter().enumerate() {
+        let mean: Vec<f64> = sum[k].iter().map(|s| s / samples).collect();
+        let (jc, uc) = mean.iter().copied().enumerate().fold((0, f64::MIN), |best, (j, u)| if u > best.1 { (j, u) } else { best });
+        let rms = (sum2[k][jc] / samples - uc * uc).max(0.0).sqrt();
+        // Where the profile falls through U_c/2 on each side, linearly between cell centres.
+        let crossing = |mut range: Box<dyn Iterator<Item = usize>>, step: isize| {
+            range.find(|&j| mean[j] < uc / 2.0).map(|j| {
+                let inner = (j as isize - step) as usize;
+                j as f64 - step as f64 * (uc / 2.0 - mean[j]) / (mean[inner] - mean[j])
+            })
+        };
+        let (Some(top), Some(bottom)) = (crossing(Box::new(jc + 1..ny), 1), crossing(Box::new((0..jc).rev()), -1)) else { continue };
+        xs.push((i as f64 + 0.5) / b);
+        widths.push((top - bottom) / 2.0 / b);
+        centre.push(uc / PLANE_JET_U);
+        intensity.push(rms / uc);
+    }
+    let (spreading, intercept) = least_squares(&xs, &widths);
+    let origin = -intercept / spreading;
+    let logs = |v: &[f64]| v.iter().map(|x| x.ln()).collect::<Vec<_>>();
+    let shifted: Vec<f64> = xs.iter().map(|x| x - origin).collect();
+    let (exponent, _) = least_squares(&logs(&shifted), &logs(&centre));
+    let mean_intensity = intensity.iter().sum::<f64>() / intensity.len().max(1) as f64;
+    let checks = vec![
+        Check { quantity: "spreading rate dy½/dx".into(), measured: spreading, reference: Some((0.10, 0.11)), source: PLANE_JET },
+        Check { quantity: "centreline decay exponent".into(), measured: exponent, reference: Some((-0.5, -0.5)), source: PLANE_JET },
+        Check { quantity: "axial intensity u'/U_c on axis".into(), measured: mean_intensity, reference: Some((0.2, 0.3)), source: PLANE_JET },
+        Check { quantity: "U_c/U_jet at 10 slots".into(), measured: centre.first().copied().unwrap_or(0.0), reference: None, source: PLANE_JET },
+    ];
+    Ok(CaseResult { name: format!("plane-jet-re{re}"), checks, domain, params, solution, reference_speed: PLANE_JET_U })
+}
+
+/// Slope and intercept of the least-squares line through (x, y); NaN for fewer than two points.
+fn least_squares(x: &[f64], y: &[f64]) -> (f64, f64) {
+    let n = x.len() as f64;
+    let (mx, my) = (x.iter().sum::<f64>() / n, y.iter().sum::<f64>() / n);
+    let sxy: f64 = x.iter().zip(y).map(|(a, b)| (a - mx) * (b - my)).sum();
+    let sxx: f64 = x.iter().map(|a| (a - mx).powi(2)).sum();
+    let slope = sxy / sxx;
+    (slope, my - slope * mx)
 }
 
 impl CaseResult {

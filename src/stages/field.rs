@@ -13,13 +13,47 @@ use crate::lbm::{Collision, Control, LatticeParams, Solved, SolverChoice, solve_
 use crate::scene::Scene;
 use crate::wind::{FieldInfo, WindField};
 
+/// Kinematic viscosity of air at 20 °C and 1 atm, m²/s (1.516e-5: Kadoya, Matsunaga &
+/// Nagashima 1985, J. Phys. Chem. Ref. Data 14:947, as tabulated in the CRC Handbook).
+pub const AIR_VISCOSITY_M2_S: f64 = 1.5e-5;
+
+/// Smagorinsky constant for shear flows: 0.1 (Deardorff 1970, J. Fluid Mech. 41:453, found
+/// Lilly's isotropic-turbulence value 0.17 too dissipative in sheared flow; 0.1 is the usual
+/// choice for jets and mixing layers, Pope 2000 §13.4).
+pub const DEFAULT_SMAGORINSKY_CS: f64 = 0.1;
+
+/// `[field] turbulence`: how the eddies below the grid are modelled.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Turbulence {
+    /// None: the lattice flow is laminar at `re`, whose low value stands in for mixing.
+    #[default]
+    None,
+    /// Smagorinsky LES: the fans' physical Reynolds number, eddies resolved down to the grid.
+    Smagorinsky,
+}
+
+impl Turbulence {
+    fn is_none(&self) -> bool {
+        *self == Turbulence::None
+    }
+}
+
 /// `[field]` in a pipeline. Defaults follow SPEC §3, but for Re: the fan calibration's
-/// ([`crate::scene::CALIBRATED_RE`]) rather than the original's 250.
+/// ([`crate::scene::CALIBRATED_RE`]) rather than the original's 250, or with the subgrid model
+/// the air's.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct FieldParams {
-    /// Reynolds number of the lattice flow, u_lb · L / ν.
-    pub re: f64,
+    /// Reynolds number U·L/ν of the fastest fan on the reference length. Default: 15.625
+    /// without a turbulence model; with one, the physical value, ν = air's 1.5e-5 m²/s.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub re: Option<f64>,
+    #[serde(skip_serializing_if = "Turbulence::is_none")]
+    pub turbulence: Turbulence,
+    /// C_s of `turbulence = "smagorinsky"` (default 0.1).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub smagorinsky_cs: Option<f64>,
     /// Lattice speed of the fastest fan (≤ 0.1).
     pub u_lb: f64,
     /// Reference length L of Re, metres (default: the boxes' 0.4 m width).
@@ -30,8 +64,13 @@ pub struct FieldParams {
     pub max_steps: u64,
     pub window_steps: u64,
     pub sample_every: u64,
-    /// Relative L2 change of the window mean below which the field counts as converged.
+    /// Without turbulence: the relative L2 change of the window mean below which the field
+    /// counts as converged. With it: the mean's relative standard error (batch means).
     pub tolerance: f64,
+    /// With turbulence: steps before averaging starts (default: the time air at half the
+    /// fastest fan's speed takes to cross the arena's longer side, in whole windows).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub spin_up_steps: Option<u64>,
     /// Backend: "auto" (a hardware GPU if there is one, else the CPU), "cpu" or "gpu".
     pub solver: SolverChoice,
 }
@@ -40,7 +79,9 @@ impl Default for FieldParams {
     fn default() -> Self {
         let control = Control::default();
         FieldParams {
-            re: crate::scene::CALIBRATED_RE,
+            re: None,
+            turbulence: Turbulence::None,
+            smagorinsky_cs: None,
             u_lb: 0.1,
             reference_length_m: 0.4,
             collision: Collision::Trt,
@@ -49,24 +90,65 @@ impl Default for FieldParams {
             window_steps: control.window_steps,
             sample_every: control.sample_every,
             tolerance: control.tolerance,
+            spin_up_steps: None,
             solver: SolverChoice::default(),
         }
     }
 }
 
 impl FieldParams {
-    pub fn lattice(&self, resolution: f64) -> Result<LatticeParams, String> {
-        LatticeParams::new(self.collision, self.u_lb, self.re, self.reference_length_m / resolution, self.trt_magic)
+    /// The Reynolds number the lattice runs at, for a scene whose fastest fan blows at
+    /// `fastest_fan_mps`.
+    pub fn reynolds(&self, fastest_fan_mps: f64) -> f64 {
+        match (self.re, self.turbulence) {
+            (Some(re), _) => re,
+            (None, Turbulence::None) => crate::scene::CALIBRATED_RE,
+            (None, Turbulence::Smagorinsky) => fastest_fan_mps * self.reference_length_m / AIR_VISCOSITY_M2_S,
+        }
     }
 
-    pub fn control(&self) -> Control {
-        Control { max_steps: self.max_steps, window_steps: self.window_steps, sample_every: self.sample_every, tolerance: self.tolerance }
+    /// C_s when the subgrid model is on.
+    pub fn subgrid(&self) -> Option<f64> {
+        (self.turbulence == Turbulence::Smagorinsky).then(|| self.smagorinsky_cs.unwrap_or(DEFAULT_SMAGORINSKY_CS))
     }
 
-    /// Everything checkable before a run, for a grid of this resolution.
-    pub fn validate(&self, resolution: f64) -> Result<(), String> {
-        self.lattice(resolution)?;
-        self.control().validate()
+    pub fn lattice(&self, resolution: f64, fastest_fan_mps: f64) -> Result<LatticeParams, String> {
+        if self.turbulence == Turbulence::None && self.smagorinsky_cs.is_some() {
+            return Err("smagorinsky_cs is set but turbulence = \"none\"; add turbulence = \"smagorinsky\" or remove smagorinsky_cs".into());
+        }
+        self.lattice_at(self.reynolds(fastest_fan_mps), resolution)
+    }
+
+    /// These settings at Reynolds number `re` instead.
+    pub fn lattice_at(&self, re: f64, resolution: f64) -> Result<LatticeParams, String> {
+        LatticeParams::new(self.collision, self.u_lb, re, self.reference_length_m / resolution, self.trt_magic, self.subgrid())
+    }
+
+    /// The run's control on a lattice whose longer side is `longest_side_cells`.
+    pub fn control(&self, longest_side_cells: usize) -> Control {
+        let flow_through = || (2.0 * longest_side_cells as f64 / self.u_lb).ceil() as u64;
+        let spin_up_steps = match self.turbulence {
+            Turbulence::None => None,
+            Turbulence::Smagorinsky => {
+                Some(self.spin_up_steps.unwrap_or_else(|| flow_through().div_ceil(self.window_steps.max(1)) * self.window_steps))
+            }
+        };
+        Control {
+            max_steps: self.max_steps,
+            window_steps: self.window_steps,
+            sample_every: self.sample_every,
+            tolerance: self.tolerance,
+            spin_up_steps,
+        }
+    }
+
+    /// Everything checkable before a run, for a scene gridded at `resolution`.
+    pub fn validate(&self, resolution: f64, scene: &Scene) -> Result<(), String> {
+        self.lattice(resolution, scene.fastest_fan_mps())?;
+        if self.turbulence == Turbulence::None && self.spin_up_steps.is_some() {
+            return Err("spin_up_steps is set but turbulence = \"none\" (a steady field has no spin-up); remove it".into());
+        }
+        self.control(longest_side_cells(scene, resolution)).validate()
     }
 }
 
@@ -98,6 +180,11 @@ impl Stage for FieldStage {
     }
 }
 
+/// Cells along the arena's longer side.
+pub fn longest_side_cells(scene: &Scene, resolution: f64) -> usize {
+    (scene.arena.x.max(scene.arena.y) / resolution).round() as usize
+}
+
 /// Solves the scene's wind field. `progress(len, label)` makes a progress bar.
 pub fn compute_field(
     scene: &Scene,
@@ -106,7 +193,7 @@ pub fn compute_field(
     progress: &dyn Fn(u64, &str) -> indicatif::ProgressBar,
 ) -> Result<WindField> {
     let started = Instant::now();
-    let lattice = params.lattice(grid.resolution).map_err(|m| anyhow!("[field] {m}"))?;
+    let lattice = params.lattice(grid.resolution, scene.fastest_fan_mps()).map_err(|m| anyhow!("[field] {m}"))?;
     let problem = wind_problem(scene, grid, params.u_lb).map_err(|m| anyhow!("[field] {m}"))?;
     let cells = grid.nx * grid.ny;
     let solution = if scene.fans.is_empty() {
@@ -114,12 +201,17 @@ pub fn compute_field(
         None
     } else {
         let bar = progress(params.max_steps, "lattice steps");
-        let solved = solve_with(params.solver, &problem.domain, &lattice, &params.control(), &|n| bar.inc(n)).map_err(|e| anyhow!("field: {e}"))?;
+        let solved = solve_with(params.solver, &problem.domain, &lattice, &params.control(grid.nx.max(grid.ny)), &|n| bar.inc(n))
+            .map_err(|e| anyhow!("field: {e}"))?;
         bar.finish_and_clear();
         let solution = &solved.solution;
         if !solution.converged {
+            let (measure, over) = match params.turbulence {
+                Turbulence::None => ("window change", "the last window"),
+                Turbulence::Smagorinsky => ("relative standard error of the mean", "every window after the spin-up"),
+            };
             tracing::warn!(
-                "field: not converged after {} steps (window change {:.2e} > {:.0e}); the mean is over the last window",
+                "field: not converged after {} steps ({measure} {:.2e} > {:.0e}); the mean is over {over}",
                 solution.steps,
                 solution.residual,
                 params.tolerance
@@ -158,4 +250,44 @@ pub fn compute_field(
             wall_s: started.elapsed().as_secs_f64(),
         },
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn les() -> FieldParams {
+        FieldParams { turbulence: Turbulence::Smagorinsky, collision: Collision::Bgk, ..FieldParams::default() }
+    }
+
+    #[test]
+    fn the_subgrid_model_runs_the_fans_physical_reynolds_number() {
+        // An 8.85 m/s fan on the 0.4 m reference length in air: Re = 8.85 · 0.4 / 1.5e-5.
+        let p = les().lattice(0.01, 8.85).unwrap();
+        assert!((p.re - 236_000.0).abs() < 1.0 && p.smagorinsky_cs == Some(DEFAULT_SMAGORINSKY_CS), "{p:?}");
+        // ν_lb = u_lb · L / Re: τ a hair above ½, which only the model makes stable.
+        assert!(p.tau > 0.5 && p.tau < 0.5001, "τ = {}", p.tau);
+        // Without the model, the calibrated laminar Re as before.
+        assert_eq!(FieldParams::default().lattice(0.01, 8.85).unwrap().re, crate::scene::CALIBRATED_RE);
+    }
+
+    #[test]
+    fn the_spin_up_defaults_to_a_flow_through_in_whole_windows() {
+        // 300 cells at half of u_lb 0.1: 6000 steps; the laminar field has none.
+        assert_eq!(les().control(300).spin_up_steps, Some(6_000));
+        assert_eq!(les().control(310).spin_up_steps, Some(7_000));
+        assert_eq!(FieldParams::default().control(300).spin_up_steps, None);
+    }
+
+    #[test]
+    fn contradictory_turbulence_settings_are_refused_with_the_fix() {
+        let cs_alone = FieldParams { smagorinsky_cs: Some(0.1), ..FieldParams::default() };
+        assert!(cs_alone.lattice(0.01, 5.0).unwrap_err().contains("add turbulence = \"smagorinsky\""));
+        let trt = FieldParams { collision: Collision::Trt, ..les() };
+        assert!(trt.lattice(0.01, 5.0).unwrap_err().contains("use collision = \"bgk\""));
+        // The default 10 000 steps hold the 6000-step spin-up and four windows; 9000 do not.
+        let short = FieldParams { max_steps: 9_000, ..les() };
+        let err = short.control(300).validate().unwrap_err();
+        assert!(err.contains("raise max_steps to at least 10000"), "{err}");
+    }
 }

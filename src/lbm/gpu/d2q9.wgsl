@@ -29,6 +29,11 @@ struct Lattice {
     fx: f32,
     fy: f32,
     limit2: f32,
+    // 1 with the Smagorinsky subgrid model (units.rs `Subgrid`, BGK), 0 without.
+    subgrid: u32,
+    tau0: f32,
+    // 18 sqrt(2) C_s^2
+    strain_coefficient: f32,
 }
 
 struct Step {
@@ -231,8 +236,20 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>) {
     }
 
     let usq = 1.5 * (ux * ux + uy * uy);
-    let wp = lattice.omega_plus;
-    let wm = lattice.omega_minus;
+    var wp = lattice.omega_plus;
+    var wm = lattice.omega_minus;
+    if lattice.subgrid != 0u {
+        // Local tau from the non-equilibrium momentum flux, as in the CPU kernel: one uniform
+        // branch, taken by every invocation alike.
+        let third = drho * (1.0 / 3.0);
+        let pxx = f1 + f3 + f5 + f6 + f7 + f8 - third - rho * ux * ux + fx * ux;
+        let pyy = f2 + f4 + f5 + f6 + f7 + f8 - third - rho * uy * uy + fy * uy;
+        let pxy = f5 - f6 + f7 - f8 - rho * ux * uy + 0.5 * (fx * uy + fy * ux);
+        let flux = sqrt(pxx * pxx + pyy * pyy + 2.0 * pxy * pxy);
+        let t0 = lattice.tau0;
+        wp = 2.0 / (t0 + sqrt(max(t0 * t0 + lattice.strain_coefficient * flux * inv, t0 * t0)));
+        wm = wp;
+    }
     let g0 = f0 - wp * (f0 - W0 * (drho - rho * usq));
     let r = Relax(drho, rho, usq, wp, wm, (1.0 - 0.5 * wm) * 3.0);
     let g13 = relax_pair(r, f1, f3, W1, ux, fx);

@@ -16,7 +16,7 @@ use wgpu::util::DeviceExt;
 use super::domain::{Domain, Node};
 use super::lattice::C;
 use super::solver::{Control, DIVERGENCE_SPEED, SolveError, Stepper, Sums};
-use super::units::LatticeParams;
+use super::units::{LatticeParams, Subgrid};
 
 /// Bytes moved per lattice update: nine f32 loads, nine f32 stores and the node's flag word.
 pub const BYTES_PER_UPDATE: usize = 9 * 4 * 2 + 4;
@@ -324,7 +324,8 @@ impl GpuLattice {
             device.create_buffer(&wgpu::BufferDescriptor { label: Some(label), size, usage, mapped_at_creation: false })
         };
         use wgpu::BufferUsages as U;
-        let uniform: [u32; 12] = [
+        let subgrid = Subgrid::of(params);
+        let uniform: [u32; 16] = [
             width as u32,
             height as u32,
             nodes as u32,
@@ -335,6 +336,10 @@ impl GpuLattice {
             domain.force[0].to_bits(),
             domain.force[1].to_bits(),
             (DIVERGENCE_SPEED * DIVERGENCE_SPEED).to_bits(),
+            subgrid.is_some() as u32,
+            subgrid.map_or(0.0, |s| s.tau0).to_bits(),
+            subgrid.map_or(0.0, |s| s.strain_coefficient).to_bits(),
+            0,
             0,
             0,
         ];
