@@ -6,9 +6,10 @@ use std::time::Instant;
 use anyhow::{Context, Result, anyhow};
 use clap::builder::{PossibleValuesParser, TypedValueParser};
 
+use crate::lbm::Collision;
 use crate::lbm::calibration::{CalibrationSetup, calibrate, default_field_params, measured_probes, parse_probes};
 use crate::scene::FanSetting;
-use crate::stages::field::FieldParams;
+use crate::stages::field::{FieldParams, Turbulence};
 
 #[derive(Debug, clap::Args)]
 pub struct CalibrateArgs {
@@ -25,9 +26,14 @@ pub struct CalibrateArgs {
     /// Also try outlet widths of 0.25–1.5 × --width-m (one simulation each).
     #[arg(long)]
     fit_width: bool,
-    /// Reynolds number of the jet simulation, on the [field] reference length (0.4 m).
-    #[arg(long, default_value_t = crate::scene::CALIBRATED_RE)]
-    re: f64,
+    /// Reynolds number of the jet simulation, on the [field] reference length (0.4 m)
+    /// [default: 15.625, or with --turbulence smagorinsky the fan's physical Re in air].
+    #[arg(long)]
+    re: Option<f64>,
+    /// Subgrid turbulence model of the jet simulation, as `[field] turbulence` (smagorinsky
+    /// runs BGK at C_s 0.1 with batch-mean statistics after a spin-up).
+    #[arg(long, value_enum, default_value = "none")]
+    turbulence: Turbulence,
     /// Also try Re of 1/64–2 × --re, an octave apart (one simulation each; a candidate that
     /// diverges is reported and skipped). Low Re stands in for the real jet's turbulent mixing.
     #[arg(long)]
@@ -50,7 +56,8 @@ pub fn calibrate_fan(args: &CalibrateArgs) -> Result<()> {
         }
         None => (measured_probes(args.setting), format!("WESPR anemometer readings, {} setting", args.setting.name())),
     };
-    let field = FieldParams { re: Some(args.re), max_steps: args.max_steps, ..default_field_params() };
+    let collision = if args.turbulence == Turbulence::Smagorinsky { Collision::Bgk } else { default_field_params().collision };
+    let field = FieldParams { re: args.re, turbulence: args.turbulence, collision, max_steps: args.max_steps, ..default_field_params() };
     let setup = CalibrationSetup::new(probes, args.resolution_m, args.width_m, field, args.fit_width, args.fit_re);
     let bar = crate::logging::progress_bar(setup.max_total_steps(), &format!("{} jet simulations", setup.candidates().len()));
     let result = calibrate(&setup, &|done| bar.set_position(done));
@@ -85,15 +92,24 @@ pub fn calibrate_fan(args: &CalibrateArgs) -> Result<()> {
         println!("{:>10.2} {:>12.2} {:>13.2} {:>+9.2}", r.distance_m, r.measured_mps, r.simulated_mps, r.error_mps());
     }
     println!("\nRMS error {:.3} m/s over {} probes (the original simulation: within ±0.5 m/s)", fit.rms_error_mps, fit.rows.len());
+    // The physical Re of a turbulent jet is ~10⁵: whole numbers say it.
+    let re = if fit.re >= 1000.0 { format!("{:.0}", fit.re) } else { fit.re.to_string() };
     println!(
-        "fitted: inlet speed {:.3} m/s, outlet width {:.3} m, Re {}  ({} steps{}, {:.1} s)",
+        "fitted: inlet speed {:.3} m/s, outlet width {:.3} m, Re {re}  ({} steps{}, {:.1} s)",
         fit.inlet_speed_mps,
         fit.outlet_width_m,
-        fit.re,
         fit.steps,
-        if fit.converged { ", converged" } else { ", not converged: the mean is over the last window" },
+        match (fit.converged, args.turbulence) {
+            (true, _) => ", converged",
+            (false, Turbulence::None) => ", not converged: the mean is over the last window",
+            (false, Turbulence::Smagorinsky) => ", not converged: the mean is over every window after the spin-up",
+        },
         started.elapsed().as_secs_f64()
     );
-    println!("use: fan speed = {:.2} and outlet_width = {:.3} in the scene; [field] re = {}", fit.inlet_speed_mps, fit.outlet_width_m, fit.re);
+    let field = match args.turbulence {
+        Turbulence::None => format!("[field] re = {re}"),
+        Turbulence::Smagorinsky => "[field] turbulence = \"smagorinsky\", collision = \"bgk\" (Re follows from the fan speed)".into(),
+    };
+    println!("use: fan speed = {:.2} and outlet_width = {:.3} in the scene; {field}", fit.inlet_speed_mps, fit.outlet_width_m);
     Ok(())
 }

@@ -23,7 +23,7 @@ pub const AIR_VISCOSITY_M2_S: f64 = 1.5e-5;
 pub const DEFAULT_SMAGORINSKY_CS: f64 = 0.1;
 
 /// `[field] turbulence`: how the eddies below the grid are modelled.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum Turbulence {
     /// None: the lattice flow is laminar at `re`, whose low value stands in for mixing.
