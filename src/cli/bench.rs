@@ -8,10 +8,10 @@ use anyhow::{Context, Result};
 
 use crate::config::Pipeline;
 use crate::grid::{GridFrame, rasterise};
+use crate::lbm::SolverChoice;
 use crate::lbm::bench::{Measurement, copy_bandwidth, solver, stepping_cpu};
 use crate::lbm::from_scene::wind_problem;
 use crate::lbm::kernel::{BYTES_PER_NODE, BYTES_PER_UPDATE};
-use crate::lbm::{Collision, SolverChoice};
 use crate::perception::cloud::{CloudFormat, read_cloud, write_ply_binary};
 use crate::perception::occupancy::{PerceptionParams, occupancy};
 use crate::perception::outline::obstacles;
@@ -245,10 +245,9 @@ fn lbm_cases(pipeline: &Pipeline, args: &BenchArgs) -> Result<Vec<LbmCase>> {
     if !args.no_large {
         resolutions.push((pipeline.scene.arena.x / 3000.0, "large", args.large_steps));
     }
-    // Each size also with the Smagorinsky model at the fans' physical Re (BGK, the collision
-    // it runs with), so the model's cost is read off the same run.
-    let les =
-        FieldParams { turbulence: Turbulence::Smagorinsky, collision: Collision::Bgk, re: None, smagorinsky_cs: None, ..pipeline.field.clone() };
+    // Each size also with the Smagorinsky model at the fans' physical Re, so the model's cost
+    // is read off the same run.
+    let les = FieldParams { re: None, smagorinsky_cs: None, ..pipeline.field.clone() }.with_turbulence(Turbulence::Smagorinsky);
     let fastest = pipeline.scene.fastest_fan_mps();
     let mut cases = Vec::new();
     for (resolution, name, steps) in resolutions {

@@ -6,7 +6,6 @@ use std::time::Instant;
 use anyhow::{Context, Result, anyhow};
 use clap::builder::{PossibleValuesParser, TypedValueParser};
 
-use crate::lbm::Collision;
 use crate::lbm::calibration::{CalibrationSetup, calibrate, default_field_params, measured_probes, parse_probes};
 use crate::scene::FanSetting;
 use crate::stages::field::{FieldParams, Turbulence};
@@ -56,8 +55,7 @@ pub fn calibrate_fan(args: &CalibrateArgs) -> Result<()> {
         }
         None => (measured_probes(args.setting), format!("WESPR anemometer readings, {} setting", args.setting.name())),
     };
-    let collision = if args.turbulence == Turbulence::Smagorinsky { Collision::Bgk } else { default_field_params().collision };
-    let field = FieldParams { re: args.re, turbulence: args.turbulence, collision, max_steps: args.max_steps, ..default_field_params() };
+    let field = FieldParams { re: args.re, max_steps: args.max_steps, ..default_field_params() }.with_turbulence(args.turbulence);
     let setup = CalibrationSetup::new(probes, args.resolution_m, args.width_m, field, args.fit_width, args.fit_re);
     let bar = crate::logging::progress_bar(setup.max_total_steps(), &format!("{} jet simulations", setup.candidates().len()));
     let result = calibrate(&setup, &|done| bar.set_position(done));

@@ -129,13 +129,18 @@ impl CalibrationSetup {
         cells.iter().flat_map(|&n| stable.iter().map(move |&re| (n as f64 * self.resolution_m, re))).collect()
     }
 
-    /// Lattice steps of the whole calibration at most: the length of a progress bar.
-    /// Cells along the free-jet domain's longer side (the spin-up of an unsteady run scales with it).
-    fn longest_side_cells(&self) -> usize {
+    /// The free-jet lattice (cells along the jet, across it) for an outlet of `outlet_cells`:
+    /// past the farthest probe by the margin, and across it of the outlet's parity, so the axis
+    /// is a cell centre (odd) or a cell edge (even) and the outlet's edges fall half a cell clear
+    /// of any inlet node (a symmetric jet).
+    fn free_jet_cells(&self, outlet_cells: usize) -> (usize, usize) {
         let farthest = self.probes.iter().map(|p| p.distance_m).fold(0.0, f64::max);
-        ((farthest + MARGIN_M).max(DOMAIN_WIDTH_M) / self.resolution_m).ceil() as usize
+        let nx = ((farthest + MARGIN_M) / self.resolution_m).ceil() as usize;
+        let ny = (DOMAIN_WIDTH_M / self.resolution_m).round() as usize;
+        (nx, if ny % 2 == outlet_cells % 2 { ny } else { ny + 1 })
     }
 
+    /// Lattice steps of the whole calibration at most: the length of a progress bar.
     pub fn max_total_steps(&self) -> u64 {
         self.candidates().len() as u64 * self.field.max_steps
     }
@@ -159,7 +164,11 @@ impl CalibrationSetup {
                 DOMAIN_WIDTH_M / 2.0
             ));
         }
-        self.field.control(self.longest_side_cells()).validate()?;
+        // Each candidate's run control (an unsteady spin-up scales with its lattice).
+        for w in &self.widths_m {
+            let (nx, ny) = self.free_jet_cells(outlet_cells(*w, self.resolution_m));
+            self.field.control(nx.max(ny)).validate()?;
+        }
         if self.candidates().is_empty() {
             // No candidate Re is stable: say why for the first one.
             let re = self.reynolds.first().copied().unwrap_or(f64::NAN);
@@ -283,15 +292,8 @@ fn jet_profile(setup: &CalibrationSetup, width_m: f64, re: f64, on_step: &(dyn F
     let res = setup.resolution_m;
     let field = &setup.field;
     let lattice = field.lattice_at(re, res)?;
-    let farthest = setup.probes.iter().map(|p| p.distance_m).fold(0.0, f64::max);
-    let nx = ((farthest + MARGIN_M) / res).ceil() as usize;
     let outlet_cells = outlet_cells(width_m, res);
-    // Same parity as the outlet, so the axis is a cell centre (odd) or a cell edge (even) and
-    // the outlet's edges fall half a cell clear of any inlet node: a symmetric jet.
-    let mut ny = (DOMAIN_WIDTH_M / res).round() as usize;
-    if ny % 2 != outlet_cells % 2 {
-        ny += 1;
-    }
+    let (nx, ny) = setup.free_jet_cells(outlet_cells);
     let axis_y = ny as f64 * res / 2.0;
     let scene = Scene {
         name: "free jet".into(),

@@ -234,7 +234,7 @@ impl Lattice {
             // r) identifies pj, so no two rows share a slot, and all lie inside the buffer (the
             // ghost ring absorbs the ±1 offsets). Boundary passes run only between sweeps.
             let runs = unsafe { base.runs(width, nx, pj, odd) };
-            self.isa.collide(runs, &self.relax[pj * width + 1..][..nx], rates, odd, self.subgrid.is_some());
+            self.isa.collide(runs, &self.relax[pj * width + 1..][..nx], rates, odd);
         }
     }
 
@@ -424,9 +424,10 @@ impl Isa {
         Isa::Generic
     }
 
-    /// The row sweep for this level, parity and collision (`les`: a subgrid model sets each
-    /// cell's rates), all monomorphised so the inner loop carries no branch.
-    fn collide(self, runs: [&mut [f32]; 9], relax: &[f32], rates: Rates, odd: bool, les: bool) {
+    /// The row sweep for this level, parity and collision (with a subgrid model, each cell's
+    /// rates come from its strain), all monomorphised so the inner loop carries no branch.
+    fn collide(self, runs: [&mut [f32]; 9], relax: &[f32], rates: Rates, odd: bool) {
+        let les = rates.subgrid.is_some();
         macro_rules! level {
             ($row:ident) => {
                 match (odd, les) {
@@ -472,7 +473,7 @@ fn collide_row<const ODD: bool, const LES: bool>(runs: [&mut [f32]; 9], relax: &
     let (r0, r1, r2, r3, r4, r5, r6, r7, r8) =
         (&mut r0[..n], &mut r1[..n], &mut r2[..n], &mut r3[..n], &mut r4[..n], &mut r5[..n], &mut r6[..n], &mut r7[..n], &mut r8[..n]);
     let Rates { omega_plus, omega_minus, force: [fx, fy], subgrid } = rates;
-    // Set whenever `LES` is (see `Lattice::sweep`); the default is never read.
+    // Set whenever `LES` is (`Isa::collide` picks the sweep by it); the default is never read.
     let subgrid = subgrid.unwrap_or_default();
     const W0: f32 = 4.0 / 9.0;
     const W1: f32 = 1.0 / 9.0;
@@ -493,7 +494,7 @@ fn collide_row<const ODD: bool, const LES: bool>(runs: [&mut [f32]; 9], relax: &
         let usq = 1.5 * (ux * ux + uy * uy);
         let (wp, wm) = if LES {
             // Non-equilibrium momentum flux Π = Σ c c (f − f_eq) + ½(F u + u F) (the forcing's
-            // share of the stress, Krüger et al. 2017 §6.3); Σ c_x² w = ⅓ cancels the shift.
+            // share of the stress, Krüger et al. 2017, The Lattice Boltzmann Method, ch. 6); Σ c_x² w = ⅓ cancels the shift.
             let third = drho * (1.0 / 3.0);
             let pxx = f1 + f3 + f5 + f6 + f7 + f8 - third - rho * ux * ux + fx * ux;
             let pyy = f2 + f4 + f5 + f6 + f7 + f8 - third - rho * uy * uy + fy * uy;

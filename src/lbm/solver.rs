@@ -196,8 +196,8 @@ pub(crate) fn drive(stepper: &mut dyn Stepper, domain: &Domain, control: &Contro
 /// fluctuation is one batch. The mean is the batches' mean; the RMS adds the scatter of the
 /// window means to the fluctuation inside them (the law of total variance); the standard error
 /// of the mean is the batch means' scatter over √(n − 1). Windows must be longer than the
-/// flow's correlation time for the batches to be independent (Law & Kelton, Simulation
-/// Modeling and Analysis, §9.5.3): env2's 1000-step windows are 0.11 s, about two turnovers of
+/// flow's correlation time for the batches to be independent (the batch-means method: Law &
+/// Kelton, Simulation Modeling and Analysis, ch. 9): env2's 1000-step windows are 0.11 s, about two turnovers of
 /// a 0.3 m jet eddy at 5 m/s.
 struct Batches {
     n: u64,

@@ -51,10 +51,11 @@ pub struct LatticeParams {
 }
 
 /// Smagorinsky constants accepted. The literature's lie in 0.1–0.2 (Lilly 1967 derives 0.17
-/// for isotropic turbulence; shear flows want ~0.1, Deardorff 1970); above 0.5 the model damps
-/// every resolved eddy. Below 0.08 a plane jet at Re 10⁵ (τ₀ − ½ = 2.4e-5, u_lb 0.1, 8-cell
-/// slot) diverges at the slot's corners within 2000 steps (0.065: step 1810, 0.05: 1240),
-/// while 0.08 runs (`lbm::validation::plane_jet`).
+/// for isotropic turbulence; shear flows want ~0.1, Deardorff 1970). The lower end is measured:
+/// below 0.08 the plane jet of `validation::plane_jet_setup` at Re 10⁵ (τ₀ − ½ = 2.4e-5, u_lb
+/// 0.1, 8-cell slot) diverges at the slot's corners within 2000 steps (0.065: step 1810, 0.05:
+/// 1240), while 0.08 runs (tests/lbm_validation.rs). The upper end is a judgement, five times
+/// the shear-flow value, that keeps a slip such as C_s = 1 out.
 pub const SMAGORINSKY_CS_RANGE: (f64, f64) = (0.08, 0.5);
 
 impl LatticeParams {
@@ -90,8 +91,9 @@ impl LatticeParams {
                 ));
             }
             // TRT ties τ⁻ to τ⁺ through Λ = (τ⁺ − ½)(τ⁻ − ½): as the local τ⁺ nears ½ in calm
-            // air, τ⁻ grows without bound and the odd moments stop relaxing; a plane jet at
-            // Re 10⁵ with C_s 0.1 diverges at the slot corners by step 160 (BGK runs).
+            // air, τ⁻ grows without bound and the odd moments stop relaxing. Measured with a TRT
+            // variant of the subgrid sweep (τ⁻ from each cell's τ⁺), dropped for this reason: the
+            // plane jet above with C_s 0.1 diverged at the slot corners by step 160; BGK runs.
             if collision == Collision::Trt {
                 return Err("collision = \"trt\" with the Smagorinsky model diverges at fan outlets (its odd rate goes to 0 as τ⁺ nears ½); \
                             use collision = \"bgk\""

@@ -303,7 +303,8 @@ fn strouhal(lift: &[f64], sample_every: u64, d: f64, u: f64) -> Option<f64> {
     (ups.len() >= 2).then(|| (ups.len() - 1) as f64 / (sample_every as usize * (ups[ups.len() - 1] - ups[0])) as f64 * d / u)
 }
 
-const SQUARE_CYLINDER: &str = "Okajima (1982), J. Fluid Mech. 123:379 (St ≈ 0.13–0.15, Re 150–1000); Sohankar et al. (1998), J. Fluid Mech. 326";
+const SQUARE_CYLINDER: &str =
+    "Okajima (1982), J. Fluid Mech. 123:379 (St ≈ 0.13–0.15, Re 150–1000); Sohankar, Norberg & Davidson (1998), Int. J. Numer. Meth. Fluids 26:39";
 const SQUARE_CYLINDER_U: f64 = 0.06;
 
 /// A square cylinder of side `side` cells in a uniform stream (moving-wall inflow at the west,

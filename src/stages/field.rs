@@ -107,6 +107,13 @@ impl FieldParams {
         }
     }
 
+    /// These settings with `turbulence`, and the collision it runs with (BGK for the subgrid
+    /// model, see `LatticeParams::new`).
+    pub fn with_turbulence(self, turbulence: Turbulence) -> FieldParams {
+        let collision = if turbulence == Turbulence::Smagorinsky { Collision::Bgk } else { self.collision };
+        FieldParams { turbulence, collision, ..self }
+    }
+
     /// C_s when the subgrid model is on.
     pub fn subgrid(&self) -> Option<f64> {
         (self.turbulence == Turbulence::Smagorinsky).then(|| self.smagorinsky_cs.unwrap_or(DEFAULT_SMAGORINSKY_CS))
@@ -201,8 +208,9 @@ pub fn compute_field(
         None
     } else {
         let bar = progress(params.max_steps, "lattice steps");
-        let solved = solve_with(params.solver, &problem.domain, &lattice, &params.control(grid.nx.max(grid.ny)), &|n| bar.inc(n))
-            .map_err(|e| anyhow!("field: {e}"))?;
+        let solved =
+            solve_with(params.solver, &problem.domain, &lattice, &params.control(longest_side_cells(scene, grid.resolution)), &|n| bar.inc(n))
+                .map_err(|e| anyhow!("field: {e}"))?;
         bar.finish_and_clear();
         let solution = &solved.solution;
         if !solution.converged {
@@ -257,7 +265,7 @@ mod tests {
     use super::*;
 
     fn les() -> FieldParams {
-        FieldParams { turbulence: Turbulence::Smagorinsky, collision: Collision::Bgk, ..FieldParams::default() }
+        FieldParams::default().with_turbulence(Turbulence::Smagorinsky)
     }
 
     #[test]
