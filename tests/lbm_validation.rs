@@ -2,7 +2,9 @@
 //! values live beside the cases in `wespr::lbm::validation`, each with its source).
 
 use wespr::lbm::validation::{CaseResult, cavity, cylinder, plane_jet_setup, poiseuille, square_cylinder};
-use wespr::lbm::{Collision, Control, SolveError, solve};
+use wespr::lbm::inlet_turbulence::InletTurbulence;
+use wespr::lbm::validation::PLANE_JET_U;
+use wespr::lbm::{Collision, Control, Domain, SolveError, SolverChoice, solve, solve_with};
 
 fn measured(result: &CaseResult, quantity: &str) -> f64 {
     result.checks.iter().find(|c| c.quantity == quantity).unwrap_or_else(|| panic!("{} has no {quantity}", result.name)).measured
@@ -112,6 +114,41 @@ fn a_turbulent_jet_is_the_same_on_one_thread_and_on_several() {
     // Turbulent by now (shear-layer eddies), and bit for bit the same.
     assert!(rms > 0.005, "max RMS {rms}");
     assert_eq!(one, several);
+}
+
+#[test]
+fn a_fluctuating_inlet_puts_its_intensity_into_the_jet_deterministically() {
+    // Outlet gusts of intensity I per component add 2(I·U)² to the fluctuation energy beside
+    // the slot, on top of what the jet's own shear layers do; the run is bit for bit the same
+    // on any thread count.
+    let mut setup = plane_jet_setup(3e4, 4, 6_000, Some(CS)).unwrap();
+    setup.control = Control { window_steps: 500, spin_up_steps: Some(500), tolerance: 1e-9, ..setup.control };
+    let steady = solve(&setup.domain, &setup.params, &setup.control, &|_| ()).unwrap();
+    let intensity = 0.1;
+    setup.domain.inlet_turbulence = Some(InletTurbulence { intensity, time_scale_steps: 100.0, seed: 3 });
+    let run = |domain: &Domain, threads| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| solve(domain, &setup.params, &setup.control, &|_| ()).unwrap())
+    };
+    let gusty = run(&setup.domain, 1);
+    let axis = setup.domain.ny / 2 * setup.domain.nx;
+    let (base, rms) = (steady.rms[axis] as f64, gusty.rms[axis] as f64);
+    let passed = (rms * rms - base * base) / (2.0 * (intensity * PLANE_JET_U).powi(2));
+    eprintln!("RMS beside the slot: {base:.5} steady, {rms:.5} with gusts (lattice): {passed:.2} of the gusts' energy");
+    // An equilibrium inlet sets the populations it sends, not the velocity of the node beside
+    // it, which lags it by some steps: it passes the mean whole (checked) and slow gusts
+    // nearly whole, faster ones in part (0.76 of the energy at T = 100 steps, 0.52 at 20, when
+    // measured). 5500 steps hold 55 time scales, so the sample energy is known to ~20 %.
+    assert!((gusty.mean_ux[axis] as f64 / PLANE_JET_U - 1.0).abs() < 0.01, "mean {}", gusty.mean_ux[axis]);
+    assert!(passed > 0.5 && passed < 1.2, "{passed} of the gusts' energy reached the jet");
+    assert_eq!(gusty, run(&setup.domain, 3));
+    // Another seed, other gusts.
+    let mut reseeded = setup.domain.clone();
+    reseeded.inlet_turbulence = Some(InletTurbulence { intensity, time_scale_steps: 100.0, seed: 4 });
+    assert_ne!(gusty.mean_ux, run(&reseeded, 1).mean_ux);
+    // Only the CPU backend fluctuates its inlets; "auto" falls back to it, "gpu" says why.
+    let err = solve_with(SolverChoice::Gpu, &setup.domain, &setup.params, &setup.control, &|_| ()).unwrap_err();
+    assert!(err.to_string().contains("CPU backend only"), "{err}");
 }
 
 #[test]

@@ -64,6 +64,11 @@ fn solve_gpu(
 ) -> Result<Solved, SolveError> {
     use super::gpu::{Adapters, GpuContext, GpuLattice};
     control.validate().map_err(SolveError::Control)?;
+    if domain.inlet_turbulence.is_some() {
+        return Err(SolveError::NoGpu(
+            "fluctuating fan inlets ([field] inlet_turbulence) run on the CPU backend only; use solver = \"cpu\" or \"auto\"".into(),
+        ));
+    }
     let adapters = if hardware_only { Adapters::Hardware } else { Adapters::Any };
     let context = GpuContext::shared(adapters)?;
     let backend = format!("gpu: {}", context.description());

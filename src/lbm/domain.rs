@@ -2,6 +2,8 @@
 //! The lattice has one ghost layer around the `nx × ny` interior; ghosts carry the domain-edge
 //! conditions, so the fused kernel never tests for an edge.
 
+use super::inlet_turbulence::InletTurbulence;
+
 /// Velocities are lattice units.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Node {
@@ -11,10 +13,12 @@ pub enum Node {
         ux: f32,
         uy: f32,
     },
-    /// Equilibrium at ρ = 1 with this velocity (a fan outlet).
+    /// Equilibrium at ρ = 1 with this velocity (a fan outlet); `fan` numbers the outlet whose
+    /// fluctuation it shares under [`Domain::inlet_turbulence`].
     Inlet {
         ux: f32,
         uy: f32,
+        fan: u16,
     },
     /// Ghost only: equilibrium at ρ = 1 with the velocity of the adjacent interior node.
     Open,
@@ -42,6 +46,8 @@ pub struct Domain {
     pub nodes: Vec<Node>,
     /// Uniform body force (lattice units), for channel validation cases.
     pub force: [f32; 2],
+    /// Synthetic turbulence at the inlets (None: steady outlets).
+    pub inlet_turbulence: Option<InletTurbulence>,
 }
 
 impl Domain {
@@ -82,7 +88,7 @@ impl Domain {
                 };
             }
         }
-        Domain { nx, ny, nodes, force: [0.0, 0.0] }
+        Domain { nx, ny, nodes, force: [0.0, 0.0], inlet_turbulence: None }
     }
 
     pub fn padded_width(&self) -> usize {

@@ -31,7 +31,8 @@ pub fn wind_problem(scene: &Scene, grid: &OccupancyGrid, u_lb: f64) -> Result<Wi
     let scale = if fastest > 0.0 { fastest / u_lb } else { 1.0 };
     let res = grid.resolution;
     let mut inlet_nodes = Vec::new();
-    for fan in &scene.fans {
+    for (k, fan) in scene.fans.iter().enumerate() {
+        let fan_index = u16::try_from(k).map_err(|_| format!("the scene has {} fans; the solver numbers at most {}", scene.fans.len(), u16::MAX))?;
         let u = fan.direction * (fan.speed_mps / scale);
         let across = Vector2::new(-fan.direction.y, fan.direction.x);
         let mut count = 0;
@@ -42,7 +43,7 @@ pub fn wind_problem(scene: &Scene, grid: &OccupancyGrid, u_lb: f64) -> Result<Wi
                 let d: Vector2<f64> = centre - Point2::from(fan.position.coords);
                 let along = d.dot(&fan.direction);
                 if (-res..0.0).contains(&along) && d.dot(&across).abs() <= fan.outlet_width / 2.0 {
-                    domain.set(pi, pj, Node::Inlet { ux: u.x as f32, uy: u.y as f32 });
+                    domain.set(pi, pj, Node::Inlet { ux: u.x as f32, uy: u.y as f32, fan: fan_index });
                     count += 1;
                 }
             }
@@ -97,10 +98,10 @@ mod tests {
         assert!((p.metres_per_second_per_lattice - 50.0).abs() < 1e-12);
         // West fan: ghost column 0, rows whose centres lie within ±5 cm of y = 0.25.
         assert_eq!(p.inlet_nodes, vec![10, 20]);
-        assert_eq!(p.domain.node(0, 26), Node::Inlet { ux: 0.1, uy: 0.0 });
+        assert_eq!(p.domain.node(0, 26), Node::Inlet { ux: 0.1, uy: 0.0, fan: 0 });
         assert_eq!(p.domain.node(1, 26), Node::Fluid);
         match p.domain.node(50, 0) {
-            Node::Inlet { ux, uy } => assert!(ux.abs() < 1e-8 && (uy - 0.05).abs() < 1e-8),
+            Node::Inlet { ux, uy, fan: 1 } => assert!(ux.abs() < 1e-8 && (uy - 0.05).abs() < 1e-8),
             other => panic!("{other:?}"),
         }
         assert_eq!(p.domain.node(50, 51), Node::Solid { ux: 0.0, uy: 0.0 });

@@ -23,6 +23,7 @@
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use super::domain::{Domain, Node};
+use super::inlet_turbulence::{InletGusts, gusted};
 use super::lattice::{C, OPPOSITE, W, moments, shifted_equilibrium};
 use super::units::{LatticeParams, Subgrid};
 
@@ -41,6 +42,26 @@ struct Bounce {
     wall: u32,
     fluid: u32,
     add: f32,
+}
+
+/// A slot an inlet sets after each step: the equilibrium of direction `q` at the outlet's
+/// velocity, moved by fan `fan`'s gust when the inlets fluctuate.
+#[derive(Debug, Clone, Copy)]
+struct InletSlot {
+    slot: u32,
+    q: u8,
+    fan: u16,
+    ux: f32,
+    uy: f32,
+}
+
+impl InletSlot {
+    /// The slot's value this step; `gusts` holds each fan's (or is empty: steady outlets).
+    #[inline(always)]
+    fn value(&self, gusts: &[[f32; 2]]) -> f32 {
+        let (ux, uy) = if gusts.is_empty() { (self.ux, self.uy) } else { gusted(self.ux, self.uy, gusts[self.fan as usize]) };
+        shifted_equilibrium(self.q as usize, 1.0, ux, uy)
+    }
 }
 
 /// An open ghost node: the edge of a still room. Equilibrium at ρ = 1 with the outward part
@@ -70,8 +91,13 @@ pub struct Lattice {
     open: Vec<OpenGhost>,
     /// Slot copies (to, from) after even and after odd steps: periodic edges.
     copies: [Vec<(u32, u32)>; 2],
-    /// Slot values after even and after odd steps: inlets.
-    sets: [Vec<(u32, f32)>; 2],
+    /// Slots set after even and after odd steps: inlets.
+    inlets: [Vec<InletSlot>; 2],
+    /// Fluctuating inlets: the fans' processes, and one step's gusts per fan for each step
+    /// of the current `advance` (drawn before the sweep threads start).
+    gusts: Option<InletGusts>,
+    gust_table: Vec<[f32; 2]>,
+    fans: usize,
     omega_plus: f32,
     omega_minus: f32,
     force: [f32; 2],
@@ -97,7 +123,8 @@ impl Lattice {
         // Directions q along which node (pi, pj) feeds a fluid node.
         let feeds = |pi: usize, pj: usize| (1..9).filter(move |&q| fluid_at(pi as isize + C[q].0 as isize, pj as isize + C[q].1 as isize));
         let (mut bounce, mut open) = (Vec::new(), Vec::new());
-        let (mut copies, mut sets) = ([Vec::new(), Vec::new()], [Vec::new(), Vec::new()]);
+        let (mut copies, mut inlets) = ([Vec::new(), Vec::new()], [Vec::new(), Vec::new()]);
+        let mut fans = 0;
         for pj in 0..height {
             for pi in 0..width {
                 match domain.node(pi, pj) {
@@ -113,14 +140,15 @@ impl Lattice {
                             });
                         }
                     }
-                    Node::Inlet { ux, uy } => {
-                        let feq: [f32; 9] = std::array::from_fn(|q| shifted_equilibrium(q, 1.0, ux, uy));
+                    Node::Inlet { ux, uy, fan } => {
+                        fans = fans.max(fan as usize + 1);
+                        let entry = |slot: usize, q: usize| InletSlot { slot: slot as u32, q: q as u8, fan, ux, uy };
                         // Read by the neighbours' odd step: f_q stored swapped, in A[opp q].
-                        sets[0].extend((0..9).map(|q| (pop(width, pi, pj, OPPOSITE[q]) as u32, feq[q])));
+                        inlets[0].extend((0..9).map(|q| entry(pop(width, pi, pj, OPPOSITE[q]), q)));
                         // Read by the neighbours' even step: f_q in the neighbour's own slot.
                         for q in feeds(pi, pj) {
                             let (xi, xj) = ((pi as isize + C[q].0 as isize) as usize, (pj as isize + C[q].1 as isize) as usize);
-                            sets[1].push((pop(width, xi, xj, q) as u32, feq[q]));
+                            inlets[1].push(entry(pop(width, xi, xj, q), q));
                         }
                     }
                     Node::Open => {
@@ -163,7 +191,10 @@ impl Lattice {
             bounce,
             open,
             copies,
-            sets,
+            inlets,
+            gusts: domain.inlet_turbulence.map(|spec| InletGusts::new(&spec, fans)),
+            gust_table: Vec::new(),
+            fans,
             omega_plus: params.omega_plus as f32,
             omega_minus: params.omega_minus as f32,
             force: domain.force,
@@ -193,13 +224,20 @@ impl Lattice {
     pub fn advance(&mut self, n: u64) {
         let threads = rayon::current_num_threads().clamp(1, self.ny);
         let first_step = self.steps;
+        let mut table = std::mem::take(&mut self.gust_table);
+        table.clear();
+        if let Some(gusts) = &mut self.gusts {
+            (0..n).for_each(|_| gusts.next_step(&mut table));
+        }
+        let fans = self.fans;
+        let gusts = |s: u64| if table.is_empty() { &[][..] } else { &table[s as usize * fans..][..fans] };
         let base = SharedSlots(self.f.as_mut_ptr(), self.f.len());
         let this = &*self;
         if threads == 1 {
             for s in 0..n {
                 let odd = (first_step + s) % 2 == 1;
                 this.sweep(base, 1..this.ny + 1, odd);
-                this.boundaries(base, 0, 1, odd);
+                this.boundaries(base, 0, 1, odd, gusts(s));
             }
         } else {
             let barrier = SpinBarrier::new(threads);
@@ -211,7 +249,7 @@ impl Lattice {
                         let odd = (first_step + s) % 2 == 1;
                         this.sweep(base, rows.clone(), odd);
                         barrier.wait();
-                        this.boundaries(base, t, threads, odd);
+                        this.boundaries(base, t, threads, odd, gusts(s));
                         barrier.wait();
                     }
                 };
@@ -222,6 +260,7 @@ impl Lattice {
             });
         }
         self.steps += n;
+        self.gust_table = table;
     }
 
     /// Collides and streams padded rows `rows`.
@@ -238,10 +277,11 @@ impl Lattice {
         }
     }
 
-    /// Share `t` of `threads` of every boundary list. Each entry of every list writes its own
+    /// Share `t` of `threads` of every boundary list, with this step's inlet `gusts` (empty
+    /// for steady outlets). Each entry of every list writes its own
     /// slot, and no entry reads a slot another writes (ghost, wall and fed-fluid slots are
     /// disjoint by node kind), so the shares and the lists need no order among themselves.
-    fn boundaries(&self, f: SharedSlots, t: usize, threads: usize, odd: bool) {
+    fn boundaries(&self, f: SharedSlots, t: usize, threads: usize, odd: bool, gusts: &[[f32; 2]]) {
         let width = self.width;
         let [fx, fy] = self.force;
         let share = |len: usize| len * t / threads..len * (t + 1) / threads;
@@ -289,9 +329,9 @@ impl Lattice {
         for &(to, from) in &copies[share(copies.len())] {
             unsafe { f.set(to as usize, f.get(from as usize)) };
         }
-        let sets = &self.sets[parity];
-        for &(slot, value) in &sets[share(sets.len())] {
-            unsafe { f.set(slot as usize, value) };
+        let inlets = &self.inlets[parity];
+        for inlet in &inlets[share(inlets.len())] {
+            unsafe { f.set(inlet.slot as usize, inlet.value(gusts)) };
         }
     }
 

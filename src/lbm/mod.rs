@@ -9,6 +9,7 @@ pub mod domain;
 pub mod from_scene;
 #[cfg(feature = "gpu")]
 pub mod gpu;
+pub mod inlet_turbulence;
 pub mod kernel;
 pub mod lattice;
 pub mod solver;

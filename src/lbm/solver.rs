@@ -390,7 +390,7 @@ mod tests {
         let (nx, ny, u_in) = (120, 60, 0.05f32);
         let mut domain = Domain::new(nx, ny, [Edge::Open; 4]);
         for pj in 26..=35 {
-            domain.set(0, pj, Node::Inlet { ux: u_in, uy: 0.0 });
+            domain.set(0, pj, Node::Inlet { ux: u_in, uy: 0.0, fan: 0 });
         }
         let params = LatticeParams::new(Collision::Trt, u_in as f64, 30.0, 10.0, 0.1875, None).unwrap();
         let control = Control { max_steps: 6_000, window_steps: 1_000, sample_every: 10, tolerance: 1e-9, spin_up_steps: None };

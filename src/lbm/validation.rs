@@ -353,7 +353,8 @@ pub fn square_cylinder(re: f64, side: usize, max_steps: u64, subgrid: Option<f64
 }
 
 const PLANE_JET: &str = "Gutmark & Wygnanski (1976), J. Fluid Mech. 73:465; Pope (2000), Turbulent Flows, §5.2";
-const PLANE_JET_U: f64 = 0.1;
+/// Lattice speed of the plane jet's slot.
+pub const PLANE_JET_U: f64 = 0.1;
 /// Stations (multiples of the slot width) where the jet is compared with the self-similar
 /// plane jet: past the potential core (~6 slots), short of the open east edge at 50.
 pub const PLANE_JET_STATIONS: [usize; 8] = [10, 12, 14, 16, 18, 20, 22, 24];
@@ -366,7 +367,7 @@ pub fn plane_jet_setup(re: f64, slot: usize, max_steps: u64, subgrid: Option<f64
     let mut domain = Domain::new(nx, ny, [Edge::STILL_WALL, Edge::Open, Edge::Open, Edge::Open]);
     let j0 = ny / 2 - slot / 2;
     for pj in j0 + 1..=j0 + slot {
-        domain.set(0, pj, Node::Inlet { ux: PLANE_JET_U as f32, uy: 0.0 });
+        domain.set(0, pj, Node::Inlet { ux: PLANE_JET_U as f32, uy: 0.0, fan: 0 });
     }
     let control = Control { max_steps, window_steps: max_steps / 2, sample_every: 10, tolerance: f64::MIN_POSITIVE, spin_up_steps: None };
     Ok(Setup { domain, params, control })

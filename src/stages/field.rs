@@ -9,6 +9,8 @@ use serde_json::Value;
 use crate::dag::{Stage, StageContext};
 use crate::grid::OccupancyGrid;
 use crate::lbm::from_scene::wind_problem;
+use crate::lbm::inlet_turbulence::InletTurbulence;
+use crate::lbm::solver::DIVERGENCE_SPEED;
 use crate::lbm::{Collision, Control, LatticeParams, Solved, SolverChoice, solve_with};
 use crate::scene::Scene;
 use crate::wind::{FieldInfo, WindField};
@@ -37,6 +39,21 @@ impl Turbulence {
     fn is_none(&self) -> bool {
         *self == Turbulence::None
     }
+}
+
+/// `[field.inlet_turbulence]`: synthetic turbulence at every fan outlet (see
+/// [`crate::lbm::inlet_turbulence`]). No defaults for the fan's own figures: they are the
+/// fan's, measured (a hot-wire's RMS over the mean at the outlet, and its integral time scale).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InletTurbulenceParams {
+    /// RMS of each velocity component over the fan's mean speed.
+    pub intensity: f64,
+    /// Integral time scale of the fluctuation, seconds.
+    pub time_scale_s: f64,
+    /// Seed of the fluctuations (default 0); the same seed gives the same field.
+    #[serde(default)]
+    pub seed: u64,
 }
 
 /// `[field]` in a pipeline. Defaults follow SPEC §3, but for Re: the fan calibration's
@@ -71,6 +88,9 @@ pub struct FieldParams {
     /// fastest fan's speed takes to cross the arena's longer side, in whole windows).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub spin_up_steps: Option<u64>,
+    /// With turbulence: fluctuating fan outlets (CPU backend only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub inlet_turbulence: Option<InletTurbulenceParams>,
     /// Backend: "auto" (a hardware GPU if there is one, else the CPU), "cpu" or "gpu".
     pub solver: SolverChoice,
 }
@@ -91,6 +111,7 @@ impl Default for FieldParams {
             sample_every: control.sample_every,
             tolerance: control.tolerance,
             spin_up_steps: None,
+            inlet_turbulence: None,
             solver: SolverChoice::default(),
         }
     }
@@ -149,9 +170,36 @@ impl FieldParams {
         }
     }
 
+    /// The inlets' fluctuation in lattice time, for a scene gridded at `resolution` whose
+    /// fastest fan blows at `fastest_fan_mps`; None for steady outlets.
+    pub fn inlet_turbulence(&self, resolution: f64, fastest_fan_mps: f64) -> Result<Option<InletTurbulence>, String> {
+        let Some(spec) = self.inlet_turbulence else { return Ok(None) };
+        if self.turbulence == Turbulence::None {
+            return Err("inlet_turbulence is set but turbulence = \"none\" (a steady field cannot carry it); add turbulence = \"smagorinsky\" or remove inlet_turbulence".into());
+        }
+        // The outlet's four-standard-deviation gust (both components) must stay below the
+        // solver's divergence limit: u_lb·(1 + 4√2·I) < DIVERGENCE_SPEED.
+        let largest = (f64::from(DIVERGENCE_SPEED) / self.u_lb - 1.0) / (4.0 * std::f64::consts::SQRT_2);
+        if !(spec.intensity > 0.0 && spec.intensity <= largest) {
+            return Err(format!(
+                "inlet_turbulence.intensity = {} must lie in (0, {largest:.3}]: at u_lb = {} a four-standard-deviation gust would reach the divergence limit {DIVERGENCE_SPEED}",
+                spec.intensity, self.u_lb
+            ));
+        }
+        let dt = resolution * self.u_lb / fastest_fan_mps;
+        if !(spec.time_scale_s.is_finite() && spec.time_scale_s >= dt) {
+            return Err(format!(
+                "inlet_turbulence.time_scale_s = {} must be at least one lattice step ({dt:.2e} s here); the lattice cannot carry faster fluctuations",
+                spec.time_scale_s
+            ));
+        }
+        Ok(Some(InletTurbulence { intensity: spec.intensity, time_scale_steps: spec.time_scale_s / dt, seed: spec.seed }))
+    }
+
     /// Everything checkable before a run, for a scene gridded at `resolution`.
     pub fn validate(&self, resolution: f64, scene: &Scene) -> Result<(), String> {
         self.lattice(resolution, scene.fastest_fan_mps())?;
+        self.inlet_turbulence(resolution, scene.fastest_fan_mps())?;
         if self.turbulence == Turbulence::None && self.spin_up_steps.is_some() {
             return Err("spin_up_steps is set but turbulence = \"none\" (a steady field has no spin-up); remove it".into());
         }
@@ -201,7 +249,8 @@ pub fn compute_field(
 ) -> Result<WindField> {
     let started = Instant::now();
     let lattice = params.lattice(grid.resolution, scene.fastest_fan_mps()).map_err(|m| anyhow!("[field] {m}"))?;
-    let problem = wind_problem(scene, grid, params.u_lb).map_err(|m| anyhow!("[field] {m}"))?;
+    let mut problem = wind_problem(scene, grid, params.u_lb).map_err(|m| anyhow!("[field] {m}"))?;
+    problem.domain.inlet_turbulence = params.inlet_turbulence(grid.resolution, scene.fastest_fan_mps()).map_err(|m| anyhow!("[field] {m}"))?;
     let cells = grid.nx * grid.ny;
     let solution = if scene.fans.is_empty() {
         tracing::warn!("field: scene {:?} has no fans; the wind field is still air", scene.name);
@@ -285,6 +334,23 @@ mod tests {
         assert_eq!(les().control(300).spin_up_steps, Some(6_000));
         assert_eq!(les().control(310).spin_up_steps, Some(7_000));
         assert_eq!(FieldParams::default().control(300).spin_up_steps, None);
+    }
+
+    #[test]
+    fn inlet_turbulence_is_converted_to_lattice_time_and_its_limits_are_refused() {
+        let gusts = |intensity, time_scale_s| InletTurbulenceParams { intensity, time_scale_s, seed: 9 };
+        // 1 cm cells, u_lb 0.1, an 8.85 m/s fan: dt = 0.01 · 0.1 / 8.85 s = 0.113 ms.
+        let p = FieldParams { inlet_turbulence: Some(gusts(0.1, 0.03)), ..les() };
+        let t = p.inlet_turbulence(0.01, 8.85).unwrap().unwrap();
+        assert!((t.time_scale_steps - 265.5).abs() < 0.1 && t.intensity == 0.1 && t.seed == 9, "{t:?}");
+        // Laminar fields are steady: refused, with the fix.
+        let laminar = FieldParams { inlet_turbulence: Some(gusts(0.1, 0.03)), ..FieldParams::default() };
+        assert!(laminar.inlet_turbulence(0.01, 8.85).unwrap_err().contains("add turbulence = \"smagorinsky\""));
+        // u_lb 0.1 · (1 + 4√2 · I) < 0.3 allows I up to 0.354.
+        let strong = FieldParams { inlet_turbulence: Some(gusts(0.36, 0.03)), ..les() };
+        assert!(strong.inlet_turbulence(0.01, 8.85).unwrap_err().contains("(0, 0.354]"));
+        let fast = FieldParams { inlet_turbulence: Some(gusts(0.1, 1e-5)), ..les() };
+        assert!(fast.inlet_turbulence(0.01, 8.85).unwrap_err().contains("at least one lattice step"));
     }
 
     #[test]

@@ -263,7 +263,7 @@ fn node_words(domain: &Domain) -> Result<(Vec<u32>, Vec<[f32; 2]>), String> {
                     if target == Node::Fluid { word } else { word | 1 << (LEAVES_FLUID + q as u32) }
                 }),
                 Node::Solid { ux, uy } => SOLID | velocity(ux, uy)? << VELOCITY_SHIFT,
-                Node::Inlet { ux, uy } => INLET | velocity(ux, uy)? << VELOCITY_SHIFT,
+                Node::Inlet { ux, uy, .. } => INLET | velocity(ux, uy)? << VELOCITY_SHIFT,
                 Node::Open => OPEN,
                 Node::Periodic => PERIODIC,
             });
@@ -526,7 +526,7 @@ mod tests {
         // A 3 × 2 channel: periodic west and east, still south wall, moving north lid, and an
         // interior inlet at (2, 0).
         let mut domain = Domain::new(3, 2, [Edge::Periodic, Edge::Periodic, Edge::STILL_WALL, Edge::Wall { ux: 0.1, uy: 0.0 }]);
-        domain.set_interior(2, 0, Node::Inlet { ux: 0.05, uy: 0.0 });
+        domain.set_interior(2, 0, Node::Inlet { ux: 0.05, uy: 0.0, fan: 0 });
         let (words, velocities) = node_words(&domain).unwrap();
         let word = |pi: usize, pj: usize| words[pj * domain.padded_width() + pi];
         let leaves = |w: u32| (1..9).filter(|&q| w & 1 << (LEAVES_FLUID + q as u32) != 0).collect::<Vec<_>>();
