@@ -73,6 +73,67 @@ impl WindField {
     }
 }
 
+/// How a time-resolved field stores each velocity component.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Precision {
+    /// IEEE half: half the size; steps of 0.008 m/s at 8–16 m/s, finer below.
+    #[default]
+    F16,
+    F32,
+}
+
+impl Precision {
+    /// `v` as this precision stores it.
+    pub fn round(self, v: f32) -> f32 {
+        match self {
+            Precision::F16 => half::f16::from_f32(v).to_f32(),
+            Precision::F32 => v,
+        }
+    }
+}
+
+/// The time-resolved wind: snapshots of the velocity at a fixed interval, m/s, on the field's
+/// grid (solid cells hold zero). What a drone flies through, where [`WindField`] holds the
+/// statistics.
+#[derive(Debug, Clone, PartialEq)]
+pub struct WindFrames {
+    pub grid: GridFrame,
+    /// Seconds from the fans' start to the first frame, and between frames.
+    pub start_s: f64,
+    pub interval_s: f64,
+    pub precision: Precision,
+    /// Frame after frame, each row-major from the south row.
+    pub ux: Vec<f32>,
+    pub uy: Vec<f32>,
+}
+
+impl WindFrames {
+    pub fn count(&self) -> usize {
+        self.ux.len() / self.grid.cells()
+    }
+
+    /// Time of the last frame.
+    pub fn end_s(&self) -> f64 {
+        self.start_s + self.interval_s * (self.count().saturating_sub(1)) as f64
+    }
+
+    /// Wind at `p` and time `t`: bilinear between cell centres, linear between frames; None
+    /// outside the recorded span.
+    pub fn wind_at(&self, p: Point2<f64>, t: f64) -> Option<nalgebra::Vector2<f64>> {
+        if !(self.start_s..=self.end_s()).contains(&t) {
+            return None;
+        }
+        let position = (t - self.start_s) / self.interval_s;
+        let k0 = (position.floor() as usize).min(self.count().saturating_sub(2));
+        let w = position - k0 as f64;
+        let cells = self.grid.cells();
+        let at = |values: &[f32], k: usize| self.grid.bilinear(&values[k * cells..][..cells], p);
+        let lerp = |values: &[f32]| if self.count() == 1 { at(values, 0) } else { at(values, k0) * (1.0 - w) + at(values, k0 + 1) * w };
+        Some(nalgebra::Vector2::new(lerp(&self.ux), lerp(&self.uy)))
+    }
+}
+
 /// How the field was computed.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct FieldInfo {

@@ -145,7 +145,7 @@ fn environment_fields_agree_cell_by_cell() {
         let grid = rasterise(&p.scene, p.grid.resolution_m, p.grid.shape(&p.scene).unwrap(), &|| ());
         let mut field = |solver| {
             p.field.solver = solver;
-            compute_field(&p.scene, &grid, &p.field, &|_, _| indicatif::ProgressBar::hidden()).unwrap()
+            compute_field(&p.scene, &grid, &p.field, &|_, _| indicatif::ProgressBar::hidden()).unwrap().field
         };
         let (cpu, gpu) = (field(SolverChoice::Cpu), field(SolverChoice::Gpu));
         assert_eq!(cpu.info.solver, "cpu");
@@ -180,7 +180,7 @@ fn a_diverging_run_stops_on_the_gpu_too() {
     params.omega_plus = 1.9995;
     params.omega_minus = 1.9995;
     let Setup { domain, .. } = cavity_setup(10.0, 32, 20_000, None).unwrap();
-    let control = Control { max_steps: 20_000, window_steps: 1_000, sample_every: 10, tolerance: 1e-9, spin_up_steps: None };
+    let control = Control { max_steps: 20_000, window_steps: 1_000, sample_every: 10, tolerance: 1e-9, spin_up_steps: None, min_steps: 0 };
     let run = |solver| solve_with(solver, &domain, &params, &control, &|_| ()).map(|s| s.solution.steps);
     match (run(SolverChoice::Cpu), run(SolverChoice::Gpu)) {
         (Err(SolveError::Diverged { step: cpu, .. }), Err(e @ SolveError::Diverged { step, i, j, .. })) => {

@@ -4,6 +4,7 @@
 pub mod cells;
 pub mod costmap;
 pub mod field;
+pub mod field_frames;
 pub mod flight;
 pub mod grid;
 pub mod mcap;

@@ -176,7 +176,7 @@ fn bench_plan(pipeline: &Pipeline, repeats: usize) -> Result<()> {
     let shape = arena_shape(&pipeline.scene, pipeline.grid.resolution_m)?;
     let grid = rasterise(&pipeline.scene, pipeline.grid.resolution_m, shape, &|| ());
     println!("solving the {} field once ({} × {} cells) …", pipeline.name, shape.0, shape.1);
-    let field = compute_field(&pipeline.scene, &grid, &pipeline.field, &|_, _| indicatif::ProgressBar::hidden())?;
+    let field = compute_field(&pipeline.scene, &grid, &pipeline.field, &|_, _| indicatif::ProgressBar::hidden())?.field;
     let best = |f: &mut dyn FnMut()| best_of(repeats, f);
     let scene = &pipeline.scene;
     for model in CostModel::ALL {

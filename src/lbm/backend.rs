@@ -3,7 +3,9 @@
 use serde::{Deserialize, Serialize};
 
 use super::domain::Domain;
-use super::solver::{Control, Solution, SolveError, solve};
+use super::frames::Frames;
+use super::kernel::Lattice;
+use super::solver::{Control, Solution, SolveError, solve_observed};
 use super::units::LatticeParams;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
@@ -36,11 +38,38 @@ pub fn solve_with(
     control: &Control,
     on_step: &(dyn Fn(u64) + Sync),
 ) -> Result<Solved, SolveError> {
-    let cpu = || solve(domain, params, control, on_step).map(|solution| Solved { solution, backend: "cpu".into() });
+    solve_recorded(choice, domain, params, control, on_step, None)
+}
+
+/// [`solve_with`], keeping the snapshots `frames` schedules (the CPU backend records them).
+pub fn solve_recorded(
+    choice: SolverChoice,
+    domain: &Domain,
+    params: &LatticeParams,
+    control: &Control,
+    on_step: &(dyn Fn(u64) + Sync),
+    mut frames: Option<&mut Frames>,
+) -> Result<Solved, SolveError> {
+    // What only the CPU backend does, if this run asks for any of it.
+    let cpu_only = if domain.inlet_turbulence.is_some() {
+        Some("fluctuating fan inlets ([field] inlet_turbulence)")
+    } else if frames.is_some() {
+        Some("recording frames ([field] frames)")
+    } else {
+        None
+    };
+    let mut cpu = || {
+        let observe = &mut |lattice: &Lattice, step| frames.as_mut().map_or((), |f| f.observe(lattice, step));
+        solve_observed(domain, params, control, on_step, observe).map(|solution| Solved { solution, backend: "cpu".into() })
+    };
+    let gpu = || match cpu_only {
+        Some(what) => Err(SolveError::NoGpu(format!("{what} run on the CPU backend only; use solver = \"cpu\" or \"auto\""))),
+        None => solve_gpu(choice == SolverChoice::Auto, domain, params, control, on_step),
+    };
     match choice {
         SolverChoice::Cpu => cpu(),
-        SolverChoice::Gpu => solve_gpu(false, domain, params, control, on_step),
-        SolverChoice::Auto => match solve_gpu(true, domain, params, control, on_step) {
+        SolverChoice::Gpu => gpu(),
+        SolverChoice::Auto => match gpu() {
             Err(SolveError::NoGpu(why)) => {
                 tracing::info!("field: solving on the CPU: {why}");
                 cpu()
@@ -64,11 +93,6 @@ fn solve_gpu(
 ) -> Result<Solved, SolveError> {
     use super::gpu::{Adapters, GpuContext, GpuLattice};
     control.validate().map_err(SolveError::Control)?;
-    if domain.inlet_turbulence.is_some() {
-        return Err(SolveError::NoGpu(
-            "fluctuating fan inlets ([field] inlet_turbulence) run on the CPU backend only; use solver = \"cpu\" or \"auto\"".into(),
-        ));
-    }
     let adapters = if hardware_only { Adapters::Hardware } else { Adapters::Any };
     let context = GpuContext::shared(adapters)?;
     let backend = format!("gpu: {}", context.description());

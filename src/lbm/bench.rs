@@ -46,7 +46,7 @@ pub fn stepping_cpu(label: &str, domain: &Domain, params: &LatticeParams, thread
 fn fixed_run(steps: u64) -> Control {
     let sample_every = Control::default().sample_every;
     let window_steps = (steps / 10 / sample_every).max(1) * sample_every;
-    Control { max_steps: steps, window_steps, sample_every, tolerance: f64::MIN_POSITIVE, spin_up_steps: None }
+    Control { max_steps: steps, window_steps, sample_every, tolerance: f64::MIN_POSITIVE, spin_up_steps: None, min_steps: 0 }
 }
 
 /// The whole solver (stepping, sampling, window statistics) on `solver` for exactly `steps`

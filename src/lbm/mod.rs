@@ -6,6 +6,7 @@ pub mod backend;
 pub mod bench;
 pub mod calibration;
 pub mod domain;
+pub mod frames;
 pub mod from_scene;
 #[cfg(feature = "gpu")]
 pub mod gpu;
@@ -16,7 +17,7 @@ pub mod solver;
 pub mod units;
 pub mod validation;
 
-pub use backend::{Solved, SolverChoice, solve_with};
+pub use backend::{Solved, SolverChoice, solve_recorded, solve_with};
 pub use domain::{Domain, Edge, Node};
 pub use solver::{Control, Solution, SolveError, solve, solve_observed};
 pub use units::{Collision, LatticeParams};

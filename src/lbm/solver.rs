@@ -29,11 +29,15 @@ pub struct Control {
     /// [`Batches`]). None: the flow is steady and the last window is the answer.
     #[serde(default)]
     pub spin_up_steps: Option<u64>,
+    /// The run goes on to at least this many steps, converged or not (so that recorded frames
+    /// are complete).
+    #[serde(default)]
+    pub min_steps: u64,
 }
 
 impl Default for Control {
     fn default() -> Self {
-        Control { max_steps: 10_000, window_steps: 1_000, sample_every: 20, tolerance: 1e-3, spin_up_steps: None }
+        Control { max_steps: 10_000, window_steps: 1_000, sample_every: 20, tolerance: 1e-3, spin_up_steps: None, min_steps: 0 }
     }
 }
 
@@ -57,6 +61,17 @@ impl Control {
                 self.max_steps,
                 self.window_steps,
                 spin_up + MIN_BATCHES * self.window_steps
+            ));
+        }
+        // Runs stop at whole windows.
+        let reachable = self.max_steps / self.window_steps * self.window_steps;
+        if self.min_steps > reachable {
+            return Err(format!(
+                "the run must reach step {} but stops by step {reachable} (max_steps {}, windows of {}); raise max_steps to at least {}",
+                self.min_steps,
+                self.max_steps,
+                self.window_steps,
+                self.min_steps.div_ceil(self.window_steps) * self.window_steps
             ));
         }
         if self.tolerance.is_nan() || self.tolerance <= 0.0 {
@@ -186,7 +201,7 @@ pub(crate) fn drive(stepper: &mut dyn Stepper, domain: &Domain, control: &Contro
             Some(_) => (window, f64::INFINITY),
         };
         let converged = residual < control.tolerance;
-        if converged || last {
+        if (converged && step >= control.min_steps) || last {
             return Ok(Solution { nx, ny, steps: step, residual, converged, ..window });
         }
     }
@@ -362,7 +377,7 @@ mod tests {
         let mut params = LatticeParams::new(Collision::Bgk, 0.1, 10.0, 32.0, 0.1875, None).unwrap();
         params.omega_plus = 1.9995;
         params.omega_minus = 1.9995;
-        let control = Control { max_steps: 20_000, window_steps: 1_000, sample_every: 10, tolerance: 1e-9, spin_up_steps: None };
+        let control = Control { max_steps: 20_000, window_steps: 1_000, sample_every: 10, tolerance: 1e-9, spin_up_steps: None, min_steps: 0 };
         match solve(&cavity(32), &params, &control, &|_| ()) {
             Err(e @ SolveError::Diverged { step, i, j, .. }) => {
                 assert!(step > 0 && step < 20_000 && i < 32 && j < 32);
@@ -375,7 +390,7 @@ mod tests {
     #[test]
     fn a_steady_flow_converges_before_max_steps_and_says_so() {
         let params = LatticeParams::new(Collision::Trt, 0.1, 50.0, 32.0, 0.1875, None).unwrap();
-        let control = Control { max_steps: 100_000, window_steps: 1_000, sample_every: 10, tolerance: 1e-4, spin_up_steps: None };
+        let control = Control { max_steps: 100_000, window_steps: 1_000, sample_every: 10, tolerance: 1e-4, spin_up_steps: None, min_steps: 0 };
         let s = solve(&cavity(32), &params, &control, &|_| ()).unwrap();
         assert!(s.converged && s.residual < 1e-4 && s.steps < 100_000, "{} steps, residual {}", s.steps, s.residual);
         // Steady: nothing fluctuates about the window mean.
@@ -393,7 +408,7 @@ mod tests {
             domain.set(0, pj, Node::Inlet { ux: u_in, uy: 0.0, fan: 0 });
         }
         let params = LatticeParams::new(Collision::Trt, u_in as f64, 30.0, 10.0, 0.1875, None).unwrap();
-        let control = Control { max_steps: 6_000, window_steps: 1_000, sample_every: 10, tolerance: 1e-9, spin_up_steps: None };
+        let control = Control { max_steps: 6_000, window_steps: 1_000, sample_every: 10, tolerance: 1e-9, spin_up_steps: None, min_steps: 0 };
         let s = solve(&domain, &params, &control, &|_| ()).unwrap();
         let speed = |i: usize, j: usize| s.mean_ux[j * nx + i].hypot(s.mean_uy[j * nx + i]);
         // Beside the jet halfway along (entrainment near the inlet and the spread jet near the

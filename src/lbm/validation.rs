@@ -56,7 +56,7 @@ pub fn poiseuille_setup(collision: Collision, tau: f64, height: usize, subgrid: 
     domain.force = [force as f32, 0.0];
     // Twelve diffusion times: the slowest mode has decayed by e^-118.
     let steps = ((12.0 * h * h / nu) as u64).div_ceil(1000) * 1000;
-    let control = Control { max_steps: steps, window_steps: steps / 2, sample_every: 10, tolerance: f64::MIN_POSITIVE, spin_up_steps: None };
+    let control = Control { max_steps: steps, window_steps: steps / 2, sample_every: 10, tolerance: f64::MIN_POSITIVE, spin_up_steps: None, min_steps: 0 };
     Ok(Setup { domain, params, control })
 }
 
@@ -151,7 +151,7 @@ pub fn cavity_setup(re: f64, n: usize, max_steps: u64, subgrid: Option<f64>) -> 
     let u_lid = CAVITY_LID;
     let params = LatticeParams::new(collision_for(subgrid), u_lid, re, n as f64, MAGIC, subgrid).map_err(SolveError::Control)?;
     let domain = Domain::new(n, n, [Edge::STILL_WALL, Edge::STILL_WALL, Edge::STILL_WALL, Edge::Wall { ux: u_lid as f32, uy: 0.0 }]);
-    let control = Control { max_steps, window_steps: 2_000, sample_every: 20, tolerance: 1e-5, spin_up_steps: None };
+    let control = Control { max_steps, window_steps: 2_000, sample_every: 20, tolerance: 1e-5, spin_up_steps: None, min_steps: 0 };
     Ok(Setup { domain, params, control })
 }
 
@@ -241,7 +241,7 @@ pub fn cylinder_setup(re: f64, diameter: usize, max_steps: u64, subgrid: Option<
             }
         }
     }
-    let control = Control { max_steps, window_steps: 2_000, sample_every: 10, tolerance: 1e-6, spin_up_steps: None };
+    let control = Control { max_steps, window_steps: 2_000, sample_every: 10, tolerance: 1e-6, spin_up_steps: None, min_steps: 0 };
     Ok((Setup { domain, params, control }, in_body))
 }
 
@@ -328,7 +328,7 @@ pub fn square_cylinder_setup(re: f64, side: usize, max_steps: u64, subgrid: Opti
             domain.set_interior(i, j, Node::Solid { ux: 0.0, uy: 0.0 });
         }
     }
-    let control = Control { max_steps, window_steps: max_steps / 2, sample_every: 10, tolerance: f64::MIN_POSITIVE, spin_up_steps: None };
+    let control = Control { max_steps, window_steps: max_steps / 2, sample_every: 10, tolerance: f64::MIN_POSITIVE, spin_up_steps: None, min_steps: 0 };
     Ok((Setup { domain, params, control }, [i0, j0, i0 + d, j0 + d]))
 }
 
@@ -369,7 +369,7 @@ pub fn plane_jet_setup(re: f64, slot: usize, max_steps: u64, subgrid: Option<f64
     for pj in j0 + 1..=j0 + slot {
         domain.set(0, pj, Node::Inlet { ux: PLANE_JET_U as f32, uy: 0.0, fan: 0 });
     }
-    let control = Control { max_steps, window_steps: max_steps / 2, sample_every: 10, tolerance: f64::MIN_POSITIVE, spin_up_steps: None };
+    let control = Control { max_steps, window_steps: max_steps / 2, sample_every: 10, tolerance: f64::MIN_POSITIVE, spin_up_steps: None, min_steps: 0 };
     Ok(Setup { domain, params, control })
 }
 

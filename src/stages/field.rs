@@ -9,11 +9,12 @@ use serde_json::Value;
 use crate::dag::{Stage, StageContext};
 use crate::grid::OccupancyGrid;
 use crate::lbm::from_scene::wind_problem;
+use crate::lbm::frames::{FrameSchedule, Frames};
 use crate::lbm::inlet_turbulence::InletTurbulence;
 use crate::lbm::solver::DIVERGENCE_SPEED;
-use crate::lbm::{Collision, Control, LatticeParams, Solved, SolverChoice, solve_with};
+use crate::lbm::{Collision, Control, LatticeParams, Solved, SolverChoice, solve_recorded};
 use crate::scene::Scene;
-use crate::wind::{FieldInfo, WindField};
+use crate::wind::{FieldInfo, Precision, WindField, WindFrames};
 
 /// Kinematic viscosity of air at 20 °C and 1 atm, m²/s (1.516e-5: Kadoya, Matsunaga &
 /// Nagashima 1985, J. Phys. Chem. Ref. Data 14:947, as tabulated in the CRC Handbook).
@@ -56,6 +57,20 @@ pub struct InletTurbulenceParams {
     pub seed: u64,
 }
 
+/// `[field.frames]`: the time-resolved field, written beside the mean (`field_frames.parquet`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FramesParams {
+    /// Seconds between frames, rounded to whole samples (`sample_every` steps); the artifact
+    /// holds the interval used.
+    pub interval_s: f64,
+    /// Seconds of flow recorded, from the end of the spin-up.
+    pub duration_s: f64,
+    /// Storage of each velocity component (default f16).
+    #[serde(default)]
+    pub precision: Precision,
+}
+
 /// `[field]` in a pipeline. Defaults follow SPEC §3, but for Re: the fan calibration's
 /// ([`crate::scene::CALIBRATED_RE`]) rather than the original's 250, or with the subgrid model
 /// the air's.
@@ -88,6 +103,9 @@ pub struct FieldParams {
     /// fastest fan's speed takes to cross the arena's longer side, in whole windows).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub spin_up_steps: Option<u64>,
+    /// With turbulence: the time-resolved field (CPU backend only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub frames: Option<FramesParams>,
     /// With turbulence: fluctuating fan outlets (CPU backend only).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub inlet_turbulence: Option<InletTurbulenceParams>,
@@ -111,6 +129,7 @@ impl Default for FieldParams {
             sample_every: control.sample_every,
             tolerance: control.tolerance,
             spin_up_steps: None,
+            frames: None,
             inlet_turbulence: None,
             solver: SolverChoice::default(),
         }
@@ -167,7 +186,42 @@ impl FieldParams {
             sample_every: self.sample_every,
             tolerance: self.tolerance,
             spin_up_steps,
+            min_steps: 0,
         }
+    }
+
+    /// Seconds per lattice step, for a grid of `resolution` whose fastest fan blows at
+    /// `fastest_fan_mps` (that fan runs at `u_lb`).
+    pub fn step_s(&self, resolution: f64, fastest_fan_mps: f64) -> f64 {
+        resolution * self.u_lb / fastest_fan_mps
+    }
+
+    /// The run's control for `scene` gridded at `resolution`, and the frames it records: a
+    /// run that records goes on until its last frame.
+    pub fn run_control(&self, scene: &Scene, resolution: f64) -> Result<(Control, Option<FrameSchedule>), String> {
+        let mut control = self.control(longest_side_cells(scene, resolution));
+        let Some(frames) = self.frames else { return Ok((control, None)) };
+        let Some(first_step) = control.spin_up_steps else {
+            return Err("frames is set but turbulence = \"none\" (a steady field has no time-resolved flow to record); add turbulence = \"smagorinsky\" or remove frames".into());
+        };
+        let dt = self.step_s(resolution, scene.fastest_fan_mps());
+        let samples = (frames.interval_s / (dt * self.sample_every as f64)).round();
+        if !(frames.interval_s.is_finite() && samples >= 1.0) {
+            return Err(format!(
+                "frames.interval_s = {} is shorter than one sample ({} steps = {:.2e} s here); raise it or lower sample_every",
+                frames.interval_s,
+                self.sample_every,
+                dt * self.sample_every as f64
+            ));
+        }
+        let every = samples as u64 * self.sample_every;
+        let count = (frames.duration_s / (every as f64 * dt)).floor() + 1.0;
+        if !(frames.duration_s.is_finite() && count >= 2.0) {
+            return Err(format!("frames.duration_s = {} holds fewer than two frames {:.2e} s apart; raise it", frames.duration_s, every as f64 * dt));
+        }
+        let schedule = FrameSchedule { first_step, every, count: count as usize };
+        control.min_steps = schedule.last_step();
+        Ok((control, Some(schedule)))
     }
 
     /// The inlets' fluctuation in lattice time, for a scene gridded at `resolution` whose
@@ -186,7 +240,7 @@ impl FieldParams {
                 spec.intensity, self.u_lb
             ));
         }
-        let dt = resolution * self.u_lb / fastest_fan_mps;
+        let dt = self.step_s(resolution, fastest_fan_mps);
         if !(spec.time_scale_s.is_finite() && spec.time_scale_s >= dt) {
             return Err(format!(
                 "inlet_turbulence.time_scale_s = {} must be at least one lattice step ({dt:.2e} s here); the lattice cannot carry faster fluctuations",
@@ -203,7 +257,7 @@ impl FieldParams {
         if self.turbulence == Turbulence::None && self.spin_up_steps.is_some() {
             return Err("spin_up_steps is set but turbulence = \"none\" (a steady field has no spin-up); remove it".into());
         }
-        self.control(longest_side_cells(scene, resolution)).validate()
+        self.run_control(scene, resolution)?.0.validate()
     }
 }
 
@@ -231,7 +285,11 @@ impl Stage for FieldStage {
     fn run(&self, ctx: &StageContext) -> Result<()> {
         let scene: Scene = ctx.input("scene")?;
         let grid: OccupancyGrid = ctx.input("grid")?;
-        ctx.write(&compute_field(&scene, &grid, &self.params, &|len, label| ctx.progress(len, label))?)
+        let computed = compute_field(&scene, &grid, &self.params, &|len, label| ctx.progress(len, label))?;
+        if let Some(frames) = &computed.frames {
+            ctx.write(frames)?;
+        }
+        ctx.write(&computed.field)
     }
 }
 
@@ -240,14 +298,22 @@ pub fn longest_side_cells(scene: &Scene, resolution: f64) -> usize {
     (scene.arena.x.max(scene.arena.y) / resolution).round() as usize
 }
 
+/// What the field stage computes: the statistics, and the frames when `[field.frames]` asks.
+pub struct ComputedField {
+    pub field: WindField,
+    pub frames: Option<WindFrames>,
+}
+
 /// Solves the scene's wind field. `progress(len, label)` makes a progress bar.
 pub fn compute_field(
     scene: &Scene,
     grid: &OccupancyGrid,
     params: &FieldParams,
     progress: &dyn Fn(u64, &str) -> indicatif::ProgressBar,
-) -> Result<WindField> {
+) -> Result<ComputedField> {
     let started = Instant::now();
+    let (control, schedule) = params.run_control(scene, grid.resolution).map_err(|m| anyhow!("[field] {m}"))?;
+    let mut recording = schedule.map(|s| Frames::new(s, grid.nx, grid.ny));
     let lattice = params.lattice(grid.resolution, scene.fastest_fan_mps()).map_err(|m| anyhow!("[field] {m}"))?;
     let mut problem = wind_problem(scene, grid, params.u_lb).map_err(|m| anyhow!("[field] {m}"))?;
     problem.domain.inlet_turbulence = params.inlet_turbulence(grid.resolution, scene.fastest_fan_mps()).map_err(|m| anyhow!("[field] {m}"))?;
@@ -257,9 +323,8 @@ pub fn compute_field(
         None
     } else {
         let bar = progress(params.max_steps, "lattice steps");
-        let solved =
-            solve_with(params.solver, &problem.domain, &lattice, &params.control(longest_side_cells(scene, grid.resolution)), &|n| bar.inc(n))
-                .map_err(|e| anyhow!("field: {e}"))?;
+        let solved = solve_recorded(params.solver, &problem.domain, &lattice, &control, &|n| bar.inc(n), recording.as_mut())
+            .map_err(|e| anyhow!("field: {e}"))?;
         bar.finish_and_clear();
         let solution = &solved.solution;
         if !solution.converged {
@@ -285,8 +350,22 @@ pub fn compute_field(
         None => (vec![0.0; cells], vec![0.0; cells], vec![0.0; cells], vec![1.0; cells], 0, 0.0, true, "none (no fans)".into()),
     };
     let speed = ux.iter().zip(&uy).map(|(x, y)| x.hypot(*y)).collect();
+    let dt = params.step_s(grid.resolution, scene.fastest_fan_mps());
+    let frames = recording.map(|r| {
+        let precision = params.frames.map(|f| f.precision).unwrap_or_default();
+        // Solid cells hold zero, as in the mean field.
+        let physical = |v: &[f32]| v.iter().enumerate().map(|(k, &u)| if grid.solid[k % cells] { 0.0 } else { precision.round((u as f64 * scale) as f32) }).collect();
+        WindFrames {
+            grid: grid.frame(),
+            start_s: r.schedule.first_step as f64 * dt,
+            interval_s: r.schedule.every as f64 * dt,
+            precision,
+            ux: physical(&r.ux),
+            uy: physical(&r.uy),
+        }
+    });
     tracing::debug!("field: {steps} steps, residual {residual:.2e}, τ = {:.4}", lattice.tau);
-    Ok(WindField {
+    let field = WindField {
         nx: grid.nx,
         ny: grid.ny,
         resolution: grid.resolution,
@@ -306,7 +385,8 @@ pub fn compute_field(
             converged,
             wall_s: started.elapsed().as_secs_f64(),
         },
-    })
+    };
+    Ok(ComputedField { field, frames })
 }
 
 #[cfg(test)]
@@ -351,6 +431,79 @@ mod tests {
         assert!(strong.inlet_turbulence(0.01, 8.85).unwrap_err().contains("(0, 0.354]"));
         let fast = FieldParams { inlet_turbulence: Some(gusts(0.1, 1e-5)), ..les() };
         assert!(fast.inlet_turbulence(0.01, 8.85).unwrap_err().contains("at least one lattice step"));
+    }
+
+    /// A 1 m × 0.6 m room at 2 cm with a 5 m/s fan on its west edge and a box in the jet.
+    fn jet_room() -> (Scene, OccupancyGrid) {
+        use nalgebra::{Point2, Vector2};
+        let (nx, ny) = (50, 30);
+        let solid = (0..nx * ny).map(|k| (25..30).contains(&(k % nx)) && (13..17).contains(&(k / nx))).collect();
+        let grid = OccupancyGrid { nx, ny, resolution: 0.02, origin: Point2::origin(), h_min: 0.2, solid };
+        let fan = crate::scene::Fan {
+            name: "west".into(),
+            position: Point2::new(0.0, 0.3),
+            direction: Vector2::new(1.0, 0.0),
+            outlet_width: 0.1,
+            speed_mps: 5.0,
+            setting: None,
+        };
+        let scene = Scene {
+            name: "jet room".into(),
+            arena: Vector2::new(1.0, 0.6),
+            walls: vec![],
+            h_min: 0.2,
+            drone_radius: 0.05,
+            start: Point2::new(0.1, 0.1),
+            goal: Point2::new(0.9, 0.5),
+            obstacles: vec![],
+            fans: vec![fan],
+        };
+        (scene, grid)
+    }
+
+    #[test]
+    fn recorded_frames_are_the_states_the_mean_averages() {
+        let (scene, grid) = jet_room();
+        // Spin-up 400 steps, then four 200-step windows sampled every 20 steps; frames every
+        // sample over the same span (the frame at the spin-up's end starts the record).
+        let dt = les().step_s(0.02, 5.0);
+        let frames = FramesParams { interval_s: 20.0 * dt, duration_s: 800.0 * dt, precision: Precision::F32 };
+        let params = FieldParams {
+            max_steps: 1_200,
+            window_steps: 200,
+            spin_up_steps: Some(400),
+            tolerance: 1e-12,
+            solver: SolverChoice::Cpu,
+            frames: Some(frames),
+            ..les()
+        };
+        let hidden = |_: u64, _: &str| indicatif::ProgressBar::hidden();
+        let ComputedField { field, frames } = compute_field(&scene, &grid, &params, &hidden).unwrap();
+        let frames = frames.expect("frames were asked for");
+        assert_eq!(frames.count(), 41);
+        assert!((frames.start_s - 400.0 * dt).abs() < 1e-12 && (frames.interval_s - 20.0 * dt).abs() < 1e-12);
+        let cells = grid.nx * grid.ny;
+        // The mean averages the 40 samples after the spin-up: the frames after the first.
+        let mut worst = 0.0f64;
+        for k in (0..cells).filter(|&k| !grid.solid[k]) {
+            let mean = (1..41).map(|f| frames.ux[f * cells + k] as f64).sum::<f64>() / 40.0;
+            worst = worst.max((mean - field.ux[k] as f64).abs());
+        }
+        assert!(worst < 1e-4, "frames and mean differ by {worst} m/s");
+        // Solid cells are still; the flow moves from frame to frame.
+        assert!((0..41).all(|f| frames.ux[f * cells + 15 * grid.nx + 27] == 0.0));
+        let changed = (0..cells).filter(|&k| frames.ux[k] != frames.ux[40 * cells + k]).count();
+        assert!(changed > cells / 2, "only {changed} cells changed");
+        // A run that would stop before its last frame is refused, with the fix.
+        let short = FieldParams { frames: Some(FramesParams { duration_s: 2000.0 * dt, ..frames_params(dt) }), ..params.clone() };
+        let err = short.validate(0.02, &scene).unwrap_err();
+        assert!(err.contains("raise max_steps to at least 2400"), "{err}");
+        let laminar = FieldParams { frames: Some(frames_params(dt)), ..FieldParams::default() };
+        assert!(laminar.validate(0.02, &scene).unwrap_err().contains("add turbulence = \"smagorinsky\""));
+    }
+
+    fn frames_params(dt: f64) -> FramesParams {
+        FramesParams { interval_s: 20.0 * dt, duration_s: 800.0 * dt, precision: Precision::F16 }
     }
 
     #[test]
