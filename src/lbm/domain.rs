@@ -48,6 +48,9 @@ pub struct Domain {
     pub force: [f32; 2],
     /// Synthetic turbulence at the inlets (None: steady outlets).
     pub inlet_turbulence: Option<InletTurbulence>,
+    /// Width in cells of the absorbing layer inside every open edge (0: none); read by the
+    /// subgrid model only (see [`Domain::sponge`]).
+    pub sponge_cells: usize,
 }
 
 impl Domain {
@@ -88,7 +91,7 @@ impl Domain {
                 };
             }
         }
-        Domain { nx, ny, nodes, force: [0.0, 0.0], inlet_turbulence: None }
+        Domain { nx, ny, nodes, force: [0.0, 0.0], inlet_turbulence: None, sponge_cells: 0 }
     }
 
     pub fn padded_width(&self) -> usize {
@@ -113,6 +116,38 @@ impl Domain {
     pub fn interior(&self, i: usize, j: usize) -> Node {
         self.node(i + 1, j + 1)
     }
+
+    /// Per padded node, how deep it lies in the absorbing layer: ((N − d)/N)² at distance d
+    /// (cells) from the nearest open ghost node, 0 beyond N = `sponge_cells`, and tapered by
+    /// (d/N)² within N of an inlet. The subgrid model raises τ₀ by this fraction of the way to 1,
+    /// so that eddies leaving a turbulent room are damped before the open edge, whose inflow
+    /// enters at rest (a sponge layer: Israeli & Orszag 1981, J. Comput. Phys. 41:115; the
+    /// quadratic ramp keeps the layer itself from reflecting). The taper leaves a fan's shear
+    /// layers to develop where they leave its outlet.
+    pub fn sponge(&self) -> Vec<f32> {
+        let open = self.ramp(|node| node == Node::Open);
+        let inlet = self.ramp(|node| matches!(node, Node::Inlet { .. }));
+        // The inlet ramp is ((N − d)/N)²: tapering by (d/N)² fades the layer to nothing at an inlet.
+        open.iter().zip(&inlet).map(|(o, i)| o * (1.0 - i.sqrt()).powi(2)).collect()
+    }
+
+    /// Per padded node, ((N − d)/N)² at distance d from the nearest node that `is_source`.
+    fn ramp(&self, is_source: impl Fn(Node) -> bool) -> Vec<f32> {
+        let (width, height, n) = (self.padded_width(), self.ny + 2, self.sponge_cells as isize);
+        let mut depth = vec![0.0f32; width * height];
+        for (k, _) in self.nodes.iter().enumerate().filter(|(_, node)| n > 0 && is_source(**node)) {
+            let (pi, pj) = ((k % width) as isize, (k / width) as isize);
+            for qj in (pj - n).max(0)..=(pj + n).min(height as isize - 1) {
+                for qi in (pi - n).max(0)..=(pi + n).min(width as isize - 1) {
+                    let d = (((qi - pi).pow(2) + (qj - pj).pow(2)) as f32).sqrt();
+                    let s = ((n as f32 - d).max(0.0) / n as f32).powi(2);
+                    let q = qj as usize * width + qi as usize;
+                    depth[q] = depth[q].max(s);
+                }
+            }
+        }
+        depth
+    }
 }
 
 #[cfg(test)]
@@ -128,5 +163,27 @@ mod tests {
         assert_eq!(d.node(5, 4), Node::Solid { ux: 0.0, uy: 0.0 });
         let fluid = (0..3).flat_map(|j| (0..4).map(move |i| (i, j))).filter(|&(i, j)| d.interior(i, j) == Node::Fluid).count();
         assert_eq!(fluid, 12);
+    }
+
+    #[test]
+    fn the_sponge_deepens_towards_open_edges_and_spares_outlets() {
+        // Open west and north edges, walls elsewhere, an outlet in the middle of the west edge.
+        let mut d = Domain::new(40, 40, [Edge::Open, Edge::STILL_WALL, Edge::STILL_WALL, Edge::Open]);
+        for pj in 16..=25 {
+            d.set(0, pj, Node::Inlet { ux: 0.1, uy: 0.0, fan: 0 });
+        }
+        d.sponge_cells = 8;
+        let s = d.sponge();
+        let at = |pi: usize, pj: usize| s[pj * d.padded_width() + pi];
+        // Beside the north edge (ghost row 41), away from the outlet: ((8 − d)/8)².
+        assert!((at(30, 40) - (7.0f32 / 8.0).powi(2)).abs() < 1e-6 && (at(30, 37) - (4.0f32 / 8.0).powi(2)).abs() < 1e-6);
+        assert_eq!(at(30, 33), 0.0);
+        // The wall edges absorb nothing; in front of the outlet the layer is gone.
+        assert_eq!(at(39, 5), 0.0);
+        // 5 cells from the open ghosts beside the outlet, 1 from the outlet: 0.13 · (1/8)².
+        assert!(at(1, 20) < 0.003, "{}", at(1, 20));
+        // Without a width, no layer.
+        d.sponge_cells = 0;
+        assert!(d.sponge().iter().all(|&v| v == 0.0));
     }
 }

@@ -86,6 +86,9 @@ pub struct Lattice {
     f: Vec<f32>,
     /// Per padded node: 1 where fluid relaxes, 0 elsewhere.
     relax: Vec<f32>,
+    /// Per padded node with the subgrid model: what the absorbing layer adds to τ₀ (empty
+    /// without the model).
+    sponge: Vec<f32>,
     steps: u64,
     bounce: Vec<Bounce>,
     open: Vec<OpenGhost>,
@@ -181,12 +184,18 @@ impl Lattice {
                 }
             }
         }
+        let subgrid = Subgrid::of(params);
+        let sponge = match subgrid {
+            Some(s) => domain.sponge().into_iter().map(|depth| depth * (1.0 - s.tau0).max(0.0)).collect(),
+            None => Vec::new(),
+        };
         Lattice {
             nx,
             ny,
             width,
             f: vec![0.0; 9 * width * height],
             relax,
+            sponge,
             steps: 0,
             bounce,
             open,
@@ -198,7 +207,7 @@ impl Lattice {
             omega_plus: params.omega_plus as f32,
             omega_minus: params.omega_minus as f32,
             force: domain.force,
-            subgrid: Subgrid::of(params),
+            subgrid,
             isa: Isa::detect(),
         }
     }
@@ -273,7 +282,8 @@ impl Lattice {
             // r) identifies pj, so no two rows share a slot, and all lie inside the buffer (the
             // ghost ring absorbs the ±1 offsets). Boundary passes run only between sweeps.
             let runs = unsafe { base.runs(width, nx, pj, odd) };
-            self.isa.collide(runs, &self.relax[pj * width + 1..][..nx], rates, odd);
+            let sponge = if self.sponge.is_empty() { &[][..] } else { &self.sponge[pj * width + 1..][..nx] };
+            self.isa.collide(runs, &self.relax[pj * width + 1..][..nx], sponge, rates, odd);
         }
     }
 
@@ -466,15 +476,15 @@ impl Isa {
 
     /// The row sweep for this level, parity and collision (with a subgrid model, each cell's
     /// rates come from its strain), all monomorphised so the inner loop carries no branch.
-    fn collide(self, runs: [&mut [f32]; 9], relax: &[f32], rates: Rates, odd: bool) {
+    fn collide(self, runs: [&mut [f32]; 9], relax: &[f32], sponge: &[f32], rates: Rates, odd: bool) {
         let les = rates.subgrid.is_some();
         macro_rules! level {
             ($row:ident) => {
                 match (odd, les) {
-                    (false, false) => $row::<false, false>(runs, relax, rates),
-                    (true, false) => $row::<true, false>(runs, relax, rates),
-                    (false, true) => $row::<false, true>(runs, relax, rates),
-                    (true, true) => $row::<true, true>(runs, relax, rates),
+                    (false, false) => $row::<false, false>(runs, relax, sponge, rates),
+                    (true, false) => $row::<true, false>(runs, relax, sponge, rates),
+                    (false, true) => $row::<false, true>(runs, relax, sponge, rates),
+                    (true, true) => $row::<true, true>(runs, relax, sponge, rates),
                 }
             };
         }
@@ -491,22 +501,24 @@ impl Isa {
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn collide_row_avx2<const ODD: bool, const LES: bool>(runs: [&mut [f32]; 9], relax: &[f32], rates: Rates) {
-    collide_row::<ODD, LES>(runs, relax, rates)
+fn collide_row_avx2<const ODD: bool, const LES: bool>(runs: [&mut [f32]; 9], relax: &[f32], sponge: &[f32], rates: Rates) {
+    collide_row::<ODD, LES>(runs, relax, sponge, rates)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-fn collide_row_avx512<const ODD: bool, const LES: bool>(runs: [&mut [f32]; 9], relax: &[f32], rates: Rates) {
-    collide_row::<ODD, LES>(runs, relax, rates)
+fn collide_row_avx512<const ODD: bool, const LES: bool>(runs: [&mut [f32]; 9], relax: &[f32], sponge: &[f32], rates: Rates) {
+    collide_row::<ODD, LES>(runs, relax, sponge, rates)
 }
 
 /// Relaxes one row in place (TRT; BGK when the two rates agree) with the body force. Even:
 /// direction q is read from run q and its result written to run opp(q). Odd: read from run
-/// opp(q), written to run q. `LES`: each cell's rates come from its strain ([`Subgrid`]).
+/// opp(q), written to run q. `LES`: each cell's rates come from its strain ([`Subgrid`]) and
+/// its τ₀ from `sponge` (read only then).
 #[inline(always)]
-fn collide_row<const ODD: bool, const LES: bool>(runs: [&mut [f32]; 9], relax: &[f32], rates: Rates) {
+fn collide_row<const ODD: bool, const LES: bool>(runs: [&mut [f32]; 9], relax: &[f32], sponge: &[f32], rates: Rates) {
     let n = relax.len();
+    let sponge = &sponge[..if LES { n } else { 0 }];
     let [r0, r1, r2, r3, r4, r5, r6, r7, r8] = runs;
     // Re-sliced to exactly n, so the loop carries no bounds checks and vectorises at whatever
     // width the enclosing target feature allows.
@@ -540,7 +552,7 @@ fn collide_row<const ODD: bool, const LES: bool>(runs: [&mut [f32]; 9], relax: &
             let pyy = f2 + f4 + f5 + f6 + f7 + f8 - third - rho * uy * uy + fy * uy;
             let pxy = f5 - f6 + f7 - f8 - rho * ux * uy + 0.5 * (fx * uy + fy * ux);
             let flux = (pxx * pxx + pyy * pyy + 2.0 * pxy * pxy).sqrt();
-            let omega = subgrid.rate(flux * inv) * relax[k];
+            let omega = subgrid.rate(flux * inv, sponge[k]) * relax[k];
             (omega, omega)
         } else {
             (omega_plus * relax[k], omega_minus * relax[k])

@@ -148,10 +148,10 @@ impl Subgrid {
     }
 
     /// The relaxation rate 1/τ of a cell whose momentum-flux norm over density is
-    /// `flux_per_rho` = |Π|/ρ.
+    /// `flux_per_rho` = |Π|/ρ, with its τ₀ raised by `extra_tau0` (an absorbing layer).
     #[inline(always)]
-    pub fn rate(&self, flux_per_rho: f32) -> f32 {
-        let t0 = self.tau0;
+    pub fn rate(&self, flux_per_rho: f32, extra_tau0: f32) -> f32 {
+        let t0 = self.tau0 + extra_tau0;
         // max(): a stray negative ρ in a non-fluid node (masked afterwards) must not make NaN.
         2.0 / (t0 + (t0 * t0 + self.strain_coefficient * flux_per_rho).max(t0 * t0).sqrt())
     }
@@ -174,10 +174,10 @@ mod tests {
         let p = LatticeParams::new(Collision::Bgk, 0.1, 1e5, 30.0, 3.0 / 16.0, Some(0.1)).unwrap();
         let s = Subgrid::of(&p).unwrap();
         // No strain: the molecular rate.
-        assert!((s.rate(0.0) as f64 - p.omega_plus).abs() < 1e-6, "{} vs {p:?}", s.rate(0.0));
+        assert!((s.rate(0.0, 0.0) as f64 - p.omega_plus).abs() < 1e-6, "{} vs {p:?}", s.rate(0.0, 0.0));
         // τ = τ₀ + 3ν_t with ν_t = C_s² |S̄|, |S̄| = √2 · 3|Π| / (2ρτ).
         let flux = 0.01f32;
-        let tau = 1.0 / s.rate(flux) as f64;
+        let tau = 1.0 / s.rate(flux, 0.0) as f64;
         let strain = std::f64::consts::SQRT_2 * 3.0 * flux as f64 / (2.0 * tau);
         assert!((tau - (p.tau + 3.0 * 0.01 * strain)).abs() < 1e-6, "τ = {tau}");
         // The per-cell Re limit is lifted (Re 10⁵ on 30 cells), the model's own limits hold.

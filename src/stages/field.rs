@@ -25,6 +25,11 @@ pub const AIR_VISCOSITY_M2_S: f64 = 1.5e-5;
 /// choice for jets and mixing layers, Pope 2000 §13.4).
 pub const DEFAULT_SMAGORINSKY_CS: f64 = 0.1;
 
+/// Width of the absorbing layer inside a turbulent field's open edges, cells. Without it, env2
+/// at the fans' Reynolds number diverged after 75 640 steps three cells inside its north edge,
+/// where an eddy leaving the room met the edge's still inflow; with 16 cells it runs 80 000.
+pub const OPEN_EDGE_SPONGE_CELLS: usize = 16;
+
 /// `[field] turbulence`: how the eddies below the grid are modelled.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
@@ -271,7 +276,8 @@ impl Stage for FieldStage {
     }
 
     fn version(&self) -> &'static str {
-        "1.0.0"
+        // 1.1: turbulent fields have an absorbing layer at open edges (laminar ones unchanged).
+        "1.1.0"
     }
 
     fn inputs(&self) -> &'static [&'static str] {
@@ -316,6 +322,9 @@ pub fn compute_field(
     let mut recording = schedule.map(|s| Frames::new(s, grid.nx, grid.ny));
     let lattice = params.lattice(grid.resolution, scene.fastest_fan_mps()).map_err(|m| anyhow!("[field] {m}"))?;
     let mut problem = wind_problem(scene, grid, params.u_lb).map_err(|m| anyhow!("[field] {m}"))?;
+    if params.turbulence == Turbulence::Smagorinsky {
+        problem.domain.sponge_cells = OPEN_EDGE_SPONGE_CELLS;
+    }
     problem.domain.inlet_turbulence = params.inlet_turbulence(grid.resolution, scene.fastest_fan_mps()).map_err(|m| anyhow!("[field] {m}"))?;
     let cells = grid.nx * grid.ny;
     let solution = if scene.fans.is_empty() {
