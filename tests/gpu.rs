@@ -17,7 +17,7 @@ use wespr::grid::rasterise;
 use wespr::lbm::gpu::{Adapters, GpuContext};
 use wespr::lbm::solver::fluid_mask;
 use wespr::lbm::validation::{Setup, cavity_setup, cylinder_setup, plane_jet_setup, poiseuille_setup};
-use wespr::lbm::{Collision, Control, LatticeParams, Solution, SolveError, SolverChoice, solve_with};
+use wespr::lbm::{Collision, Control, Domain, Edge, LatticeParams, Node, Solution, SolveError, SolverChoice, solve_with};
 use wespr::stages::field::compute_field;
 
 fn gpu_or_skip() -> Option<Arc<GpuContext>> {
@@ -125,6 +125,35 @@ fn a_turbulent_jet_has_the_same_statistics_on_both_backends() {
     );
     assert!(max_rms(&cpu) > 0.005 && max_rms(&gpu) > 0.005, "both turbulent");
     assert!(relative < 3.0 * 2f64.sqrt() * e, "means differ by {relative:.3}, more than 3√2 standard errors ({e:.3})");
+}
+
+#[test]
+fn the_absorbing_layer_is_the_same_on_both_backends() {
+    if gpu_or_skip().is_none() {
+        return;
+    }
+    // A turbulent jet blown straight at an open edge 40 cells away, through an 8-cell layer:
+    // after 1000 steps (the jet has reached the edge, its eddies have not yet amplified
+    // round-off) the two backends agree to round-off, while the layer itself moves the flow
+    // far more than that.
+    let mut domain = Domain::new(40, 40, [Edge::STILL_WALL, Edge::Open, Edge::Open, Edge::Open]);
+    for pj in 19..=22 {
+        domain.set(0, pj, Node::Inlet { ux: 0.1, uy: 0.0, fan: 0 });
+    }
+    domain.sponge_cells = 8;
+    let params = LatticeParams::new(Collision::Bgk, 0.1, 3e4, 4.0, 3.0 / 16.0, Some(0.1)).unwrap();
+    let control = Control { max_steps: 1_000, window_steps: 500, sample_every: 10, tolerance: 1e-12, spin_up_steps: None, min_steps: 0 };
+    let setup = Setup { domain, params, control };
+    let (cpu, gpu) = both(&setup);
+    let fluid = fluid_mask(&setup.domain);
+    let (max, _) = difference((&cpu.mean_ux, &cpu.mean_uy), (&gpu.mean_ux, &gpu.mean_uy), &fluid, 0.1);
+    let mut bare = setup.domain.clone();
+    bare.sponge_cells = 0;
+    let without = solve_with(SolverChoice::Cpu, &bare, &setup.params, &setup.control, &|_| ()).unwrap().solution;
+    let (effect, _) = difference((&cpu.mean_ux, &cpu.mean_uy), (&without.mean_ux, &without.mean_uy), &fluid, 0.1);
+    let _ = writeln!(std::io::stderr(), "absorbing layer: GPU − CPU max {max:.2e} of U; the layer moves the flow by {effect:.2e} of U");
+    assert!(max < 1e-4, "the GPU field differs by {max:.2e} of U");
+    assert!(effect > 100.0 * max, "the layer changed the flow by only {effect:.2e} of U");
 }
 
 fn env_pipeline(env: &str) -> Pipeline {

@@ -55,8 +55,6 @@ pub fn solve_recorded(
         Some("fluctuating fan inlets ([field] inlet_turbulence)")
     } else if frames.is_some() {
         Some("recording frames ([field] frames)")
-    } else if domain.sponge_cells > 0 && params.smagorinsky_cs.is_some() {
-        Some("the absorbing layer at open edges (turbulent fields)")
     } else {
         None
     };

@@ -117,18 +117,19 @@ impl Domain {
         self.node(i + 1, j + 1)
     }
 
-    /// Per padded node, how deep it lies in the absorbing layer: ((N − d)/N)² at distance d
-    /// (cells) from the nearest open ghost node, 0 beyond N = `sponge_cells`, and tapered by
-    /// (d/N)² within N of an inlet. The subgrid model raises τ₀ by this fraction of the way to 1,
-    /// so that eddies leaving a turbulent room are damped before the open edge, whose inflow
-    /// enters at rest (a sponge layer: Israeli & Orszag 1981, J. Comput. Phys. 41:115; the
-    /// quadratic ramp keeps the layer itself from reflecting). The taper leaves a fan's shear
-    /// layers to develop where they leave its outlet.
-    pub fn sponge(&self) -> Vec<f32> {
+    /// Per padded node, what the absorbing layer adds to a subgrid model's τ₀: its depth there
+    /// times the way from `tau0` to 1 (ν = 1/6 in lattice units). The depth is ((N − d)/N)² at
+    /// distance d (cells) from the nearest open ghost node, 0 beyond N = `sponge_cells`,
+    /// tapered by (d/N)² within N of an inlet. Eddies leaving a turbulent room are damped before
+    /// the open edge, whose inflow enters at rest (a sponge layer: Israeli & Orszag 1981,
+    /// J. Comput. Phys. 41:115; the quadratic ramp keeps the layer itself from reflecting); the
+    /// taper leaves a fan's shear layers to develop where they leave its outlet.
+    pub fn sponge_tau0(&self, tau0: f32) -> Vec<f32> {
         let open = self.ramp(|node| node == Node::Open);
         let inlet = self.ramp(|node| matches!(node, Node::Inlet { .. }));
+        let reach = (1.0 - tau0).max(0.0);
         // The inlet ramp is ((N − d)/N)²: tapering by (d/N)² fades the layer to nothing at an inlet.
-        open.iter().zip(&inlet).map(|(o, i)| o * (1.0 - i.sqrt()).powi(2)).collect()
+        open.iter().zip(&inlet).map(|(o, i)| reach * o * (1.0 - i.sqrt()).powi(2)).collect()
     }
 
     /// Per padded node, ((N − d)/N)² at distance d from the nearest node that `is_source`.
@@ -173,7 +174,8 @@ mod tests {
             d.set(0, pj, Node::Inlet { ux: 0.1, uy: 0.0, fan: 0 });
         }
         d.sponge_cells = 8;
-        let s = d.sponge();
+        // τ₀ = 0 makes the added τ₀ the layer's depth.
+        let s = d.sponge_tau0(0.0);
         let at = |pi: usize, pj: usize| s[pj * d.padded_width() + pi];
         // Beside the north edge (ghost row 41), away from the outlet: ((8 − d)/8)².
         assert!((at(30, 40) - (7.0f32 / 8.0).powi(2)).abs() < 1e-6 && (at(30, 37) - (4.0f32 / 8.0).powi(2)).abs() < 1e-6);
@@ -184,6 +186,6 @@ mod tests {
         assert!(at(1, 20) < 0.003, "{}", at(1, 20));
         // Without a width, no layer.
         d.sponge_cells = 0;
-        assert!(d.sponge().iter().all(|&v| v == 0.0));
+        assert!(d.sponge_tau0(0.5).iter().all(|&v| v == 0.0));
     }
 }

@@ -186,7 +186,7 @@ impl Lattice {
         }
         let subgrid = Subgrid::of(params);
         let sponge = match subgrid {
-            Some(s) => domain.sponge().into_iter().map(|depth| depth * (1.0 - s.tau0).max(0.0)).collect(),
+            Some(s) => domain.sponge_tau0(s.tau0),
             None => Vec::new(),
         };
         Lattice {

@@ -68,6 +68,8 @@ const W2: f32 = 1.0 / 36.0;
 @group(0) @binding(5) var<storage, read_write> sums: array<f32>;
 // Per sample slot: the first bad cell (row order) and the largest bad speed's bits.
 @group(0) @binding(6) var<storage, read_write> bad: array<atomic<u32>>;
+// Per node: what the absorbing layer adds to tau0 (read with the subgrid model only).
+@group(0) @binding(7) var<storage, read> sponge: array<f32>;
 @group(1) @binding(0) var<uniform> step: Step;
 
 // What relaxing one opposite pair needs from its node.
@@ -246,7 +248,7 @@ fn main(@builtin(global_invocation_id) id: vec3<u32>) {
         let pyy = f2 + f4 + f5 + f6 + f7 + f8 - third - rho * uy * uy + fy * uy;
         let pxy = f5 - f6 + f7 - f8 - rho * ux * uy + 0.5 * (fx * uy + fy * ux);
         let flux = sqrt(pxx * pxx + pyy * pyy + 2.0 * pxy * pxy);
-        let t0 = lattice.tau0;
+        let t0 = lattice.tau0 + sponge[k];
         wp = 2.0 / (t0 + sqrt(max(t0 * t0 + lattice.strain_coefficient * flux * inv, t0 * t0)));
         wm = wp;
     }

@@ -143,6 +143,7 @@ impl GpuContext {
                 storage(4, false),
                 storage(5, false),
                 storage(6, false),
+                storage(7, true),
             ],
         });
         let step_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some("step"), entries: &[uniform(0, true)] });
@@ -346,6 +347,13 @@ impl GpuLattice {
         let lattice_uniform = init("lattice", bytemuck::cast_slice(&uniform), U::UNIFORM);
         let node = init("nodes", bytemuck::cast_slice(&words), U::STORAGE);
         let velocity = init("velocities", bytemuck::cast_slice(&velocities), U::STORAGE);
+        // What the absorbing layer adds to each node's τ₀, read by the subgrid model only (one
+        // unread value without it).
+        let sponge: Vec<f32> = match subgrid {
+            Some(s) => domain.sponge_tau0(s.tau0),
+            None => vec![0.0],
+        };
+        let sponge = init("sponge", bytemuck::cast_slice(&sponge), U::STORAGE);
         // Zero populations: the shifted lattice at rest (ρ = 1, u = 0), as on the CPU.
         let populations = [0, 1].map(|k| empty(&format!("populations {k}"), population_bytes, U::STORAGE));
         let sums_bytes = (6 * nx * ny * 4) as u64;
@@ -373,6 +381,7 @@ impl GpuLattice {
                     wgpu::BindGroupEntry { binding: 4, resource: wgpu::Buffer::as_entire_binding(&populations[1 - k]) },
                     wgpu::BindGroupEntry { binding: 5, resource: wgpu::Buffer::as_entire_binding(&sums) },
                     wgpu::BindGroupEntry { binding: 6, resource: wgpu::Buffer::as_entire_binding(&bad) },
+                    wgpu::BindGroupEntry { binding: 7, resource: wgpu::Buffer::as_entire_binding(&sponge) },
                 ],
             })
         });
