@@ -6,7 +6,7 @@ use std::time::Instant;
 use anyhow::{Context, Result, anyhow};
 use clap::builder::{PossibleValuesParser, TypedValueParser};
 
-use crate::lbm::calibration::{CalibrationSetup, calibrate, default_field_params, measured_probes, parse_probes};
+use crate::lbm::calibration::{CalibrationSetup, DOMAIN_WIDTH_M, MARGIN_M, calibrate, default_field_params, measured_probes, parse_probes};
 use crate::scene::FanSetting;
 use crate::stages::field::{FieldParams, Turbulence};
 
@@ -44,6 +44,12 @@ pub struct CalibrateArgs {
     /// Lattice steps per simulation at most (each stops early once its mean field converges).
     #[arg(long, value_name = "N", default_value_t = default_field_params().max_steps)]
     max_steps: u64,
+    /// Width of the room across the jet, metres: a fit should not depend on it (try another).
+    #[arg(long, value_name = "W", default_value_t = DOMAIN_WIDTH_M)]
+    room_width_m: f64,
+    /// Free air past the farthest probe before the room's open far edge, metres.
+    #[arg(long, value_name = "M", default_value_t = MARGIN_M)]
+    margin_m: f64,
 }
 
 pub fn calibrate_fan(args: &CalibrateArgs) -> Result<()> {
@@ -56,7 +62,11 @@ pub fn calibrate_fan(args: &CalibrateArgs) -> Result<()> {
         None => (measured_probes(args.setting), format!("WESPR anemometer readings, {} setting", args.setting.name())),
     };
     let field = FieldParams { re: args.re, max_steps: args.max_steps, ..default_field_params() }.with_turbulence(args.turbulence);
-    let setup = CalibrationSetup::new(probes, args.resolution_m, args.width_m, field, args.fit_width, args.fit_re);
+    let setup = CalibrationSetup {
+        room_width_m: args.room_width_m,
+        margin_m: args.margin_m,
+        ..CalibrationSetup::new(probes, args.resolution_m, args.width_m, field, args.fit_width, args.fit_re)
+    };
     let bar = crate::logging::progress_bar(setup.max_total_steps(), &format!("{} jet simulations", setup.candidates().len()));
     let result = calibrate(&setup, &|done| bar.set_position(done));
     bar.finish_and_clear();

@@ -17,9 +17,11 @@ use crate::grid::OccupancyGrid;
 use crate::scene::{Fan, FanSetting, MEASURED_FAN_SPEEDS, Scene, Side};
 use crate::stages::field::FieldParams;
 
-/// Free air beyond the farthest probe, so the open east edge does not distort the last reading.
+/// Free air beyond the farthest probe, so the open east edge does not distort the last reading
+/// (the default room; [`CalibrationSetup::margin_m`]).
 pub const MARGIN_M: f64 = 0.5;
-/// Cross-stream extent of the free-jet domain: room for the jet to spread and entrain.
+/// Cross-stream extent of the free-jet domain: room for the jet to spread and entrain (the
+/// default room; [`CalibrationSetup::room_width_m`]).
 pub const DOMAIN_WIDTH_M: f64 = 2.0;
 /// Outlet widths tried by a width fit, as multiples of the given width.
 pub const WIDTH_FACTORS: [f64; 5] = [0.25, 0.5, 0.75, 1.0, 1.5];
@@ -100,6 +102,10 @@ pub struct CalibrationSetup {
     pub reynolds: Vec<f64>,
     /// Lattice and convergence settings; `re` is replaced by each candidate.
     pub field: FieldParams,
+    /// The room the jet blows into: free air past the farthest probe, and its width across
+    /// the jet, metres. A fit that holds only in its own room would not hold in an arena.
+    pub margin_m: f64,
+    pub room_width_m: f64,
 }
 
 impl CalibrationSetup {
@@ -112,7 +118,7 @@ impl CalibrationSetup {
         let fastest = probes.iter().map(|p| p.speed_mps).fold(0.0, f64::max);
         let re = field.reynolds(fastest);
         let reynolds = if fit_re { RE_FACTORS.iter().map(|f| f * re).collect() } else { vec![re] };
-        CalibrationSetup { probes, resolution_m, widths_m, reynolds, field }
+        CalibrationSetup { probes, resolution_m, widths_m, reynolds, field, margin_m: MARGIN_M, room_width_m: DOMAIN_WIDTH_M }
     }
 
     /// (outlet width m, Re) of every simulation, widths outermost; widths that snap to the
@@ -135,8 +141,8 @@ impl CalibrationSetup {
     /// of any inlet node (a symmetric jet).
     fn free_jet_cells(&self, outlet_cells: usize) -> (usize, usize) {
         let farthest = self.probes.iter().map(|p| p.distance_m).fold(0.0, f64::max);
-        let nx = ((farthest + MARGIN_M) / self.resolution_m).ceil() as usize;
-        let ny = (DOMAIN_WIDTH_M / self.resolution_m).round() as usize;
+        let nx = ((farthest + self.margin_m) / self.resolution_m).ceil() as usize;
+        let ny = (self.room_width_m / self.resolution_m).round() as usize;
         (nx, if ny % 2 == outlet_cells % 2 { ny } else { ny + 1 })
     }
 
@@ -158,10 +164,14 @@ impl CalibrationSetup {
         if let Some(w) = self.widths_m.iter().find(|w| !(w.is_finite() && **w > 0.0)) {
             return Err(format!("outlet width {w} m must be positive"));
         }
-        if let Some(w) = self.widths_m.iter().find(|&&w| w > DOMAIN_WIDTH_M / 2.0) {
+        if !(self.margin_m.is_finite() && self.margin_m >= 0.0) {
+            return Err(format!("the room's margin past the farthest probe, {} m, must be zero or more", self.margin_m));
+        }
+        if let Some(w) = self.widths_m.iter().find(|&&w| !(w <= self.room_width_m / 2.0)) {
             return Err(format!(
-                "outlet width {w} m leaves no room for the jet to spread in the {DOMAIN_WIDTH_M} m wide domain; use ≤ {} m",
-                DOMAIN_WIDTH_M / 2.0
+                "outlet width {w} m leaves no room for the jet to spread in the {} m wide room; use ≤ {} m, or widen the room",
+                self.room_width_m,
+                self.room_width_m / 2.0
             ));
         }
         // Each candidate's run control (an unsteady spin-up scales with its lattice).
@@ -314,7 +324,11 @@ fn jet_profile(setup: &CalibrationSetup, width_m: f64, re: f64, on_step: &(dyn F
         }],
     };
     let grid = OccupancyGrid { nx, ny, resolution: res, origin: Point2::origin(), h_min: 0.0, solid: vec![false; nx * ny] };
-    let problem = wind_problem(&scene, &grid, field.u_lb)?;
+    let mut problem = wind_problem(&scene, &grid, field.u_lb)?;
+    // The field stage's domain settings, at the real fan's pace (the fastest reading): the
+    // lattice flow is the same at any physical speed, its time scale in steps is not.
+    let fastest = setup.probes.iter().map(|p| p.speed_mps).fold(0.0, f64::max);
+    field.prepare(&mut problem.domain, res, fastest)?;
     let solution = solve(&problem.domain, &lattice, &field.control(nx.max(ny)), on_step).map_err(|e| e.to_string())?;
     let speed: Vec<f64> = solution.mean_ux.iter().zip(&solution.mean_uy).map(|(&x, &y)| (x as f64).hypot(y as f64)).collect();
     let per_unit_speed =
@@ -388,6 +402,18 @@ mod tests {
         assert!(fitted.rms_error_mps < 1e-9, "{}", fitted.rms_error_mps);
         // 0.3 m at 0.05 m is six inlet cells: an even count, so the axis is a cell edge.
         assert!((fitted.outlet_width_m - 0.3).abs() < 1e-12 && fitted.cells == (30, 40), "{fitted:?}");
+    }
+
+    #[test]
+    fn the_room_the_jet_blows_into_is_the_setups_and_must_hold_the_outlet() {
+        let probes = vec![Probe { distance_m: 1.0, speed_mps: 2.0 }];
+        let roomy = CalibrationSetup { room_width_m: 1.0, margin_m: 0.5, ..small_setup(probes.clone()) };
+        // 1.5 m along the jet and 1 m across it at 5 cm (the six-cell outlet keeps it even).
+        assert_eq!(calibrate(&roomy, &|_| ()).unwrap().cells, (30, 20));
+        let cramped = CalibrationSetup { room_width_m: 0.5, ..small_setup(probes.clone()) };
+        assert!(calibrate(&cramped, &|_| ()).unwrap_err().contains("or widen the room"));
+        let negative = CalibrationSetup { margin_m: -0.1, ..small_setup(probes) };
+        assert!(calibrate(&negative, &|_| ()).unwrap_err().contains("must be zero or more"));
     }
 
     #[test]

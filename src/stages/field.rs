@@ -12,7 +12,7 @@ use crate::lbm::from_scene::wind_problem;
 use crate::lbm::frames::{FrameSchedule, Frames};
 use crate::lbm::inlet_turbulence::InletTurbulence;
 use crate::lbm::solver::DIVERGENCE_SPEED;
-use crate::lbm::{Collision, Control, LatticeParams, Solved, SolverChoice, solve_recorded};
+use crate::lbm::{Collision, Control, Domain, LatticeParams, Solved, SolverChoice, solve_recorded};
 use crate::scene::Scene;
 use crate::wind::{FieldInfo, Precision, WindField, WindFrames};
 
@@ -255,6 +255,15 @@ impl FieldParams {
         Ok(Some(InletTurbulence { intensity: spec.intensity, time_scale_steps: spec.time_scale_s / dt, seed: spec.seed }))
     }
 
+    /// What these settings add to a scene's lattice problem: the absorbing layer of a turbulent
+    /// field and its inlets' fluctuation. The field stage and the fan calibration both call it,
+    /// so a fan is fitted in the flow the environments run.
+    pub fn prepare(&self, domain: &mut Domain, resolution: f64, fastest_fan_mps: f64) -> Result<(), String> {
+        domain.sponge_cells = if self.turbulence == Turbulence::Smagorinsky { OPEN_EDGE_SPONGE_CELLS } else { 0 };
+        domain.inlet_turbulence = self.inlet_turbulence(resolution, fastest_fan_mps)?;
+        Ok(())
+    }
+
     /// Everything checkable before a run, for a scene gridded at `resolution`.
     pub fn validate(&self, resolution: f64, scene: &Scene) -> Result<(), String> {
         self.lattice(resolution, scene.fastest_fan_mps())?;
@@ -322,10 +331,7 @@ pub fn compute_field(
     let mut recording = schedule.map(|s| Frames::new(s, grid.nx, grid.ny));
     let lattice = params.lattice(grid.resolution, scene.fastest_fan_mps()).map_err(|m| anyhow!("[field] {m}"))?;
     let mut problem = wind_problem(scene, grid, params.u_lb).map_err(|m| anyhow!("[field] {m}"))?;
-    if params.turbulence == Turbulence::Smagorinsky {
-        problem.domain.sponge_cells = OPEN_EDGE_SPONGE_CELLS;
-    }
-    problem.domain.inlet_turbulence = params.inlet_turbulence(grid.resolution, scene.fastest_fan_mps()).map_err(|m| anyhow!("[field] {m}"))?;
+    params.prepare(&mut problem.domain, grid.resolution, scene.fastest_fan_mps()).map_err(|m| anyhow!("[field] {m}"))?;
     let cells = grid.nx * grid.ny;
     let solution = if scene.fans.is_empty() {
         tracing::warn!("field: scene {:?} has no fans; the wind field is still air", scene.name);
