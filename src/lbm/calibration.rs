@@ -167,7 +167,10 @@ impl CalibrationSetup {
         if !(self.margin_m.is_finite() && self.margin_m >= 0.0) {
             return Err(format!("the room's margin past the farthest probe, {} m, must be zero or more", self.margin_m));
         }
-        if let Some(w) = self.widths_m.iter().find(|&&w| !(w <= self.room_width_m / 2.0)) {
+        if !(self.room_width_m.is_finite() && self.room_width_m > 0.0) {
+            return Err(format!("the room's width {} m must be a positive number of metres", self.room_width_m));
+        }
+        if let Some(w) = self.widths_m.iter().find(|&&w| w > self.room_width_m / 2.0) {
             return Err(format!(
                 "outlet width {w} m leaves no room for the jet to spread in the {} m wide room; use ≤ {} m, or widen the room",
                 self.room_width_m,
