@@ -40,7 +40,7 @@ impl Artifact for WindFrames {
         attrs.insert("units".into(), json!({"ux": "m/s", "uy": "m/s", "time": "s since the fans started"}));
         let meta = ArtifactMeta { schema: Self::SCHEMA.into(), schema_version: Self::VERSION, lineage: lineage.clone(), attrs: attrs.into() };
         let batch = super::parquet::batch(vec![("frame", Arc::new(frame)), ("ux", component(&self.ux)), ("uy", component(&self.uy))])?;
-        super::parquet::write(path, &batch, &meta)
+        super::parquet::write_plain(path, &batch, &meta, &["ux", "uy"])
     }
 
     fn read(path: &Path) -> Result<(Self, ArtifactMeta)> {

@@ -13,6 +13,7 @@ use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 use parquet::basic::Compression;
 use parquet::file::metadata::KeyValue;
 use parquet::file::properties::WriterProperties;
+use parquet::schema::types::ColumnPath;
 use parquet::file::reader::{FileReader, SerializedFileReader};
 
 use super::ArtifactMeta;
@@ -20,12 +21,20 @@ use super::ArtifactMeta;
 /// Writes `batch` with `meta` both in the file's key-value metadata (DuckDB, parquet tools) and
 /// on the Arrow schema (what `pyarrow.parquet.read_table(...).schema.metadata` and polars show).
 pub fn write(path: &Path, batch: &RecordBatch, meta: &ArtifactMeta) -> Result<()> {
+    write_plain(path, batch, meta, &[])
+}
+
+/// [`write`], with columns `plain` stored without dictionary encoding: for float columns of
+/// millions of distinct values a dictionary only costs the writer its attempt.
+pub fn write_plain(path: &Path, batch: &RecordBatch, meta: &ArtifactMeta, plain: &[&str]) -> Result<()> {
     let file = File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
     let map = meta.to_map();
     let kv = map.iter().map(|(k, v)| KeyValue::new(k.clone(), v.clone())).collect();
     let schema = Arc::new(batch.schema().as_ref().clone().with_metadata(map.into_iter().collect()));
     let batch = batch.clone().with_schema(schema)?;
-    let props = WriterProperties::builder()
+    let props = plain
+        .iter()
+        .fold(WriterProperties::builder(), |props, column| props.set_column_dictionary_enabled(ColumnPath::from(*column), false))
         .set_compression(Compression::SNAPPY)
         .set_created_by(format!("wespr {}", env!("CARGO_PKG_VERSION")))
         .set_key_value_metadata(Some(kv))
