@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 
 use super::{
     DEFAULT_BOOTSTRAP_RESAMPLES, JerkParams, MetricsError, RotorModel, Track, bootstrap_mean_ci, displacement, frechet_with_limit, max_dev, mean,
-    mean_jerk, nearest_path_deviation, p95_dev, penalty_mean_of_paired_ratios, penalty_ratio_of_means, relative_reduction, rotor_energy, sample_sd,
+    displacement_penalty, mean_jerk, nearest_path_deviation, p95_dev, penalty_mean_of_paired_ratios, penalty_ratio_of_means, relative_reduction, rotor_energy, sample_sd,
     thrust_impulse, track_length,
 };
 use crate::flight::{Condition, EventKind, FlightLog};
@@ -105,7 +105,9 @@ pub fn measure(name: &str, flight: &FlightLog, reference: &Track) -> Result<Flow
 
 /// One aggregate figure. `kind` says which: "trials" (a metric over one planner's flights in one
 /// condition), "displacement" (Wind vs No Wind of paired trials), "reduction" (η_r of WESPR over
-/// Base from the mean displacements), "penalty_ratio_of_means", "penalty_mean_of_paired_ratios".
+/// Base from the mean displacements), "penalty_displacement" (Δ_p / M_nowind: the original's
+/// penalty figures), "penalty_ratio_of_means", "penalty_mean_of_paired_ratios" (the formula its
+/// text prints).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SummaryRow {
     pub kind: String,
@@ -221,6 +223,8 @@ pub fn summarise(flights: &[Flown]) -> Vec<SummaryRow> {
                 mean_delta.insert((planner, name), m);
             }
             rows.push(row);
+            let calm: Vec<f64> = pairs.iter().filter_map(|(_, c)| metric(&c.row, name)).collect();
+            rows.push(figure("penalty_displacement", Some(planner), name, values.len(), displacement_penalty(&values, &calm)));
         }
         for name in TRIAL_METRICS.iter().copied().filter(|&m| m != "collided") {
             let paired: Vec<(f64, f64)> = pairs.iter().filter_map(|(w, c)| Some((metric(&w.row, name)?, metric(&c.row, name)?))).collect();

@@ -21,6 +21,6 @@ pub use energy::{RotorModel, ThrustSample, induced_power, rotor_energy, thrust_i
 pub use frechet::{DEFAULT_FRECHET_MAX_POINTS, FrechetEstimate, discrete_frechet, downsample, downsample_gap_bound, frechet_with_limit};
 pub use jerk::{JerkParams, mean_jerk, resample_uniform, savgol_jerk_kernel};
 pub use path::{duration, path_length, track_length};
-pub use penalty::{penalty_mean_of_paired_ratios, penalty_percent, penalty_ratio_of_means};
+pub use penalty::{displacement_penalty, penalty_mean_of_paired_ratios, penalty_percent, penalty_ratio_of_means};
 pub use stats::{DEFAULT_BOOTSTRAP_RESAMPLES, Interval, bootstrap_mean_ci, bootstrap_mean_ci95, bootstrap_means, mean, percentile, sample_sd};
 pub use track::{MetricsError, Track};

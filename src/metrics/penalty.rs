@@ -1,5 +1,6 @@
 //! Wind-induced penalty P(M) = (M_wind − M_nowind)/M_nowind × 100 % (SPEC §7), for any per-trial metric M
-//! (deviation, jerk, energy, duration …).
+//! (deviation, jerk, energy, duration …): the formula the original's text prints. Its figures are a
+//! different quantity, [`displacement_penalty`].
 //!
 //! Two aggregations over the trials are provided because they answer different questions and can disagree:
 //! the ratio of means weights trials by their size (one long, costly trial dominates); the mean of paired
@@ -35,9 +36,35 @@ pub fn penalty_mean_of_paired_ratios(pairs: &[(f64, f64)]) -> Option<f64> {
     Some(sum / pairs.len() as f64)
 }
 
+/// The original's penalty figures: the mean Wind-vs-No-Wind displacement Δ_p of a tracking
+/// metric over the mean No-Wind tracking error of the same metric, × 100 (SPEC §7: each of its 18
+/// figures is Δ_p / M_nowind from its mean table, within 0.3 pp). `None` if either sample is
+/// empty or the mean No-Wind error is 0.
+pub fn displacement_penalty(displacements: &[f64], nowind: &[f64]) -> Option<f64> {
+    if displacements.is_empty() || nowind.is_empty() {
+        return None;
+    }
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    let calm = mean(nowind);
+    if calm == 0.0 { None } else { Some(mean(displacements) / calm * 100.0) }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_originals_penalty_is_displacement_over_calm_error() {
+        // SPEC §7's check: E1 Base Max Dev, Δ 0.199 m over No Wind 0.386 m = 51.6 % (the paper
+        // prints 51.5 %), where the printed formula would give 25.1 % from its Wind 0.483 m.
+        let p = displacement_penalty(&[0.199], &[0.386]).unwrap();
+        assert!((p - 51.55).abs() < 0.01, "{p}");
+        assert!((penalty_percent(0.483, 0.386).unwrap() - 25.1).abs() < 0.05);
+        // Means first: Δ (0.1 + 0.3)/2 over calm (0.2 + 0.6)/2.
+        assert!((displacement_penalty(&[0.1, 0.3], &[0.2, 0.6]).unwrap() - 50.0).abs() < 1e-9);
+        assert_eq!(displacement_penalty(&[0.1], &[0.0]), None);
+        assert_eq!(displacement_penalty(&[], &[0.2]), None);
+    }
 
     #[test]
     fn single_penalty_by_hand() {

@@ -45,8 +45,8 @@ pub fn findings(envs: &[EnvResults]) -> String {
         let ours: Vec<String> = DISPLACEMENT_METRICS.iter().map(|m| percent(figure(e.summary, "reduction", None, None, m))).collect();
         (ours.join(" / "), k.map(|k| original::COMPARISON[k].iter().map(|c| percent(Some(c.reduction))).collect::<Vec<_>>().join(" / ")))
     });
-    out += &bullet("WESPR's wind-induced penalty is below Base's (ratio of means, of the 3 metrics)", envs, |e, k| {
-        let penalty = |p, m| figure(e.summary, "penalty_ratio_of_means", Some(p), None, m);
+    out += &bullet("WESPR's wind-induced penalty is below Base's (Δ/M_nowind as the original's figures, of the 3 metrics)", envs, |e, k| {
+        let penalty = |p, m| figure(e.summary, "penalty_displacement", Some(p), None, m);
         let lower = DISPLACEMENT_METRICS
             .iter()
             .filter(|m| matches!((penalty(Planner::Base, m), penalty(Planner::Wespr, m)), (Some(b), Some(w)) if w < b))

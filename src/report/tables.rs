@@ -278,15 +278,19 @@ fn penalty(summary: &DataFrame, envs: &[EnvResults]) -> Result<Table> {
             &[("env", "env"), ("planner", "planner"), ("metric", "metric"), ("mean", name), ("n", "n")],
         )
     };
+    let keys = ["env", "planner", "metric"];
     let paired = figure("penalty_mean_of_paired_ratios", "mean_of_ratios")?.drop("n")?;
-    let mut frame =
-        reported_metrics(&join(&figure("penalty_ratio_of_means", "ratio_of_means")?, &paired, &["env", "planner", "metric"], JoinType::Inner)?)?;
+    let displacement = figure("penalty_displacement", "displacement_over_calm")?.drop("n")?;
+    let printed = join(&figure("penalty_ratio_of_means", "ratio_of_means")?, &paired, &keys, JoinType::Inner)?;
+    let mut frame = reported_metrics(&join(&displacement, &printed, &keys, JoinType::Inner)?)?;
     let n = frame.column("n")?.cast(&DataType::Float64)?;
     frame.with_column(n)?;
-    let frame = with_row_over_envs(frame, envs.len(), &["planner", "metric"], &["ratio_of_means", "mean_of_ratios", "n"], &[])?;
+    let frame =
+        with_row_over_envs(frame, envs.len(), &["planner", "metric"], &["displacement_over_calm", "ratio_of_means", "mean_of_ratios", "n"], &[])?;
     let rows = Rows::new(frame, envs)?;
     let (env, metric, planner) = (rows.text("env")?, rows.text("metric")?, rows.text("planner")?);
-    let (ratio, paired, n) = (rows.number("ratio_of_means")?, rows.number("mean_of_ratios")?, rows.number("n")?);
+    let (displacement, ratio, paired, n) =
+        (rows.number("displacement_over_calm")?, rows.number("ratio_of_means")?, rows.number("mean_of_ratios")?, rows.number("n")?);
     let table_rows = (0..env.len())
         .map(|k| {
             let orig = original_for(&env[k], |e| {
@@ -296,30 +300,33 @@ fn penalty(summary: &DataFrame, envs: &[EnvResults]) -> Result<Table> {
                 Cell::Text(env[k].clone()),
                 Cell::Text(metric_label(&metric[k]).into()),
                 Cell::Text(planner_label(&planner[k]).into()),
+                Cell::Value(displacement[k]),
+                Cell::Value(orig),
                 Cell::Value(ratio[k]),
                 Cell::Value(paired[k]),
                 Cell::Value(n[k]),
-                Cell::Value(orig),
             ]
         })
         .collect();
     Ok(Table {
         name: "penalty".into(),
-        title: "Wind-induced penalty P(M) = (M_wind − M_nowind)/M_nowind".into(),
+        title: "Wind-induced penalty: Δ_p / M_nowind, as the original's figures are; and (M_wind − M_nowind)/M_nowind, as its text prints".into(),
         columns: [
             ("env", 0),
             ("metric", 0),
             ("planner", 0),
-            ("P, ratio of means (%)", 1),
-            ("P, mean of paired ratios (%)", 1),
-            ("pairs", 0),
+            ("P = Δ/M_nowind (%)", 1),
             ("orig. P (%)", 1),
+            ("(M_wind − M_nowind)/M_nowind, ratio of means (%)", 1),
+            ("(M_wind − M_nowind)/M_nowind, mean of paired ratios (%)", 1),
+            ("pairs", 0),
         ]
         .map(|(h, d)| TableColumn::new(h, d))
         .to_vec(),
         rows: table_rows,
         notes: vec![
-            "Ratio of means: (mean M_wind − mean M_nowind)/mean M_nowind. Mean of paired ratios: the mean over trials of each Wind trial's ratio to the No Wind trial of the same seed. The original does not say which it used.".into(),
+            "P = Δ/M_nowind: the mean Wind-vs-No-Wind displacement Δ over the mean No Wind tracking error of the same metric. Each of the original's 18 penalty figures is this quantity from its own mean table (within 0.3 pp), so it is the column to compare with orig. P.".into(),
+            "(M_wind − M_nowind)/M_nowind is the formula the original's text prints, in two aggregations. Ratio of means: (mean M_wind − mean M_nowind)/mean M_nowind. Mean of paired ratios: the mean over trials of each Wind trial's ratio to the No Wind trial of the same seed.".into(),
             format!("{}.", original::SOURCE),
         ],
     })
@@ -538,8 +545,16 @@ mod tests {
         let env = sample_env();
         let all = tables_of(env);
         let (p, paths) = (&all[1], &all[2]);
-        let ratio = column(p, "P, ratio of means (%)");
+        let ratio = column(p, "(M_wind − M_nowind)/M_nowind, ratio of means (%)");
         assert_eq!(p.rows[0][ratio], Cell::Value(find(&env.summary, "penalty_ratio_of_means", Some(Planner::Base), None, "max_dev_m").mean));
+        // The original's definition, beside its figure: the mean Δ over the mean No Wind error.
+        let by_definition = column(p, "P = Δ/M_nowind (%)");
+        let delta = find(&env.summary, "displacement", Some(Planner::Base), None, "max_dev_m").mean.unwrap();
+        let calm = find(&env.summary, "trials", Some(Planner::Base), Some(Condition::NoWind), "max_dev_m").mean.unwrap();
+        match p.rows[0][by_definition] {
+            Cell::Value(Some(v)) => assert!((v - delta / calm * 100.0).abs() < 1e-9, "{v} vs {}", delta / calm * 100.0),
+            ref other => panic!("{other:?}"),
+        }
         assert_eq!(p.rows[0][column(p, "orig. P (%)")], Cell::Value(Some(76.8)));
         assert_eq!(paths.rows.len(), 2);
         let base = env.plans.get(Planner::Base).unwrap();

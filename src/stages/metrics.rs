@@ -23,7 +23,8 @@ impl Stage for MetricsStage {
     }
 
     fn version(&self) -> &'static str {
-        "1.0.0"
+        // 1.1: the summary adds penalty_displacement (Δ_p / M_nowind).
+        "1.1.0"
     }
 
     fn inputs(&self) -> &'static [&'static str] {

@@ -30,7 +30,8 @@ impl Stage for ReportStage {
     }
 
     fn version(&self) -> &'static str {
-        "1.0.0"
+        // 1.1: the penalty table, figure and findings use the original's definition.
+        "1.1.0"
     }
 
     fn inputs(&self) -> &'static [&'static str] {

@@ -45,13 +45,13 @@ pub fn environment_figures(env: &EnvData) -> anyhow::Result<Vec<ReportFile>> {
     render_all(&figures)
 }
 
-/// The bars of `env`'s summary: the ratio-of-means penalties of the displacement metrics, metric
+/// The bars of `env`'s summary: the penalties Δ/M_nowind (the original's) of the displacement metrics, metric
 /// by metric, Base before WESPR.
 pub fn penalty_bars(env: &str, summary: &[SummaryRow]) -> Vec<PenaltyBar> {
     let mut bars = Vec::new();
     for metric in DISPLACEMENT_METRICS {
         for planner in Planner::ALL {
-            let row = summary.iter().find(|r| r.kind == "penalty_ratio_of_means" && r.metric == metric && r.planner == Some(planner));
+            let row = summary.iter().find(|r| r.kind == "penalty_displacement" && r.metric == metric && r.planner == Some(planner));
             if let Some(row) = row
                 && let Some(percent) = row.mean
             {
@@ -354,7 +354,7 @@ mod tests {
             keys,
             [("max_dev_m", base), ("max_dev_m", wespr), ("p95_dev_m", base), ("p95_dev_m", wespr), ("frechet_m", base), ("frechet_m", wespr)]
         );
-        let row = env.summary.iter().find(|r| r.kind == "penalty_ratio_of_means" && r.metric == "frechet_m" && r.planner == Some(wespr)).unwrap();
+        let row = env.summary.iter().find(|r| r.kind == "penalty_displacement" && r.metric == "frechet_m" && r.planner == Some(wespr)).unwrap();
         assert_eq!((bars[5].percent, bars[5].env.as_str()), (row.mean.unwrap(), "env2"));
     }
 

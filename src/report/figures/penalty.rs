@@ -11,8 +11,8 @@ use crate::plan::Planner;
 /// The chart's title: one environment's, or the cross-environment one.
 pub(super) fn title(env: Option<&str>) -> String {
     match env {
-        Some(env) => format!("{env}: wind-induced penalty, fans on vs off (ratio of means)"),
-        None => "Wind-induced penalty by environment, fans on vs off (ratio of means)".to_string(),
+        Some(env) => format!("{env}: wind-induced penalty, fans on vs off (Δ/M_nowind)"),
+        None => "Wind-induced penalty by environment, fans on vs off (Δ/M_nowind)".to_string(),
     }
 }
 
