@@ -566,7 +566,7 @@ def check_summary(path: Path, expect: dict) -> str:
     for name in ["mean", "sd", "ci95_lo", "ci95_hi"]:
         check(name in table.schema.names and table.schema.field(name).type == pa.float64(), f"{where}: {name} is not a float64 column")
     kinds = set(pl.read_parquet(path)["kind"].unique().to_list())
-    want = {"trials", "displacement", "reduction", "penalty_ratio_of_means", "penalty_mean_of_paired_ratios"}
+    want = {"trials", "displacement", "reduction", "penalty_displacement", "penalty_ratio_of_means", "penalty_mean_of_paired_ratios"}
     check(kinds == want, f"summary (polars): kinds {sorted(kinds)}, expected {sorted(want)}")
     check(table.num_rows == expect.get("rows"), f"{where}: {table.num_rows} rows, expected {expect.get('rows')}")
     return f"summary {table.num_rows} rows"
