@@ -1,9 +1,9 @@
 //! The D2Q9 solver against analytic solutions and published benchmark tables (the reference
 //! values live beside the cases in `wespr::lbm::validation`, each with its source).
 
-use wespr::lbm::validation::{CaseResult, cavity, cylinder, plane_jet_setup, poiseuille, square_cylinder};
 use wespr::lbm::inlet_turbulence::InletTurbulence;
 use wespr::lbm::validation::PLANE_JET_U;
+use wespr::lbm::validation::{CaseResult, cavity, cylinder, plane_jet_setup, poiseuille, square_cylinder};
 use wespr::lbm::{Collision, Control, Domain, SolveError, SolverChoice, solve, solve_with};
 
 fn measured(result: &CaseResult, quantity: &str) -> f64 {

@@ -47,7 +47,12 @@ impl Artifact for WindFrames {
         let (table, meta) = super::parquet::read(path)?;
         meta.expect_schema(Self::SCHEMA, &Self::VERSION, path)?;
         let origin: [f64; 2] = meta.attr("origin_m", path)?;
-        let grid = GridFrame { nx: meta.attr("nx", path)?, ny: meta.attr("ny", path)?, resolution: meta.attr("resolution_m", path)?, origin: Point2::new(origin[0], origin[1]) };
+        let grid = GridFrame {
+            nx: meta.attr("nx", path)?,
+            ny: meta.attr("ny", path)?,
+            resolution: meta.attr("resolution_m", path)?,
+            origin: Point2::new(origin[0], origin[1]),
+        };
         let (frames, precision): (usize, Precision) = (meta.attr("frames", path)?, meta.attr("precision", path)?);
         let cells = grid.cells();
         if table.num_rows() != frames * cells {

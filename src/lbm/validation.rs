@@ -56,7 +56,8 @@ pub fn poiseuille_setup(collision: Collision, tau: f64, height: usize, subgrid: 
     domain.force = [force as f32, 0.0];
     // Twelve diffusion times: the slowest mode has decayed by e^-118.
     let steps = ((12.0 * h * h / nu) as u64).div_ceil(1000) * 1000;
-    let control = Control { max_steps: steps, window_steps: steps / 2, sample_every: 10, tolerance: f64::MIN_POSITIVE, spin_up_steps: None, min_steps: 0 };
+    let control =
+        Control { max_steps: steps, window_steps: steps / 2, sample_every: 10, tolerance: f64::MIN_POSITIVE, spin_up_steps: None, min_steps: 0 };
     Ok(Setup { domain, params, control })
 }
 
@@ -328,7 +329,8 @@ pub fn square_cylinder_setup(re: f64, side: usize, max_steps: u64, subgrid: Opti
             domain.set_interior(i, j, Node::Solid { ux: 0.0, uy: 0.0 });
         }
     }
-    let control = Control { max_steps, window_steps: max_steps / 2, sample_every: 10, tolerance: f64::MIN_POSITIVE, spin_up_steps: None, min_steps: 0 };
+    let control =
+        Control { max_steps, window_steps: max_steps / 2, sample_every: 10, tolerance: f64::MIN_POSITIVE, spin_up_steps: None, min_steps: 0 };
     Ok((Setup { domain, params, control }, [i0, j0, i0 + d, j0 + d]))
 }
 
@@ -369,7 +371,8 @@ pub fn plane_jet_setup(re: f64, slot: usize, max_steps: u64, subgrid: Option<f64
     for pj in j0 + 1..=j0 + slot {
         domain.set(0, pj, Node::Inlet { ux: PLANE_JET_U as f32, uy: 0.0, fan: 0 });
     }
-    let control = Control { max_steps, window_steps: max_steps / 2, sample_every: 10, tolerance: f64::MIN_POSITIVE, spin_up_steps: None, min_steps: 0 };
+    let control =
+        Control { max_steps, window_steps: max_steps / 2, sample_every: 10, tolerance: f64::MIN_POSITIVE, spin_up_steps: None, min_steps: 0 };
     Ok(Setup { domain, params, control })
 }
 

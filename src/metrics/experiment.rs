@@ -8,9 +8,9 @@ use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
 use super::{
-    DEFAULT_BOOTSTRAP_RESAMPLES, JerkParams, MetricsError, RotorModel, Track, bootstrap_mean_ci, displacement, frechet_with_limit, max_dev, mean,
-    displacement_penalty, mean_jerk, nearest_path_deviation, p95_dev, penalty_mean_of_paired_ratios, penalty_ratio_of_means, relative_reduction, rotor_energy, sample_sd,
-    thrust_impulse, track_length,
+    DEFAULT_BOOTSTRAP_RESAMPLES, JerkParams, MetricsError, RotorModel, Track, bootstrap_mean_ci, displacement, displacement_penalty,
+    frechet_with_limit, max_dev, mean, mean_jerk, nearest_path_deviation, p95_dev, penalty_mean_of_paired_ratios, penalty_ratio_of_means,
+    relative_reduction, rotor_energy, sample_sd, thrust_impulse, track_length,
 };
 use crate::flight::{Condition, EventKind, FlightLog};
 use crate::plan::Planner;

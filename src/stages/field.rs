@@ -8,8 +8,8 @@ use serde_json::Value;
 
 use crate::dag::{Stage, StageContext};
 use crate::grid::OccupancyGrid;
-use crate::lbm::from_scene::wind_problem;
 use crate::lbm::frames::{FrameSchedule, Frames};
+use crate::lbm::from_scene::wind_problem;
 use crate::lbm::inlet_turbulence::InletTurbulence;
 use crate::lbm::solver::DIVERGENCE_SPEED;
 use crate::lbm::{Collision, Control, Domain, LatticeParams, Solved, SolverChoice, solve_recorded};
@@ -369,7 +369,9 @@ pub fn compute_field(
     let frames = recording.map(|r| {
         let precision = params.frames.map(|f| f.precision).unwrap_or_default();
         // Solid cells hold zero, as in the mean field.
-        let physical = |v: &[f32]| v.iter().enumerate().map(|(k, &u)| if grid.solid[k % cells] { 0.0 } else { precision.round((u as f64 * scale) as f32) }).collect();
+        let physical = |v: &[f32]| {
+            v.iter().enumerate().map(|(k, &u)| if grid.solid[k % cells] { 0.0 } else { precision.round((u as f64 * scale) as f32) }).collect()
+        };
         WindFrames {
             grid: grid.frame(),
             start_s: r.schedule.first_step as f64 * dt,
