@@ -52,6 +52,10 @@ impl InletGusts {
         InletGusts { intensity: spec.intensity as f32, keep, kick: (1.0 - keep * keep).sqrt(), fans }
     }
 
+    pub(crate) fn fans(&self) -> usize {
+        self.fans.len()
+    }
+
     /// Each fan's (I·a, I·b) for the current step, then advances every process by one step.
     pub(crate) fn next_step(&mut self, out: &mut Vec<[f32; 2]>) {
         for (rng, state) in &mut self.fans {

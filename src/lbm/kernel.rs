@@ -100,7 +100,6 @@ pub struct Lattice {
     /// of the current `advance` (drawn before the sweep threads start).
     gusts: Option<InletGusts>,
     gust_table: Vec<[f32; 2]>,
-    fans: usize,
     omega_plus: f32,
     omega_minus: f32,
     force: [f32; 2],
@@ -203,7 +202,6 @@ impl Lattice {
             inlets,
             gusts: domain.inlet_turbulence.map(|spec| InletGusts::new(&spec, fans)),
             gust_table: Vec::new(),
-            fans,
             omega_plus: params.omega_plus as f32,
             omega_minus: params.omega_minus as f32,
             force: domain.force,
@@ -238,7 +236,7 @@ impl Lattice {
         if let Some(gusts) = &mut self.gusts {
             (0..n).for_each(|_| gusts.next_step(&mut table));
         }
-        let fans = self.fans;
+        let fans = self.gusts.as_ref().map_or(0, InletGusts::fans);
         let gusts = |s: u64| if table.is_empty() { &[][..] } else { &table[s as usize * fans..][..fans] };
         let base = SharedSlots(self.f.as_mut_ptr(), self.f.len());
         let this = &*self;

@@ -327,9 +327,9 @@ pub fn compute_field(
     progress: &dyn Fn(u64, &str) -> indicatif::ProgressBar,
 ) -> Result<ComputedField> {
     let started = Instant::now();
+    let lattice = params.lattice(grid.resolution, scene.fastest_fan_mps()).map_err(|m| anyhow!("[field] {m}"))?;
     let (control, schedule) = params.run_control(scene, grid.resolution).map_err(|m| anyhow!("[field] {m}"))?;
     let mut recording = schedule.map(|s| Frames::new(s, grid.nx, grid.ny));
-    let lattice = params.lattice(grid.resolution, scene.fastest_fan_mps()).map_err(|m| anyhow!("[field] {m}"))?;
     let mut problem = wind_problem(scene, grid, params.u_lb).map_err(|m| anyhow!("[field] {m}"))?;
     params.prepare(&mut problem.domain, grid.resolution, scene.fastest_fan_mps()).map_err(|m| anyhow!("[field] {m}"))?;
     let cells = grid.nx * grid.ny;
