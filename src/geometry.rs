@@ -128,6 +128,22 @@ impl Polygon {
         if self.contains(p) { -d } else { d }
     }
 
+    /// Shortest distance between two footprints, 0 where they touch or overlap: the width of
+    /// the gap between them.
+    pub fn distance(&self, other: &Polygon) -> f64 {
+        let overlap = self.edges().any(|e| other.edges().any(|f| segments_intersect(e, f)))
+            || self.contains(other.vertices[0])
+            || other.contains(self.vertices[0]);
+        if overlap {
+            return 0.0;
+        }
+        // Disjoint polygons: the nearest pair always includes a vertex of one of them.
+        let one_way = |a: &Polygon, b: &Polygon| {
+            a.vertices.iter().flat_map(|&v| b.edges().map(move |(p, q)| segment_distance(p, q, v))).fold(f64::INFINITY, f64::min)
+        };
+        one_way(self, other).min(one_way(other, self))
+    }
+
     /// First pair of non-adjacent edges that intersect, if any (O(n²); footprints are small).
     fn first_crossing(&self) -> Option<(usize, usize)> {
         let n = self.vertices.len();
@@ -231,5 +247,21 @@ mod tests {
         assert!(l.contains(p(0.5, 1.5)) && l.contains(p(1.5, 0.5)));
         assert!(!l.contains(p(1.5, 1.5)));
         assert_eq!(l.area(), 3.0);
+    }
+
+    #[test]
+    fn distance_between_footprints_is_the_gap() {
+        let square = |x: f64, y: f64| Polygon::new(vec![p(x, y), p(x + 1.0, y), p(x + 1.0, y + 1.0), p(x, y + 1.0)]).unwrap();
+        // Side by side 0.5 apart; corner to corner (3, 4, 5); touching; overlapping.
+        assert!((square(0.0, 0.0).distance(&square(1.5, 0.2)) - 0.5).abs() < 1e-12);
+        assert!((square(0.0, 0.0).distance(&square(4.0, 5.0)) - 5.0).abs() < 1e-12);
+        assert_eq!(square(0.0, 0.0).distance(&square(1.0, 0.5)), 0.0);
+        assert_eq!(square(0.0, 0.0).distance(&square(0.5, 0.5)), 0.0);
+        // One inside the other: no edge crosses, still no gap.
+        let big = Polygon::new(vec![p(-1.0, -1.0), p(3.0, -1.0), p(3.0, 3.0), p(-1.0, 3.0)]).unwrap();
+        assert_eq!(big.distance(&square(0.0, 0.0)), 0.0);
+        // A box turned 45°, its corner 0.3 m from a square's side.
+        let diamond = Polygon::rotated_rectangle(p(1.3 + 0.5 * 2f64.sqrt(), 0.5), Vector2::new(1.0, 1.0), std::f64::consts::FRAC_PI_4).unwrap();
+        assert!((square(0.0, 0.0).distance(&diamond) - 0.3).abs() < 1e-12);
     }
 }

@@ -48,6 +48,26 @@ impl Side {
     }
 }
 
+/// A gap between two things the planner dilates (obstacles, arena edges).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Passage {
+    pub between: [String; 2],
+    /// The footprints' distance, metres.
+    pub gap_m: f64,
+    /// What is left after both sides are dilated; ≤ 0: closed to the planner.
+    pub width_m: f64,
+}
+
+impl Passage {
+    fn new(between: [String; 2], gap_m: f64, dilation: f64) -> Passage {
+        Passage { between, gap_m, width_m: gap_m - 2.0 * dilation }
+    }
+
+    pub fn is_open(&self) -> bool {
+        self.width_m > 0.0
+    }
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Obstacle {
     pub name: String,
@@ -140,7 +160,72 @@ impl Scene {
         nearest
     }
 
+    /// Every gap the drone could fly through: between two blocking obstacles, and between an
+    /// obstacle and an arena edge (which the planner dilates like an obstacle), with the width
+    /// left after each side is dilated by `dilation`. Sorted narrowest first.
+    pub fn passages(&self, dilation: f64) -> Vec<Passage> {
+        let blocking: Vec<&Obstacle> = self.blocking_obstacles().collect();
+        let mut out = Vec::new();
+        for (i, a) in blocking.iter().enumerate() {
+            for b in &blocking[i + 1..] {
+                out.push(Passage::new([a.name.clone(), b.name.clone()], a.footprint.distance(&b.footprint), dilation));
+            }
+            let (width, depth) = (self.arena.x, self.arena.y);
+            let gap = |distance: &dyn Fn(&Point2<f64>) -> f64| a.footprint.vertices().iter().map(distance).fold(f64::INFINITY, f64::min).max(0.0);
+            for (side, gap) in
+                [(Side::West, gap(&|p| p.x)), (Side::East, gap(&|p| width - p.x)), (Side::South, gap(&|p| p.y)), (Side::North, gap(&|p| depth - p.y))]
+            {
+                out.push(Passage::new([a.name.clone(), format!("the {} edge", side.name())], gap, dilation));
+            }
+        }
+        out.sort_by(|a, b| a.width_m.total_cmp(&b.width_m));
+        out
+    }
+
     pub fn in_arena(&self, p: Point2<f64>) -> bool {
         (0.0..=self.arena.x).contains(&p.x) && (0.0..=self.arena.y).contains(&p.y)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scene_with(boxes: &[(&str, [f64; 4])]) -> Scene {
+        let obstacles = boxes
+            .iter()
+            .map(|&(name, [x0, y0, x1, y1])| Obstacle {
+                name: name.into(),
+                footprint: Polygon::new(vec![Point2::new(x0, y0), Point2::new(x1, y0), Point2::new(x1, y1), Point2::new(x0, y1)]).unwrap(),
+                height: 0.25,
+            })
+            .collect();
+        Scene {
+            name: "t".into(),
+            arena: Vector2::new(3.0, 1.8),
+            walls: vec![],
+            h_min: 0.2,
+            drone_radius: 0.05,
+            start: Point2::new(0.3, 0.9),
+            goal: Point2::new(2.7, 0.9),
+            obstacles,
+            fans: vec![],
+        }
+    }
+
+    /// Two boxes 0.5 m apart leave 0.3 m after 0.1 m of dilation each side; a box 0.05 m from
+    /// the south edge closes that side; the edges count as dilated too.
+    #[test]
+    fn passages_are_the_gaps_left_after_dilation() {
+        let scene = scene_with(&[("a", [1.0, 0.05, 1.4, 1.05]), ("b", [1.9, 0.05, 2.3, 1.05])]);
+        let passages = scene.passages(0.1);
+        assert_eq!(passages.len(), 1 + 2 * 4);
+        let find = |x: &str, y: &str| passages.iter().find(|p| p.between == [x.to_string(), y.to_string()]).unwrap();
+        let between = find("a", "b");
+        assert!((between.gap_m - 0.5).abs() < 1e-12 && (between.width_m - 0.3).abs() < 1e-12 && between.is_open());
+        assert!(!find("a", "the south edge").is_open());
+        assert!((find("b", "the north edge").width_m - 0.55).abs() < 1e-12);
+        assert!((find("b", "the east edge").width_m - 0.5).abs() < 1e-12);
+        assert!(passages.windows(2).all(|w| w[0].width_m <= w[1].width_m), "narrowest first");
     }
 }

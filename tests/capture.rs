@@ -42,7 +42,8 @@ fn grid_of(pipeline: &Pipeline) -> OccupancyGrid {
 fn iou(a: &OccupancyGrid, b: &OccupancyGrid) -> f64 {
     let both = a.solid.iter().zip(&b.solid).filter(|&(&x, &y)| x && y).count();
     let either = a.solid.iter().zip(&b.solid).filter(|&(&x, &y)| x || y).count();
-    both as f64 / either as f64
+    // Two empty grids (a scene without boxes) agree completely.
+    if either == 0 { 1.0 } else { both as f64 / either as f64 }
 }
 
 #[test]
@@ -166,8 +167,8 @@ fn broken_captures_fail_with_the_file_and_the_fix() {
     Broken::new("depth").edit("depth.toml", "rotation_wxyz = [", "rotation_wxyz = [2, ").error("depth.toml", "unit quaternion");
     Broken::new("depth").edit("depth.toml", "fx = ", "fx = -").error("depth.toml", "fx");
     Broken::new("depth").edit("tags.csv", "1,goal,2.7,0.3", "1,goal,3.7,0.3").error("tags.csv:4", "not inside the arena");
-    Broken::new("depth").edit("tags.csv", "10,fan,1.5,0,", "10,fan,1.5,-0.2,").error("tags.csv:5", "outside the arena");
-    Broken::new("depth").edit("tags.csv", "10,fan,1.5,0,90", "10,fan,1.5,0,270").error("tags.csv:5", "points out of the arena");
+    Broken::new("depth").edit("tags.csv", "10,fan,1.45,0,", "10,fan,1.45,-0.2,").error("tags.csv:5", "outside the arena");
+    Broken::new("depth").edit("tags.csv", "10,fan,1.45,0,90", "10,fan,1.45,0,270").error("tags.csv:5", "points out of the arena");
     Broken::new("depth").edit("tags.csv", "0,start", "0,launch").error("tags.csv:3", "unknown role");
     Broken::new("depth").edit("tags.csv", "1,goal", "0,goal").error("tags.csv:4", "listed twice");
     Broken::new("depth").edit("tags.csv", "1,goal,2.7,0.3,0,,\n", "").error("tags.csv", "no goal tag");

@@ -137,7 +137,7 @@ fn unchanged_pipeline_is_all_cached_and_one_parameter_reruns_only_its_stage() {
 fn a_scene_edit_reruns_the_scene_and_everything_downstream_and_status_says_why() {
     let s = Sandbox::new();
     s.run();
-    s.edit_scene("centre = [1.90, 1.25]", "centre = [1.95, 1.25]");
+    s.edit_scene("centre = [1.95, 0.50]", "centre = [2.00, 0.50]");
     let status = s.status();
     assert!(status.contains("scene      stale") && status.contains("parameter obstacles[1].footprint.vertices"), "{status}");
     assert!(status.contains("grid       stale") && status.contains("input scene changed"), "{status}");
@@ -283,7 +283,7 @@ fn dag_and_inspect_describe_the_pipeline_and_its_artifacts() {
     let p = s.pipeline();
     assert_eq!(
         s.ok(&["dag", p.to_str().unwrap(), "--format", "mermaid"]),
-        "flowchart LR\n  scene[\"scene v1.0.0\"]\n  grid[\"grid v1.0.0\"]\n  field[\"field v1.1.0\"]\n  costmap[\"costmap v1.0.0\"]\n  plan[\"plan v1.1.0\"]\n  fly[\"fly v2.0.0\"]\n  metrics[\"metrics v1.2.0\"]\n  report[\"report v1.2.0\"]\n  scene --> grid\n  scene --> field\n  grid --> field\n  scene --> costmap\n  field --> costmap\n  scene --> plan\n  field --> plan\n  costmap --> plan\n  scene --> fly\n  field --> fly\n  plan --> fly\n  scene --> metrics\n  plan --> metrics\n  fly --> metrics\n  scene --> report\n  grid --> report\n  field --> report\n  costmap --> report\n  plan --> report\n  fly --> report\n  metrics --> report\n"
+        "flowchart LR\n  scene[\"scene v1.0.0\"]\n  grid[\"grid v1.0.0\"]\n  field[\"field v1.1.0\"]\n  costmap[\"costmap v1.0.0\"]\n  plan[\"plan v1.1.0\"]\n  fly[\"fly v2.0.0\"]\n  metrics[\"metrics v1.2.0\"]\n  report[\"report v1.3.0\"]\n  scene --> grid\n  scene --> field\n  grid --> field\n  scene --> costmap\n  field --> costmap\n  scene --> plan\n  field --> plan\n  costmap --> plan\n  scene --> fly\n  field --> fly\n  plan --> fly\n  scene --> metrics\n  plan --> metrics\n  fly --> metrics\n  scene --> report\n  grid --> report\n  field --> report\n  costmap --> report\n  plan --> report\n  fly --> report\n  metrics --> report\n"
     );
     assert!(s.ok(&["dag", p.to_str().unwrap(), "--format", "dot"]).contains("\"scene\" -> \"grid\";"));
     s.run();
@@ -306,7 +306,9 @@ fn dag_and_inspect_describe_the_pipeline_and_its_artifacts() {
 #[test]
 fn the_committed_pipelines_load_and_run_with_base_paths_near_the_originals() {
     // Base path lengths of the original experiment (SPEC §7, real flights): E1 2.785 m,
-    // E2 3.326 m, E3 2.878 m. The environments are laid out to come within 10 %.
+    // E2 3.326 m, E3 2.878 m. The environments are laid out to come within 10 %, with start and
+    // goal in calm air and every open passage flyable (issue 17's limits).
+    use wespr::report::scene_checks::{CALM_LIMIT_MPS, PASSAGE_LIMIT_M, SceneChecks};
     let s = Sandbox::new();
     let reports = s.dir.path().join("reports");
     for (env, original) in [("env1", 2.785), ("env2", 3.326), ("env3", 2.878)] {
@@ -315,10 +317,20 @@ fn the_committed_pipelines_load_and_run_with_base_paths_near_the_originals() {
         assert_eq!(wespr::config::Pipeline::load(&pipeline).unwrap().field.re, Some(wespr::scene::CALIBRATED_RE), "{env}");
         let run = s.ok(&["run", pipeline.to_str().unwrap(), "--reports", reports.to_str().unwrap()]);
         assert!(run.contains(&format!("{env}: 8 stages")), "{run}");
-        let key = s.open_store().latest_run(env).unwrap().unwrap().stage("plan").unwrap().key.clone();
-        let plans = PlanSet::read(&s.open_store().file(&key, PlanSet::FILE_NAME)).unwrap().0;
+        let store = s.open_store();
+        let run = store.latest_run(env).unwrap().unwrap();
+        let file = |stage: &str, name: &str| store.file(&run.stage(stage).unwrap().key, name);
+        let plans = PlanSet::read(&file("plan", PlanSet::FILE_NAME)).unwrap().0;
         let base = plans.get(wespr::plan::Planner::Base).unwrap().summary.length_m;
         assert!((base - original).abs() < 0.1 * original, "{env}: Base path {base:.3} m vs the original's {original} m");
+
+        let scene = wespr::scene::Scene::read(&file("scene", wespr::scene::Scene::FILE_NAME)).unwrap().0;
+        let field = WindField::read(&file("field", WindField::FILE_NAME)).unwrap().0;
+        let costmap = CostMap::read(&file("costmap", CostMap::FILE_NAME)).unwrap().0;
+        let checks = SceneChecks::of(&scene, &field, costmap.info.dilation_m);
+        assert!(checks.start_wind_mps < CALM_LIMIT_MPS && checks.goal_wind_mps < CALM_LIMIT_MPS, "{env}: {checks:?}");
+        assert!(checks.narrowest.as_ref().is_none_or(|p| p.width_m >= PASSAGE_LIMIT_M), "{env}: {checks:?}");
+        assert!(checks.hold());
     }
 }
 
@@ -481,7 +493,7 @@ fn the_report_is_published_rebuilt_only_on_change_and_reproducible() {
     assert_eq!(deterministic(&report_files(&other.path().join("env2"))), deterministic(&files));
 
     // A changed input reruns the report.
-    s.edit_scene("position = [1.50, 0.0]", "position = [1.45, 0.0]");
+    s.edit_scene("position = [1.45, 0.0]", "position = [1.50, 0.0]");
     assert_eq!(outcome(&s.run(), "report"), "ran");
 }
 

@@ -358,7 +358,7 @@ mod tests {
     const TALL: f64 = 0.25;
     const LOW: f64 = 0.1;
 
-    /// env2's two staggered boxes, and a low one the height filter must drop.
+    /// Two staggered boxes, and a low one the height filter must drop.
     fn scene() -> Scene {
         let boxes = [((1.10, 0.55), (0.4, 1.0), TALL), ((1.90, 1.25), (0.4, 1.0), TALL), ((2.6, 0.4), (0.3, 0.3), LOW)];
         Scene {

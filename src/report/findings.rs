@@ -160,7 +160,7 @@ pub fn scope(envs: &[EnvResults]) -> String {
     );
     out += "- *3-D flow.* The field is a 2-D slice at flight height: no vertical spreading of the jets, no rotor downwash, no 3-D turbulence cascade (issue 16 measured what a 3-D solve would cost).\n";
     out += "- *The real fans and room.* Fan speeds are calibrated in a 2-D room and do not transfer between room sizes (`wespr calibrate-fan`); the Crazyflie's body drag is estimated from its dimensions, not measured.\n";
-    out += "- *The original's scenes.* env1's goal lies inside its fan's jet, so every planner ends in the same wind; the scenes are not yet rebuilt from the original's text (issue 17, item 4), and Base is not flown in the original's simplified Base* environments.\n";
+    out += "- *The original's scenes.* The layouts are rebuilt from the original's text, not from its figures: each `datasets/<env>/scene.toml` says what it follows and what is inferred, and each environment's `scene_checks` table shows that its start and goal are in calm air and its passages flyable. Base flies the full scenes only, not the original's simplified Base* environments.\n";
     out
 }
 

@@ -6,6 +6,7 @@ pub mod figures;
 pub mod findings;
 pub mod original;
 pub mod recording;
+pub mod scene_checks;
 pub mod table;
 pub mod tables;
 

@@ -14,6 +14,7 @@ use crate::artifact::report::{IndexedFile, ReportIndex};
 use crate::dag::{Stage, StageContext};
 use crate::flight::FlightLog;
 use crate::output_dir::{Existing, Kept, OutputDir, Overwrite, Put};
+use crate::report::scene_checks::SceneChecks;
 use crate::report::table::Table;
 use crate::report::{EnvData, ReportFile, figures, recording, tables};
 use crate::store::Store;
@@ -31,8 +32,8 @@ impl Stage for ReportStage {
 
     fn version(&self) -> &'static str {
         // 1.1: the penalty table, figure and findings use the original's definition.
-        // 1.2: the goal hover's table.
-        "1.2.0"
+        // 1.2: the goal hover's table. 1.3: the scene checks.
+        "1.3.0"
     }
 
     fn inputs(&self) -> &'static [&'static str] {
@@ -71,6 +72,7 @@ pub fn render(env: &EnvData, replayed: bool) -> Result<Vec<ReportFile>> {
             rayon::join(
                 || -> Result<Vec<Table>> {
                     let mut t = tables::tables(&[env.results()])?;
+                    t.push(SceneChecks::of(&env.scene, &env.field, env.costmap.info.dilation_m).table(&env.scene));
                     if replayed {
                         t.push(tables::setpoint_check(&env.flights, &env.plans));
                     }
