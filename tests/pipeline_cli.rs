@@ -334,6 +334,46 @@ fn the_committed_pipelines_load_and_run_with_base_paths_near_the_originals() {
     }
 }
 
+/// `[fly] base_star`: Base's own path flown again in the original's simplified environment. With
+/// `obstacles_removed` it meets the wind of the scene without its boxes (a second field solve that
+/// has no solid cell) and cannot collide; with `fans_off` its Wind trials meet no wind at all.
+#[test]
+fn base_star_flies_bases_path_in_the_simplified_environment() {
+    use wespr::artifact::metrics::MetricsSummary;
+    use wespr::flight::{Condition, FlightLog};
+    use wespr::plan::Planner;
+    let s = Sandbox::new();
+    let pipeline = std::fs::read_to_string(s.pipeline()).unwrap();
+    let with = |mode: &str| std::fs::write(s.pipeline(), format!("{pipeline}[fly]\ntrials = 2\nbase_star = \"{mode}\"\n")).unwrap();
+    let store = || s.open_store();
+    let flight = |name: &str| FlightLog::read(&store().file(&s.latest_key("fly"), &format!("{name}.{}", FlightLog::FILE_NAME))).unwrap().0;
+    let wind_x = |f: &FlightLog| f.extra.iter().find(|(n, _)| n == "wind.x").unwrap().1.iter().map(|(_, v)| *v).collect::<Vec<f64>>();
+
+    with("obstacles_removed");
+    let run = s.run();
+    assert!(run.contains("env2: 9 stages") && outcome(&run, "field_base_star") == "ran", "{run}");
+    let open = WindField::read(&store().file(&s.latest_key("field_base_star"), WindField::FILE_NAME)).unwrap().0;
+    let full = WindField::read(&store().file(&s.latest_key("field"), WindField::FILE_NAME)).unwrap().0;
+    assert!(!open.solid.iter().any(|&b| b) && full.solid.iter().any(|&b| b));
+    let (base, star) = (flight("base-wind-00"), flight("base_star-wind-00"));
+    assert_eq!((star.meta.planner, star.meta.condition), (Some(Planner::BaseStar), Some(Condition::Wind)));
+    assert_eq!(star.setpoint, base.setpoint, "Base* flies Base's path");
+    assert_ne!(wind_x(&star), wind_x(&base), "through another field");
+    assert!(!star.collided());
+    let summary = MetricsSummary::read(&store().file(&s.latest_key("metrics"), MetricsSummary::FILE_NAME)).unwrap().0.0;
+    assert_eq!(summary.iter().filter(|r| r.kind == "reduction_vs_base_star").count(), 3);
+    let report = |name: &str| std::fs::read_to_string(s.dir.path().join("reports/env2").join(name)).unwrap();
+    let comparison = report("comparison.md");
+    assert!(comparison.contains("| Base* |") && comparison.contains("η_r vs Base* (%)"), "{comparison}");
+
+    with("fans_off");
+    let run = s.run();
+    assert!(run.contains("env2: 8 stages"), "{run}");
+    let star = flight("base_star-wind-01");
+    assert_eq!(star.meta.condition, Some(Condition::Wind));
+    assert!(wind_x(&star).iter().all(|&w| w == 0.0), "the fans stay off");
+}
+
 /// Simulated flights exported as uSD-deck logs replay through the same metrics: the replayed
 /// figures equal the simulated ones to the uSD log's f32 precision.
 #[test]

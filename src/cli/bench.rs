@@ -200,7 +200,7 @@ fn bench_plan(pipeline: &Pipeline, repeats: usize) -> Result<()> {
             "mean jerk"
         );
         let mut total = t_costmap;
-        for planner in Planner::ALL {
+        for planner in Planner::PLANNED {
             let mut found = None;
             let t_search = best(&mut || found = Some(search(&world, planner)));
             let found = found.expect("measured")?;

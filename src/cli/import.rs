@@ -46,7 +46,7 @@ pub struct ImportArgs {
 }
 
 fn parse_planner(s: &str) -> Result<Planner, String> {
-    Planner::parse(s).ok_or_else(|| format!("unknown planner {s:?}: expected base or wespr"))
+    Planner::parse(s).ok_or_else(|| format!("unknown planner {s:?}: expected base, base_star or wespr"))
 }
 
 fn parse_condition(s: &str) -> Result<Condition, String> {

@@ -32,6 +32,21 @@ pub enum NoisePairing {
     Paired,
 }
 
+/// Whether Base is also flown in the original's simplified environment (Base*). The original
+/// flew its E2 and E3 Base figures "with obstacles removed or fans switched off, because Base
+/// collided" (SPEC §7); Base* flies Base's path, planned with the obstacles, that way.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BaseStar {
+    /// No Base* flights.
+    Off,
+    /// With the fans on, through the field of the scene without its obstacles (a second field
+    /// solve); nothing to collide with.
+    ObstaclesRemoved,
+    /// With the fans off in both conditions: Base*'s Δ is the flight-to-flight scatter alone.
+    FansOff,
+}
+
 /// `[fly]` in a pipeline.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -66,6 +81,8 @@ pub struct FlyParams {
     pub gust_length_scale_m: f64,
     /// Hover at the goal this long after the path ends, s.
     pub settle_s: f64,
+    /// "off" (default), "obstacles_removed" or "fans_off": Base* flights beside Base's.
+    pub base_star: BaseStar,
 }
 
 impl Default for FlyParams {
@@ -84,6 +101,7 @@ impl Default for FlyParams {
             gust_scale: 1.0,
             gust_length_scale_m: 0.1,
             settle_s: 1.0,
+            base_star: BaseStar::Off,
         }
     }
 }
@@ -278,13 +296,20 @@ pub fn resolved_wind(frames: &WindFrames, field: &WindField, p: Point2<f64>, t: 
 
 /// Flies `path` once. `field` is None with the fans off.
 pub fn fly(scene: &Scene, path: &PlannedPath, field: Option<&WindField>, params: &FlyParams, trial: u32) -> FlightLog {
-    fly_in(scene, path, field, None, params, trial)
+    let condition = if field.is_some() { Condition::Wind } else { Condition::NoWind };
+    fly_in(scene, path, condition, field, None, params, trial)
+}
+
+/// Flies `path` once in still air, labelled and seeded as a flight of `condition`: a Wind trial
+/// whose fans were switched off (Base* with `[fly] base_star = "fans_off"`).
+pub fn fly_in_still_air(scene: &Scene, path: &PlannedPath, condition: Condition, params: &FlyParams, trial: u32) -> FlightLog {
+    fly_in(scene, path, condition, None, None, params, trial)
 }
 
 /// Flies `path` once with the fans on through the time-resolved wind `frames` (the field's
 /// fluctuations are in them, so no synthetic gust is added; see [`resolved_wind`]).
 pub fn fly_through_frames(scene: &Scene, path: &PlannedPath, field: &WindField, frames: &WindFrames, params: &FlyParams, trial: u32) -> FlightLog {
-    fly_in(scene, path, Some(field), Some(frames), params, trial)
+    fly_in(scene, path, Condition::Wind, Some(field), Some(frames), params, trial)
 }
 
 /// Flies `path` once: in still air, in the mean `field` with Dryden gusts, or through `frames`.
@@ -292,8 +317,15 @@ pub fn fly_through_frames(scene: &Scene, path: &PlannedPath, field: &WindField, 
 /// The pose it logs is what the lab measures, the onboard estimate fused with the camera (the
 /// original's tracking errors are of that); the true position is kept as `true.x`, `true.y`,
 /// `true.z`, and collisions are judged on it.
-fn fly_in(scene: &Scene, path: &PlannedPath, field: Option<&WindField>, frames: Option<&WindFrames>, params: &FlyParams, trial: u32) -> FlightLog {
-    let condition = if field.is_some() { Condition::Wind } else { Condition::NoWind };
+fn fly_in(
+    scene: &Scene,
+    path: &PlannedPath,
+    condition: Condition,
+    field: Option<&WindField>,
+    frames: Option<&WindFrames>,
+    params: &FlyParams,
+    trial: u32,
+) -> FlightLog {
     let seed = flight_seed(params, path.planner, condition, trial);
     let mut noise_rng = ChaCha8Rng::seed_from_u64(seed);
     // Gusts draw from their own stream, so with paired noise the estimate's noise is identical

@@ -138,7 +138,8 @@ pub fn measure(name: &str, flight: &FlightLog, reference: &Track, path_end: Opti
 
 /// One aggregate figure. `kind` says which: "trials" (a metric over one planner's flights in one
 /// condition), "displacement" (Wind vs No Wind of paired trials), "reduction" (η_r of WESPR over
-/// Base from the mean displacements), "penalty_displacement" (Δ_p / M_nowind: the original's
+/// Base from the mean displacements), "reduction_vs_base_star" (the same over Base*, when the
+/// flights include it), "penalty_displacement" (Δ_p / M_nowind: the original's
 /// penalty figures), "penalty_ratio_of_means", "penalty_mean_of_paired_ratios" (the formula its
 /// text prints).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -284,8 +285,10 @@ pub fn summarise(flights: &[Flown]) -> Vec<SummaryRow> {
         }
     }
     for name in DISPLACEMENT_METRICS {
-        if let (Some(&base), Some(&wespr)) = (mean_delta.get(&(Planner::Base, name)), mean_delta.get(&(Planner::Wespr, name))) {
-            rows.push(figure("reduction", None, name, 2, relative_reduction(base, wespr)));
+        for (kind, reference) in [("reduction", Planner::Base), ("reduction_vs_base_star", Planner::BaseStar)] {
+            if let (Some(&reference), Some(&wespr)) = (mean_delta.get(&(reference, name)), mean_delta.get(&(Planner::Wespr, name))) {
+                rows.push(figure(kind, None, name, 2, relative_reduction(reference, wespr)));
+            }
         }
     }
     rows
@@ -357,12 +360,13 @@ mod tests {
     }
 
     /// Base: 0.1 m off calm, 0.3 m off in wind → Δ = 0.2, penalty 200 %; WESPR: 0.1 and 0.15 →
-    /// Δ = 0.05, penalty 50 %; η_r = (0.2 − 0.05)/0.2 = 75 %.
+    /// Δ = 0.05, penalty 50 %; η_r = (0.2 − 0.05)/0.2 = 75 %. Base*: 0.1 and 0.2 → Δ = 0.1, so η_r
+    /// against it is (0.1 − 0.05)/0.1 = 50 %.
     #[test]
     fn displacement_penalty_and_reduction_by_hand() {
         let mut all = Vec::new();
         for trial in 0..3 {
-            for (planner, calm, windy) in [(Planner::Base, 0.1, 0.3), (Planner::Wespr, 0.1, 0.15)] {
+            for (planner, calm, windy) in [(Planner::Base, 0.1, 0.3), (Planner::BaseStar, 0.1, 0.2), (Planner::Wespr, 0.1, 0.15)] {
                 all.push(flown(&flight(planner, Condition::NoWind, trial, calm), "calm"));
                 all.push(flown(&flight(planner, Condition::Wind, trial, windy), "wind"));
             }
@@ -376,6 +380,8 @@ mod tests {
         assert!((find("penalty_ratio_of_means", Some(Planner::Base), "max_dev_m") - 200.0).abs() < 1e-9);
         assert!((find("penalty_mean_of_paired_ratios", Some(Planner::Wespr), "p95_dev_m") - 50.0).abs() < 1e-9);
         assert!((find("reduction", None, "max_dev_m") - 75.0).abs() < 1e-9);
+        assert!((find("reduction_vs_base_star", None, "p95_dev_m") - 50.0).abs() < 1e-9);
+        assert!((find("displacement", Some(Planner::BaseStar), "max_dev_m") - 0.1).abs() < 1e-12);
         let trials = rows
             .iter()
             .find(|r| r.kind == "trials" && r.planner == Some(Planner::Base) && r.condition == Some(Condition::Wind) && r.metric == "max_dev_m")

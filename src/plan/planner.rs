@@ -9,19 +9,27 @@ use super::bspline::{Knots, Spline};
 use super::costmap::CostMap;
 use super::refine::{PlanParams, Polyline, RefineError, Refined, Terms, World, refine, trapezoid_duration};
 
+/// Whose path a flight flew. `BaseStar` plans nothing: it is Base's path flown in the original's
+/// simplified environment (`[fly] base_star`), which is what the original's E2 and E3 Base
+/// figures are, so the tables can compare like with like.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
+#[serde(rename_all = "snake_case")]
 pub enum Planner {
     Base,
+    BaseStar,
     Wespr,
 }
 
 impl Planner {
-    pub const ALL: [Planner; 2] = [Planner::Base, Planner::Wespr];
+    /// Every label a flight can carry, in table order.
+    pub const ALL: [Planner; 3] = [Planner::Base, Planner::BaseStar, Planner::Wespr];
+    /// The planners that plan a path of their own.
+    pub const PLANNED: [Planner; 2] = [Planner::Base, Planner::Wespr];
 
     pub fn name(self) -> &'static str {
         match self {
             Planner::Base => "base",
+            Planner::BaseStar => "base_star",
             Planner::Wespr => "wespr",
         }
     }
@@ -30,10 +38,27 @@ impl Planner {
         Planner::ALL.into_iter().find(|p| p.name() == name)
     }
 
-    pub fn costs(self, costmap: &CostMap) -> &[f32] {
+    /// How tables and figures name it.
+    pub fn label(self) -> &'static str {
         match self {
-            Planner::Base => &costmap.base,
+            Planner::Base => "Base",
+            Planner::BaseStar => "Base*",
+            Planner::Wespr => "WESPR",
+        }
+    }
+
+    /// The planner whose path this one flies.
+    pub fn path_planner(self) -> Planner {
+        match self {
+            Planner::BaseStar => Planner::Base,
+            other => other,
+        }
+    }
+
+    pub fn costs(self, costmap: &CostMap) -> &[f32] {
+        match self.path_planner() {
             Planner::Wespr => &costmap.wespr,
+            _ => &costmap.base,
         }
     }
 }
@@ -143,8 +168,9 @@ impl PlannedPath {
 }
 
 impl PlanSet {
+    /// The path `planner` flies (Base's for Base*).
     pub fn get(&self, planner: Planner) -> Option<&PlannedPath> {
-        self.paths.iter().find(|p| p.planner == planner)
+        self.paths.iter().find(|p| p.planner == planner.path_planner())
     }
 }
 
@@ -376,6 +402,18 @@ mod tests {
     use super::*;
     use crate::grid::GridFrame;
     use crate::plan::costmap::{CostInfo, CostParams, Variant};
+
+    /// Every label parses back and serialises as its name (flight files are named by it); Base*
+    /// flies Base's path.
+    #[test]
+    fn labels_round_trip_and_base_star_flies_bases_path() {
+        for p in Planner::ALL {
+            assert_eq!(Planner::parse(p.name()), Some(p));
+            assert_eq!(serde_json::to_value(p).unwrap(), serde_json::Value::String(p.name().into()));
+        }
+        assert_eq!(Planner::BaseStar.path_planner(), Planner::Base);
+        assert_eq!(Planner::PLANNED.map(Planner::path_planner), Planner::PLANNED);
+    }
 
     fn costmap(nx: usize, ny: usize, blocked: &[(usize, usize)]) -> (CostMap, Vec<f32>) {
         let frame = GridFrame { nx, ny, resolution: 0.02, origin: Point2::origin() };

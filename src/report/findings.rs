@@ -45,6 +45,18 @@ pub fn findings(envs: &[EnvResults]) -> String {
         let ours: Vec<String> = DISPLACEMENT_METRICS.iter().map(|m| percent(figure(e.summary, "reduction", None, None, m))).collect();
         (ours.join(" / "), k.map(|k| original::COMPARISON[k].iter().map(|c| percent(Some(c.reduction))).collect::<Vec<_>>().join(" / ")))
     });
+    let star: Vec<EnvResults> = envs.iter().copied().filter(|e| e.summary.iter().any(|r| r.kind == "reduction_vs_base_star")).collect();
+    if !star.is_empty() {
+        out += &bullet(
+            "Like with like: η_r against Base*, Base flown in the original's simplified environment as its E2/E3 Base figures were (Max Dev / P95 Dev / Fréchet)",
+            &star,
+            |e, k| {
+                let ours: Vec<String> =
+                    DISPLACEMENT_METRICS.iter().map(|m| percent(figure(e.summary, "reduction_vs_base_star", None, None, m))).collect();
+                (ours.join(" / "), k.map(|k| original::COMPARISON[k].iter().map(|c| percent(Some(c.reduction))).collect::<Vec<_>>().join(" / ")))
+            },
+        );
+    }
     out += &bullet("WESPR's wind-induced penalty is below Base's (Δ/M_nowind as the original's figures, of the 3 metrics)", envs, |e, k| {
         let penalty = |p, m| figure(e.summary, "penalty_displacement", Some(p), None, m);
         let lower = DISPLACEMENT_METRICS

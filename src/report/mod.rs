@@ -81,7 +81,7 @@ pub(crate) fn sample_env() -> &'static EnvData {
         }
         let costmap = build_cost_map(&scene, &field, &pipeline.costmap);
         let world = World { scene: &scene, field: &field, costmap: &costmap };
-        let plans = PlanSet { paths: Planner::ALL.iter().map(|&p| plan(&world, p, &pipeline.plan).expect("env2 plans")).collect() };
+        let plans = PlanSet { paths: Planner::PLANNED.iter().map(|&p| plan(&world, p, &pipeline.plan).expect("env2 plans")).collect() };
         let fly_params = FlyParams { trials: 2, ..pipeline.fly };
         let mut flights = Vec::new();
         for path in &plans.paths {

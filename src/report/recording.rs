@@ -309,6 +309,7 @@ fn wind_arrows(env: &EnvData, max_speed: f64) -> Arrows3D {
 fn planner_colour(planner: Option<Planner>) -> [u8; 3] {
     match planner {
         Some(Planner::Base) => [240, 130, 20],
+        Some(Planner::BaseStar) => [240, 190, 40],
         Some(Planner::Wespr) => [30, 110, 230],
         None => [150, 150, 150],
     }

@@ -36,12 +36,8 @@ fn metric_label(metric: &str) -> &str {
     }
 }
 
-fn planner_label(name: &str) -> &str {
-    match Planner::parse(name) {
-        Some(Planner::Base) => "Base",
-        Some(Planner::Wespr) => "WESPR",
-        None => name,
-    }
+fn planner_label(name: &str) -> String {
+    Planner::parse(name).map_or_else(|| name.to_owned(), |p| p.label().to_owned())
 }
 
 fn summary_frame(envs: &[EnvResults]) -> PolarsResult<DataFrame> {
@@ -70,13 +66,22 @@ fn flights_frame(envs: &[EnvResults]) -> PolarsResult<DataFrame> {
     ]
 }
 
+/// One row per planner that flew in each environment: the planned ones, and Base* (Base's path)
+/// where it flew.
 fn paths_frame(envs: &[EnvResults]) -> PolarsResult<DataFrame> {
-    let rows = || envs.iter().flat_map(|e| e.plans.paths.iter().map(move |p| (e.env, p)));
+    let rows = || {
+        envs.iter().flat_map(|e| {
+            Planner::ALL
+                .into_iter()
+                .filter(|&p| p != Planner::BaseStar || e.flights.iter().any(|f| f.planner == Some(p)))
+                .filter_map(move |p| e.plans.get(p).map(|path| (e.env, p, path)))
+        })
+    };
     df![
-        "env" => rows().map(|(e, _)| e).collect::<Vec<_>>(),
-        "planner" => rows().map(|(_, p)| p.planner.name()).collect::<Vec<_>>(),
-        "length" => rows().map(|(_, p)| p.summary.length_m).collect::<Vec<_>>(),
-        "planned_jerk" => rows().map(|(_, p)| p.summary.jerk.mean).collect::<Vec<_>>(),
+        "env" => rows().map(|(e, _, _)| e).collect::<Vec<_>>(),
+        "planner" => rows().map(|(_, p, _)| p.name()).collect::<Vec<_>>(),
+        "length" => rows().map(|(_, _, p)| p.summary.length_m).collect::<Vec<_>>(),
+        "planned_jerk" => rows().map(|(_, _, p)| p.summary.jerk.mean).collect::<Vec<_>>(),
     ]
 }
 
@@ -209,9 +214,14 @@ fn original_for<T>(env: &str, pick: impl Fn(usize) -> Option<T>) -> Option<T> {
     original::environment(env).and_then(pick)
 }
 
-fn comparison(summary: &DataFrame, envs: &[EnvResults]) -> Result<Table> {
-    let mut reduction = select_as(&rows_where(summary, &[("kind", "reduction")])?, &[("env", "env"), ("metric", "metric"), ("mean", "eta")])?;
+/// η_r rows of `kind`, on the WESPR row, as column `name`.
+fn reduction_column(summary: &DataFrame, kind: &str, name: &str) -> PolarsResult<DataFrame> {
+    let mut reduction = select_as(&rows_where(summary, &[("kind", kind)])?, &[("env", "env"), ("metric", "metric"), ("mean", name)])?;
     reduction.with_column(Column::new("planner".into(), vec![Planner::Wespr.name(); reduction.height()]))?;
+    Ok(reduction)
+}
+
+fn comparison(summary: &DataFrame, envs: &[EnvResults]) -> Result<Table> {
     let on = ["env", "planner", "metric"];
     let frame = join(
         &pick(summary, &[("kind", "trials"), ("condition", "no_wind")], "calm")?,
@@ -220,56 +230,65 @@ fn comparison(summary: &DataFrame, envs: &[EnvResults]) -> Result<Table> {
         JoinType::Inner,
     )?;
     let frame = join(&frame, &pick(summary, &[("kind", "displacement")], "delta")?, &on, JoinType::Left)?;
-    let frame = reported_metrics(&join(&frame, &reduction, &on, JoinType::Left)?)?;
-    let frame = with_row_over_envs(frame, envs.len(), &["planner", "metric"], &["calm_mean", "wind_mean", "delta_mean", "eta"], &[])?;
+    let frame = join(&frame, &reduction_column(summary, "reduction", "eta")?, &on, JoinType::Left)?;
+    let frame = reported_metrics(&join(&frame, &reduction_column(summary, "reduction_vs_base_star", "eta_star")?, &on, JoinType::Left)?)?;
+    let frame = with_row_over_envs(frame, envs.len(), &["planner", "metric"], &["calm_mean", "wind_mean", "delta_mean", "eta", "eta_star"], &[])?;
     let rows = Rows::new(frame, envs)?;
     let (env, metric, planner) = (rows.text("env")?, rows.text("metric")?, rows.text("planner")?);
-    let (calm, wind, delta, eta) = (rows.stat("calm")?, rows.stat("wind")?, rows.stat("delta")?, rows.number("eta")?);
+    let (calm, wind, delta, eta, eta_star) =
+        (rows.stat("calm")?, rows.stat("wind")?, rows.stat("delta")?, rows.number("eta")?, rows.number("eta_star")?);
+    // The Base* column and its note only where some environment flew Base*.
+    let with_star = eta_star.iter().any(Option::is_some) || planner.iter().any(|p| p == Planner::BaseStar.name());
     let table_rows = (0..env.len())
         .map(|k| {
             let orig = original_for(&env[k], |e| original::COMPARISON[e].iter().find(|c| c.metric == metric[k]).copied());
-            let base = planner[k] == Planner::Base.name();
-            let side = orig.map(|o| if base { [o.base_no_wind, o.base_wind, o.base_delta] } else { [o.wespr_no_wind, o.wespr_wind, o.wespr_delta] });
-            vec![
+            // The original's Base figures beside Base and Base* alike (for E2 and E3 they are Base*'s).
+            let wespr = planner[k] == Planner::Wespr.name();
+            let side = orig.map(|o| if wespr { [o.wespr_no_wind, o.wespr_wind, o.wespr_delta] } else { [o.base_no_wind, o.base_wind, o.base_delta] });
+            let mut row = vec![
                 Cell::Text(env[k].clone()),
                 Cell::Text(metric_label(&metric[k]).into()),
-                Cell::Text(planner_label(&planner[k]).into()),
+                Cell::Text(planner_label(&planner[k])),
                 Cell::Stat(calm[k]),
                 Cell::Stat(wind[k]),
                 Cell::Stat(delta[k]),
                 Cell::Value(eta[k]),
+            ];
+            if with_star {
+                row.push(Cell::Value(eta_star[k]));
+            }
+            row.extend([
                 Cell::Value(side.map(|s| s[0])),
                 Cell::Value(side.map(|s| s[1])),
                 Cell::Value(side.map(|s| s[2])),
-                Cell::Value(if base { None } else { orig.map(|o| o.reduction) }),
-            ]
+                Cell::Value(if wespr { orig.map(|o| o.reduction) } else { None }),
+            ]);
+            row
         })
         .collect();
+    let mut columns = vec![("env", 0), ("metric", 0), ("planner", 0), ("No Wind (m)", 3), ("Wind (m)", 3), ("Δ (m)", 3), ("η_r (%)", 1)];
+    if with_star {
+        columns.push(("η_r vs Base* (%)", 1));
+    }
+    columns.extend([("orig. No Wind", 3), ("orig. Wind", 3), ("orig. Δ", 3), ("orig. η_r", 1)]);
+    let mut notes = vec![
+        "Ours: over the flight up to the planned path's end (the goal hover after it is in the hover table); mean ± sample sd [95 % Student-t interval of the mean, which holds its coverage at n = 5 where a percentile bootstrap under-covers] over the trials; Δ between each Wind trial and the No Wind trial of the same number (simulated flights draw independent noise unless `[fly] noise = \"paired\"`); η_r = (Δ_Base − Δ_WESPR)/Δ_Base of the mean Δ.".into(),
+    ];
+    if with_star {
+        notes.push(format!("Base*: Base's path flown in the original's simplified environment ({BASE_STAR_NOTE}); η_r vs Base* = (Δ_Base* − Δ_WESPR)/Δ_Base*. The original's Base figures stand beside both Base rows: for E2 and E3 they are Base*'s."));
+    }
+    notes.push(format!("{}.", original::SOURCE));
     Ok(Table {
         name: "comparison".into(),
         title: "Tracking error, trajectory displacement Δ and relative reduction η_r".into(),
-        columns: [
-            ("env", 0),
-            ("metric", 0),
-            ("planner", 0),
-            ("No Wind (m)", 3),
-            ("Wind (m)", 3),
-            ("Δ (m)", 3),
-            ("η_r (%)", 1),
-            ("orig. No Wind", 3),
-            ("orig. Wind", 3),
-            ("orig. Δ", 3),
-            ("orig. η_r", 1),
-        ]
-        .map(|(h, d)| TableColumn::new(h, d))
-        .to_vec(),
+        columns: columns.into_iter().map(|(h, d)| TableColumn::new(h, d)).collect(),
         rows: table_rows,
-        notes: vec![
-            "Ours: over the flight up to the planned path's end (the goal hover after it is in the hover table); mean ± sample sd [95 % Student-t interval of the mean, which holds its coverage at n = 5 where a percentile bootstrap under-covers] over the trials; Δ between each Wind trial and the No Wind trial of the same number (simulated flights draw independent noise unless `[fly] noise = \"paired\"`); η_r = (Δ_Base − Δ_WESPR)/Δ_Base of the mean Δ.".into(),
-            format!("{}.", original::SOURCE),
-        ],
+        notes,
     })
 }
+
+/// How Base* was flown, for the tables' notes.
+const BASE_STAR_NOTE: &str = "`[fly] base_star`: `obstacles_removed` flies it with the fans on through the field of the scene without its obstacles, `fans_off` with the fans off in both conditions; the original flew its E2 and E3 Base flights with obstacles removed or fans off, because Base collided";
 
 /// The goal hover after the path, reported apart from the flight (SPEC §7's figures are over the
 /// flight: a goal inside a jet holds every planner downwind alike).
@@ -289,13 +308,7 @@ fn hover(summary: &DataFrame, envs: &[EnvResults]) -> Result<Table> {
     let (calm, wind, delta) = (rows.stat("calm")?, rows.stat("wind")?, rows.stat("delta")?);
     let table_rows = (0..env.len())
         .map(|k| {
-            vec![
-                Cell::Text(env[k].clone()),
-                Cell::Text(planner_label(&planner[k]).into()),
-                Cell::Stat(calm[k]),
-                Cell::Stat(wind[k]),
-                Cell::Stat(delta[k]),
-            ]
+            vec![Cell::Text(env[k].clone()), Cell::Text(planner_label(&planner[k])), Cell::Stat(calm[k]), Cell::Stat(wind[k]), Cell::Stat(delta[k])]
         })
         .collect();
     Ok(Table {
@@ -334,12 +347,12 @@ fn penalty(summary: &DataFrame, envs: &[EnvResults]) -> Result<Table> {
     let table_rows = (0..env.len())
         .map(|k| {
             let orig = original_for(&env[k], |e| {
-                original::PENALTY[e].iter().find(|p| p.0 == metric[k]).map(|p| if planner[k] == Planner::Base.name() { p.1 } else { p.2 })
+                original::PENALTY[e].iter().find(|p| p.0 == metric[k]).map(|p| if planner[k] == Planner::Wespr.name() { p.2 } else { p.1 })
             });
             vec![
                 Cell::Text(env[k].clone()),
                 Cell::Text(metric_label(&metric[k]).into()),
-                Cell::Text(planner_label(&planner[k]).into()),
+                Cell::Text(planner_label(&planner[k])),
                 Cell::Value(displacement[k]),
                 Cell::Value(orig),
                 Cell::Value(ratio[k]),
@@ -416,6 +429,7 @@ fn paths(summary: &DataFrame, envs: &[EnvResults]) -> Result<Table> {
     )?;
     let rows = Rows::new(frame, envs)?;
     let (env, planner) = (rows.text("env")?, rows.text("planner")?);
+    let with_star = planner.iter().any(|p| p == Planner::BaseStar.name());
     let (length, planned_jerk, jerk_calm, jerk_wind, change) =
         (rows.number("length")?, rows.number("planned_jerk")?, rows.stat("jerk_calm")?, rows.stat("jerk_wind")?, rows.number("jerk_change")?);
     let hits = |name: &str| -> Result<Vec<String>> {
@@ -431,10 +445,10 @@ fn paths(summary: &DataFrame, envs: &[EnvResults]) -> Result<Table> {
     let (calm_hits, wind_hits) = (hits("calm")?, hits("wind")?);
     let table_rows = (0..env.len())
         .map(|k| {
-            let orig = original_for(&env[k], |e| Some(original::PATHS[e][usize::from(planner[k] != Planner::Base.name())]));
+            let orig = original_for(&env[k], |e| Some(original::PATHS[e][usize::from(planner[k] == Planner::Wespr.name())]));
             vec![
                 Cell::Text(env[k].clone()),
-                Cell::Text(planner_label(&planner[k]).into()),
+                Cell::Text(planner_label(&planner[k])),
                 Cell::Value(length[k]),
                 Cell::Value(planned_jerk[k]),
                 Cell::Stat(jerk_calm[k]),
@@ -468,10 +482,14 @@ fn paths(summary: &DataFrame, envs: &[EnvResults]) -> Result<Table> {
         .map(|(h, d)| TableColumn::new(h, d))
         .to_vec(),
         rows: table_rows,
-        notes: vec![
-            "Path: the planned curve's length. Planned jerk: time mean of the curve's analytic ‖jerk‖. Flown jerk: time mean of ‖jerk‖ of the flown positions up to the path's end (Savitzky–Golay; the true positions of a simulated flight, whose measured pose carries the camera fixes' steps), mean ± sd [95 % Student-t interval] over trials. Collided: flights that hit an obstacle, of those flown.".into(),
-            format!("{}. Its E2 and E3 Base flights were flown with obstacles removed or fans off, because Base collided.", original::SOURCE),
-        ],
+        notes: [
+            Some("Path: the planned curve's length. Planned jerk: time mean of the curve's analytic ‖jerk‖. Flown jerk: time mean of ‖jerk‖ of the flown positions up to the path's end (Savitzky–Golay; the true positions of a simulated flight, whose measured pose carries the camera fixes' steps), mean ± sd [95 % Student-t interval] over trials. Collided: flights that hit an obstacle, of those flown.".into()),
+            with_star.then(|| format!("Base*: Base's path in the original's simplified environment ({BASE_STAR_NOTE}).")),
+            Some(format!("{}. Its E2 and E3 Base flights were flown with obstacles removed or fans off, because Base collided.", original::SOURCE)),
+        ]
+        .into_iter()
+        .flatten()
+        .collect(),
     })
 }
 
@@ -500,7 +518,7 @@ pub fn setpoint_check(flights: &[(String, FlightLog)], plans: &PlanSet) -> Table
             let duration = |log: &FlightLog| Some(log.setpoint.last()?.t - log.setpoint.first()?.t);
             vec![
                 Cell::Text(name.clone()),
-                Cell::Text(flight.meta.planner.map_or("—", |p| planner_label(p.name())).into()),
+                Cell::Text(flight.meta.planner.map_or("—", Planner::label).into()),
                 Cell::Value(d.map(|d| d.0)),
                 Cell::Value(d.map(|d| d.1)),
                 Cell::Value(duration(flight)),

@@ -277,11 +277,18 @@ impl FieldParams {
 
 pub struct FieldStage {
     pub params: FieldParams,
+    /// Solve the scene without its obstacles: the `field_base_star` stage, the wind of the
+    /// original's simplified environment that Base* flies in (`[fly] base_star`).
+    pub obstacles_removed: bool,
+}
+
+impl FieldStage {
+    pub const BASE_STAR: &'static str = "field_base_star";
 }
 
 impl Stage for FieldStage {
     fn name(&self) -> &'static str {
-        "field"
+        if self.obstacles_removed { Self::BASE_STAR } else { "field" }
     }
 
     fn version(&self) -> &'static str {
@@ -294,12 +301,20 @@ impl Stage for FieldStage {
     }
 
     fn params(&self) -> Value {
-        serde_json::to_value(&self.params).expect("field parameters serialise")
+        let mut params = serde_json::to_value(&self.params).expect("field parameters serialise");
+        if self.obstacles_removed {
+            params["obstacles_removed"] = Value::Bool(true);
+        }
+        params
     }
 
     fn run(&self, ctx: &StageContext) -> Result<()> {
-        let scene: Scene = ctx.input("scene")?;
-        let grid: OccupancyGrid = ctx.input("grid")?;
+        let mut scene: Scene = ctx.input("scene")?;
+        let mut grid: OccupancyGrid = ctx.input("grid")?;
+        if self.obstacles_removed {
+            scene.obstacles.clear();
+            grid = crate::grid::rasterise(&scene, grid.resolution, (grid.nx, grid.ny), &|| {});
+        }
         let computed = compute_field(&scene, &grid, &self.params, &|len, label| ctx.progress(len, label))?;
         if let Some(frames) = &computed.frames {
             ctx.write(frames)?;

@@ -7,10 +7,11 @@ use rayon::prelude::*;
 use serde_json::Value;
 
 use crate::dag::{Stage, StageContext};
-use crate::flight::sim::{FlyParams, fly, fly_through_frames};
+use crate::flight::sim::{BaseStar, FlyParams, fly, fly_in_still_air, fly_through_frames};
 use crate::flight::{Condition, FlightLog};
-use crate::plan::{PlanSet, Planner};
+use crate::plan::{PlanSet, PlannedPath, Planner};
 use crate::scene::Scene;
+use crate::stages::field::FieldStage;
 use crate::wind::{WindField, WindFrames};
 
 pub struct FlyStage {
@@ -32,7 +33,10 @@ impl Stage for FlyStage {
     }
 
     fn inputs(&self) -> &'static [&'static str] {
-        &["scene", "field", "plan"]
+        match self.params.base_star {
+            BaseStar::ObstaclesRemoved => &["scene", "field", "plan", FieldStage::BASE_STAR],
+            BaseStar::Off | BaseStar::FansOff => &["scene", "field", "plan"],
+        }
     }
 
     fn params(&self) -> Value {
@@ -41,34 +45,62 @@ impl Stage for FlyStage {
 
     fn run(&self, ctx: &StageContext) -> Result<()> {
         let scene: Scene = ctx.input("scene")?;
-        let field: WindField = ctx.input("field")?;
-        let frames: Option<WindFrames> = ctx.input_if_written("field")?;
+        let full = Environment { scene, field: ctx.input("field")?, frames: ctx.input_if_written("field")?, fans: true };
         let plans: PlanSet = ctx.input("plan")?;
-        let runs: Vec<(&crate::plan::PlannedPath, Condition, u32)> = plans
-            .paths
-            .iter()
-            .flat_map(|path| Condition::ALL.into_iter().flat_map(move |c| (0..self.params.trials).map(move |k| (path, c, k))))
+        let star = match self.params.base_star {
+            BaseStar::Off => None,
+            BaseStar::ObstaclesRemoved => Some(Environment {
+                scene: Scene { obstacles: vec![], ..full.scene.clone() },
+                field: ctx.input(FieldStage::BASE_STAR)?,
+                frames: ctx.input_if_written(FieldStage::BASE_STAR)?,
+                fans: true,
+            }),
+            BaseStar::FansOff => Some(Environment { fans: false, ..full.clone() }),
+        };
+        // Base*: Base's path, relabelled, so its flights carry their own label and seeds.
+        let star_path = star.as_ref().and_then(|_| plans.get(Planner::Base)).map(|p| PlannedPath { planner: Planner::BaseStar, ..p.clone() });
+        let flown = plans.paths.iter().map(|p| (p, &full)).chain(star_path.iter().zip(star.iter()));
+        let runs: Vec<(&PlannedPath, &Environment, Condition, u32)> = flown
+            .flat_map(|(path, env)| Condition::ALL.into_iter().flat_map(move |c| (0..self.params.trials).map(move |k| (path, env, c, k))))
             .collect();
         let bar = ctx.progress(runs.len() as u64, "flights");
         let flights: Vec<FlightLog> = runs
             .par_iter()
-            .map(|&(path, condition, trial)| {
-                let flight = match (condition, &frames) {
-                    (Condition::Wind, Some(frames)) => fly_through_frames(&scene, path, &field, frames, &self.params, trial),
-                    (Condition::Wind, None) => fly(&scene, path, Some(&field), &self.params, trial),
-                    (Condition::NoWind, _) => fly(&scene, path, None, &self.params, trial),
-                };
+            .map(|&(path, env, condition, trial)| {
+                let flight = env.fly(path, condition, &self.params, trial);
                 bar.inc(1);
                 flight
             })
             .collect();
         bar.finish_and_clear();
-        for (flight, &(path, condition, trial)) in flights.iter().zip(&runs) {
+        for (flight, &(path, _, condition, trial)) in flights.iter().zip(&runs) {
             if let Some(hit) = flight.events.iter().find(|e| e.kind == crate::flight::EventKind::Collision) {
                 tracing::warn!("fly: {} {} trial {trial} collided at t = {:.2} s with {}", path.planner.name(), condition.name(), hit.t, hit.detail);
             }
             ctx.write_named(flight, &flight_name(path.planner, condition, trial))?;
         }
         Ok(())
+    }
+}
+
+/// Where a flight flies: the scene it can collide with and the wind it meets with the fans on.
+#[derive(Clone)]
+struct Environment {
+    scene: Scene,
+    field: WindField,
+    frames: Option<WindFrames>,
+    /// false: the fans stay off in both conditions (Base* with `fans_off`).
+    fans: bool,
+}
+
+impl Environment {
+    /// One flight: with the fans on through the field's frames when it has them, else its mean
+    /// with Dryden gusts.
+    fn fly(&self, path: &PlannedPath, condition: Condition, params: &FlyParams, trial: u32) -> FlightLog {
+        match (condition, self.fans, &self.frames) {
+            (Condition::Wind, true, Some(frames)) => fly_through_frames(&self.scene, path, &self.field, frames, params, trial),
+            (Condition::Wind, true, None) => fly(&self.scene, path, Some(&self.field), params, trial),
+            _ => fly_in_still_air(&self.scene, path, condition, params, trial),
+        }
     }
 }

@@ -13,16 +13,20 @@ pub mod suite_report;
 
 use crate::config::Pipeline;
 use crate::dag::Stage;
+use crate::flight::sim::BaseStar;
 
 /// The stages of `pipeline`, with their parameters.
 pub fn for_pipeline(pipeline: &Pipeline) -> Vec<Box<dyn Stage>> {
     let mut stages: Vec<Box<dyn Stage>> = vec![
         Box::new(scene::SceneStage { scene: pipeline.scene.clone() }),
         Box::new(grid::GridStage { params: pipeline.grid.clone() }),
-        Box::new(field::FieldStage { params: pipeline.field.clone() }),
+        Box::new(field::FieldStage { params: pipeline.field.clone(), obstacles_removed: false }),
         Box::new(costmap::CostmapStage { params: pipeline.costmap.clone() }),
         Box::new(plan::PlanStage { params: pipeline.plan.clone() }),
     ];
+    if pipeline.replay.is_none() && pipeline.fly.base_star == BaseStar::ObstaclesRemoved {
+        stages.push(Box::new(field::FieldStage { params: pipeline.field.clone(), obstacles_removed: true }));
+    }
     let flights_from = match &pipeline.replay {
         Some(source) => {
             stages.push(Box::new(replay::ReplayStage { source: source.clone() }));

@@ -8,9 +8,7 @@ use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 use super::Target;
 use super::map::{ColourLayer, MapFigure, Stroke, draw_line, draw_scene, draw_streamlines, scene_legend, streamline_entry, streamlines};
-use super::style::{
-    BLOCKED, Entry, INK, Marker, Scale, Swatch, XY_LEFT, axes, font, frame, legend, planner_colour, planner_label, plottable, tick_label, xy_chart,
-};
+use super::style::{BLOCKED, Entry, INK, Marker, Scale, Swatch, XY_LEFT, axes, font, frame, legend, planner_colour, plottable, tick_label, xy_chart};
 use crate::flight::{Condition, EventKind, FlightLog};
 use crate::plan::Planner;
 use crate::report::EnvData;
@@ -20,12 +18,12 @@ const SPEED_LABEL: &str = "wind speed (m/s)";
 /// Each planner's path, bold in its colour, with its legend entry.
 fn planned_paths<DB: DrawingBackend>(map: &MapFigure<DB>, env: &EnvData) -> DrawResult<Vec<Entry>, DB> {
     let mut entries = Vec::new();
-    for planner in Planner::ALL {
+    for planner in Planner::PLANNED {
         let Some(path) = env.plans.get(planner) else { continue };
         let stroke = Stroke::Bold(planner_colour(planner));
         draw_line(&map.plot, path.samples.iter().map(|s| s.position), stroke)?;
         let length = path.summary.length_m;
-        let label = if length.is_finite() { format!("{} path ({length:.2} m)", planner_label(planner)) } else { planner_label(planner).to_string() };
+        let label = if length.is_finite() { format!("{} path ({length:.2} m)", planner.label()) } else { planner.label().to_string() };
         entries.push(Entry::new(stroke.swatch(), label));
     }
     Ok(entries)
@@ -143,7 +141,7 @@ pub(super) fn flights<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, env: &E
     let (mut entries, mut plans) = (Vec::new(), Vec::new());
     let mut collisions = Vec::new();
     let mut flown = 0;
-    for planner in Planner::ALL {
+    for planner in Planner::PLANNED {
         let colour = planner_colour(planner);
         let logs = env.flights.iter().map(|(_, log)| log).filter(|log| log.meta.planner == Some(planner) && log.meta.condition == Some(condition));
         let mut tracks = Vec::new();
@@ -158,13 +156,13 @@ pub(super) fn flights<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, env: &E
         }
         if let Some(path) = env.plans.get(planner) {
             draw_line(&map.plot, path.samples.iter().map(|s| s.position), Stroke::Dashed(colour))?;
-            plans.push(Entry::new(Stroke::Dashed(colour).swatch(), format!("{} plan", planner_label(planner))));
+            plans.push(Entry::new(Stroke::Dashed(colour).swatch(), format!("{} plan", planner.label())));
         }
         let mean = mean_track(&tracks);
         if !mean.is_empty() {
             draw_line(&map.plot, mean, Stroke::Bold(colour))?;
             let trials = if tracks.len() == 1 { "1 trial".to_string() } else { format!("{} trials", tracks.len()) };
-            entries.push(Entry::new(Stroke::Bold(colour).swatch(), format!("{}: mean of {trials}", planner_label(planner))));
+            entries.push(Entry::new(Stroke::Bold(colour).swatch(), format!("{}: mean of {trials}", planner.label())));
         }
         flown += tracks.len();
     }
@@ -191,7 +189,7 @@ pub(super) fn flights<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, env: &E
 pub(super) fn jerk<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, env: &EnvData) -> DrawResult<(), DB> {
     let frame = frame(root, &format!("{}: planned jerk along the path", env.pipeline))?;
     let mut series = Vec::new();
-    for planner in Planner::ALL {
+    for planner in Planner::PLANNED {
         let Some(path) = env.plans.get(planner) else { continue };
         let mut s = 0.0;
         let mut previous: Option<Point2<f64>> = None;
@@ -227,8 +225,7 @@ pub(super) fn jerk<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, env: &EnvD
         for run in points.split(|&(s, j)| !(plottable(s) && plottable(j))).filter(|r| r.len() > 1) {
             chart.plotting_area().draw(&PathElement::new(run.to_vec(), colour.stroke_width(2)))?;
         }
-        let label =
-            if mean.is_finite() { format!("{} (mean {mean:.2} m/s³)", planner_label(*planner)) } else { planner_label(*planner).to_string() };
+        let label = if mean.is_finite() { format!("{} (mean {mean:.2} m/s³)", planner.label()) } else { planner.label().to_string() };
         entries.push(Entry::new(Swatch::Line { colour: colour.to_rgba(), width: 2, cased: false }, label));
     }
     legend(&frame.legend, &entries, XY_LEFT)

@@ -5,7 +5,7 @@ use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 use super::PenaltyBar;
-use super::style::{Entry, INK, Swatch, XY_LEFT, axes, font, frame, legend, planner_colour, planner_label, plottable, tick_label, xy_chart};
+use super::style::{Entry, INK, Swatch, XY_LEFT, axes, font, frame, legend, planner_colour, plottable, tick_label, xy_chart};
 use crate::plan::Planner;
 
 /// The chart's title: one environment's, or the cross-environment one.
@@ -26,12 +26,16 @@ fn metric_labels(metric: &str) -> (&str, &str) {
     }
 }
 
-/// Each bar's slot inside its group's unit interval on the x axis, by planner.
-fn slot(planner: Planner) -> (f64, f64) {
-    match planner {
-        Planner::Base => (0.14, 0.49),
-        Planner::Wespr => (0.51, 0.86),
-    }
+/// Each bar's slot inside its group's unit interval on the x axis: the planners that have bars
+/// share [0.14, 0.86] in table order, 0.02 apart.
+fn slot(planner: Planner, present: &[Planner]) -> (f64, f64) {
+    const SPAN: (f64, f64) = (0.14, 0.86);
+    const GAP: f64 = 0.02;
+    let n = present.len().max(1) as f64;
+    let width = (SPAN.1 - SPAN.0 - GAP * (n - 1.0)) / n;
+    let k = present.iter().position(|&p| p == planner).unwrap_or(0) as f64;
+    let x0 = SPAN.0 + k * (width + GAP);
+    (x0, x0 + width)
 }
 
 /// Draws the bars with [`plottable`] values; groups appear in the order of their first bar.
@@ -43,6 +47,7 @@ pub(super) fn draw_penalties<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, 
         let centre = Pos::new(HPos::Center, VPos::Center);
         return frame.body.draw_text("no paired fans-on / fans-off trials to compare", &font(24.0).pos(centre), (w as i32 / 2, h as i32 / 2));
     }
+    let present: Vec<Planner> = Planner::ALL.into_iter().filter(|p| bars.iter().any(|b| b.planner == *p)).collect();
     let mut groups: Vec<(&str, &str)> = Vec::new();
     for b in &bars {
         if !groups.contains(&(b.env.as_str(), b.metric.as_str())) {
@@ -66,7 +71,7 @@ pub(super) fn draw_penalties<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, 
     let plot = chart.plotting_area();
     for b in &bars {
         let Some(g) = groups.iter().position(|&g| g == (b.env.as_str(), b.metric.as_str())) else { continue };
-        let (x0, x1) = slot(b.planner);
+        let (x0, x1) = slot(b.planner, &present);
         let (x0, x1) = (g as f64 + x0, g as f64 + x1);
         plot.draw(&Rectangle::new([(x0, b.percent), (x1, 0.0)], planner_colour(b.planner).filled()))?;
         let xm = (x0 + x1) / 2.0;
@@ -114,11 +119,7 @@ pub(super) fn draw_penalties<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, 
             start = end;
         }
     }
-    let mut entries: Vec<Entry> = Planner::ALL
-        .into_iter()
-        .filter(|p| bars.iter().any(|b| b.planner == *p))
-        .map(|p| Entry::new(Swatch::Fill(planner_colour(p)), planner_label(p)))
-        .collect();
+    let mut entries: Vec<Entry> = present.into_iter().map(|p| Entry::new(Swatch::Fill(planner_colour(p)), p.label())).collect();
     if bars.iter().any(|b| interval(b).is_some()) {
         entries.push(Entry::new(Swatch::Line { colour: INK.to_rgba(), width: 2, cased: false }, "95 % t-interval"));
     }

@@ -17,8 +17,10 @@ pub(super) const TITLE_H: u32 = 44;
 /// Two legend rows: the map figures list up to eight entries.
 pub(super) const LEGEND_H: u32 = 60;
 
-/// Okabe–Ito vermillion and blue: told apart with any colour vision, and neither is in viridis.
+/// Okabe–Ito vermillion and blue: told apart with any colour vision, and neither is in viridis;
+/// Base* in Okabe–Ito orange, Base's lighter kin.
 const BASE: RGBColor = RGBColor(213, 94, 0);
+const BASE_STAR: RGBColor = RGBColor(230, 159, 0);
 const WESPR: RGBColor = RGBColor(0, 114, 178);
 /// Obstacles at flight altitude; greys do not occur in viridis either.
 pub(super) const OBSTACLE: RGBColor = RGBColor(96, 96, 96);
@@ -29,14 +31,8 @@ pub(super) const INK: RGBColor = RGBColor(20, 20, 20);
 pub(super) fn planner_colour(planner: Planner) -> RGBColor {
     match planner {
         Planner::Base => BASE,
+        Planner::BaseStar => BASE_STAR,
         Planner::Wespr => WESPR,
-    }
-}
-
-pub(super) fn planner_label(planner: Planner) -> &'static str {
-    match planner {
-        Planner::Base => "Base",
-        Planner::Wespr => "WESPR",
     }
 }
 
