@@ -135,21 +135,9 @@ mod tests {
     use crate::scene::Obstacle;
 
     fn scene_with(obstacles: Vec<(Polygon, f64)>) -> Scene {
-        Scene {
-            name: "t".into(),
-            arena: Vector2::new(3.0, 1.8),
-            walls: vec![],
-            h_min: 0.2,
-            drone_radius: 0.05,
-            start: Point2::new(0.1, 0.1),
-            goal: Point2::new(2.9, 1.7),
-            obstacles: obstacles
-                .into_iter()
-                .enumerate()
-                .map(|(k, (footprint, height))| Obstacle { name: format!("o{k}"), footprint, height })
-                .collect(),
-            fans: vec![],
-        }
+        Scene::arena_for_tests(
+            obstacles.into_iter().enumerate().map(|(k, (footprint, height))| Obstacle { name: format!("o{k}"), footprint, height }).collect(),
+        )
     }
 
     fn raster(scene: &Scene, resolution: f64) -> OccupancyGrid {

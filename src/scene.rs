@@ -188,29 +188,35 @@ impl Scene {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn scene_with(boxes: &[(&str, [f64; 4])]) -> Scene {
-        let obstacles = boxes
-            .iter()
-            .map(|&(name, [x0, y0, x1, y1])| Obstacle {
-                name: name.into(),
-                footprint: Polygon::new(vec![Point2::new(x0, y0), Point2::new(x1, y0), Point2::new(x1, y1), Point2::new(x0, y1)]).unwrap(),
-                height: 0.25,
-            })
-            .collect();
+impl Scene {
+    /// The experiment's 3 m × 1.8 m open arena with `obstacles`, start and goal in opposite
+    /// corners and no fans: what unit tests build their scenes on.
+    pub(crate) fn arena_for_tests(obstacles: Vec<Obstacle>) -> Scene {
         Scene {
             name: "t".into(),
             arena: Vector2::new(3.0, 1.8),
             walls: vec![],
             h_min: 0.2,
             drone_radius: 0.05,
-            start: Point2::new(0.3, 0.9),
-            goal: Point2::new(2.7, 0.9),
+            start: Point2::new(0.1, 0.1),
+            goal: Point2::new(2.9, 1.7),
             obstacles,
             fans: vec![],
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scene_with(boxes: &[(&str, [f64; 4])]) -> Scene {
+        let rectangle = |[x0, y0, x1, y1]: [f64; 4]| {
+            Polygon::new(vec![Point2::new(x0, y0), Point2::new(x1, y0), Point2::new(x1, y1), Point2::new(x0, y1)]).unwrap()
+        };
+        Scene::arena_for_tests(
+            boxes.iter().map(|&(name, corners)| Obstacle { name: name.into(), footprint: rectangle(corners), height: 0.25 }).collect(),
+        )
     }
 
     /// Two boxes 0.5 m apart leave 0.3 m after 0.1 m of dilation each side; a box 0.05 m from

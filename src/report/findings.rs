@@ -172,7 +172,7 @@ pub fn scope(envs: &[EnvResults]) -> String {
     );
     out += "- *3-D flow.* The field is a 2-D slice at flight height: no vertical spreading of the jets, no rotor downwash, no 3-D turbulence cascade (issue 16 measured what a 3-D solve would cost).\n";
     out += "- *The real fans and room.* Fan speeds are calibrated in a 2-D room and do not transfer between room sizes (`wespr calibrate-fan`); the Crazyflie's body drag is estimated from its dimensions, not measured.\n";
-    out += "- *The original's scenes.* The layouts are rebuilt from the original's text, not from its figures: each `datasets/<env>/scene.toml` says what it follows and what is inferred, and each environment's `scene_checks` table shows that its start and goal are in calm air and its passages flyable. Base flies the full scenes only, not the original's simplified Base* environments.\n";
+    out += "- *The original's scenes.* The layouts are rebuilt from the original's text, not from its figures: each `datasets/<env>/scene.toml` says what it follows and what is inferred, and each environment's `scene_checks` table shows that its start and goal are in calm air and its passages flyable. The original flew its E2 and E3 Base flights with obstacles removed or fans off and does not say which where; here Base* is flown only where `[fly] base_star` asks (the suite's `*-base_star` variants), and Base always in the full scene.\n";
     out
 }
 

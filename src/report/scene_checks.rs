@@ -39,40 +39,28 @@ impl SceneChecks {
     }
 
     pub fn table(&self, scene: &Scene) -> Table {
-        let verdict = |ok: bool| Cell::Text(if ok { "yes" } else { "no" }.into());
-        let point = |p: nalgebra::Point2<f64>| Cell::Text(format!("({:.2}, {:.2})", p.x, p.y));
-        let mut rows = vec![
+        let row = |check: &str, place: String, value: Option<f64>, limit: String, holds: bool| {
             vec![
-                Cell::Text("mean wind at the start (m/s)".into()),
-                point(scene.start),
-                Cell::Value(Some(self.start_wind_mps)),
-                Cell::Text(format!("< {CALM_LIMIT_MPS}")),
-                verdict(self.start_wind_mps < CALM_LIMIT_MPS),
-            ],
-            vec![
-                Cell::Text("mean wind at the goal (m/s)".into()),
-                point(scene.goal),
-                Cell::Value(Some(self.goal_wind_mps)),
-                Cell::Text(format!("< {CALM_LIMIT_MPS}")),
-                verdict(self.goal_wind_mps < CALM_LIMIT_MPS),
-            ],
+                Cell::Text(check.into()),
+                Cell::Text(place),
+                Cell::Value(value),
+                Cell::Text(limit),
+                Cell::Text(if holds { "yes" } else { "no" }.into()),
+            ]
+        };
+        let calm = |check: &str, p: nalgebra::Point2<f64>, wind: f64| {
+            row(check, format!("({:.2}, {:.2})", p.x, p.y), Some(wind), format!("< {CALM_LIMIT_MPS}"), wind < CALM_LIMIT_MPS)
+        };
+        let passage = "narrowest open passage after dilation (m)";
+        let limit = format!("≥ {PASSAGE_LIMIT_M}");
+        let rows = vec![
+            calm("mean wind at the start (m/s)", scene.start, self.start_wind_mps),
+            calm("mean wind at the goal (m/s)", scene.goal, self.goal_wind_mps),
+            match &self.narrowest {
+                Some(p) => row(passage, format!("{} – {}", p.between[0], p.between[1]), Some(p.width_m), limit, p.width_m >= PASSAGE_LIMIT_M),
+                None => row(passage, "none is open".into(), None, limit, true),
+            },
         ];
-        rows.push(match &self.narrowest {
-            Some(p) => vec![
-                Cell::Text("narrowest open passage after dilation (m)".into()),
-                Cell::Text(format!("{} – {}", p.between[0], p.between[1])),
-                Cell::Value(Some(p.width_m)),
-                Cell::Text(format!("≥ {PASSAGE_LIMIT_M}")),
-                verdict(p.width_m >= PASSAGE_LIMIT_M),
-            ],
-            None => vec![
-                Cell::Text("narrowest open passage after dilation (m)".into()),
-                Cell::Text("none is open".into()),
-                Cell::Value(None),
-                Cell::Text(format!("≥ {PASSAGE_LIMIT_M}")),
-                verdict(true),
-            ],
-        });
         Table {
             name: "scene_checks".into(),
             title: "Scene checks: calm ends, flyable passages".into(),
