@@ -33,17 +33,17 @@ fn manifest_dir() -> &'static Path {
     Path::new(env!("CARGO_MANIFEST_DIR"))
 }
 
-/// The Python to use, or why there is none fit for the test.
-fn find_python() -> Result<PathBuf, String> {
+/// The Python to use, or why there is none that imports `modules`.
+fn find_python(modules: &str) -> Result<PathBuf, String> {
     let python = match std::env::var_os("WESPR_PYTHON") {
         Some(p) => PathBuf::from(p),
         None => manifest_dir().join(".venv/bin/python"),
     };
-    let probe = Command::new(&python).args(["-c", &format!("import {MODULES}")]).output();
+    let probe = Command::new(&python).args(["-c", &format!("import {modules}")]).output();
     match probe {
         Err(e) => Err(format!("cannot run {} ({e})", python.display())),
         Ok(out) if !out.status.success() => Err(format!(
-            "{} cannot import {MODULES}: {}",
+            "{} cannot import {modules}: {}",
             python.display(),
             String::from_utf8_lossy(&out.stderr).trim().lines().last().unwrap_or("(no output)")
         )),
@@ -52,13 +52,13 @@ fn find_python() -> Result<PathBuf, String> {
 }
 
 /// Skips (visibly) on a developer machine; fails under CI, where the venv must exist.
-fn python_or_skip() -> Option<PathBuf> {
-    match find_python() {
+fn python_or_skip(modules: &str) -> Option<PathBuf> {
+    match find_python(modules) {
         Ok(p) => Some(p),
         Err(why) => {
             let setup = "python3 -m venv .venv && .venv/bin/pip install -r tests/interop/requirements.txt";
             if std::env::var("CI").as_deref() == Ok("true") {
-                panic!("interop test needs Python with {MODULES}: {why}. Run .ci/run, which creates the venv ({setup}), or set WESPR_PYTHON");
+                panic!("interop test needs Python with {modules}: {why}. Run .ci/run, which creates the venv ({setup}), or set WESPR_PYTHON");
             }
             // Straight to the process's stderr: libtest captures eprintln! of passing tests.
             let _ = writeln!(std::io::stderr(), "SKIPPED interop: {why}; to run it: {setup} (or set WESPR_PYTHON)");
@@ -114,7 +114,7 @@ fn flight_expectations(path: &Path) -> Value {
 
 #[test]
 fn artifacts_open_in_pyarrow_polars_duckdb_mcap_and_meshio() {
-    let Some(python) = python_or_skip() else { return };
+    let Some(python) = python_or_skip(MODULES) else { return };
 
     let tmp = tempfile::tempdir().unwrap();
     let store = tmp.path().join("store");
@@ -226,4 +226,57 @@ fn artifacts_open_in_pyarrow_polars_duckdb_mcap_and_meshio() {
     );
     assert!(stdout.contains("interop ok:"), "read_artifacts.py printed no success line:\n{stdout}{stderr}");
     println!("{}", stdout.trim());
+}
+
+/// `wespr export trajectory`: the raw image is byte for byte what cflib's own classes upload
+/// (its CSV read into `Poly4D` pieces, packed by `TrajectoryMemory.write_data`), and the cflib
+/// script beside it reads every format's files.
+#[test]
+fn exported_trajectories_pack_as_cflib_packs_them() {
+    let Some(python) = python_or_skip("cflib.crazyflie.mem") else { return };
+    let tmp = tempfile::tempdir().unwrap();
+    let store = tmp.path().join("store");
+    let pipeline = manifest_dir().join("pipelines/env2.toml");
+    run_wespr(&store, &["run", "--solver", "cpu", pipeline.to_str().unwrap(), "--reports", tmp.path().join("reports").to_str().unwrap()]);
+    let dir = |format: &str| tmp.path().join(format);
+    for format in ["poly4d", "csv", "compressed"] {
+        run_wespr(
+            &store,
+            &["export", "trajectory", "env2:plan", "--planner", "wespr", "--format", format, "--out-dir", dir(format).to_str().unwrap()],
+        );
+    }
+    let check = r#"
+import csv, sys
+from cflib.crazyflie.mem import MemoryElement
+from cflib.crazyflie.mem.trajectory_memory import Poly4D, TrajectoryMemory
+
+class Capture:
+    def write(self, memory, address, data, flush_queue=False):
+        self.address, self.data = address, bytes(data)
+
+rows = list(csv.reader(open(sys.argv[1])))
+assert rows[0][:2] == ["Duration", "x^0"] and rows[0][-1] == "yaw^7" and len(rows[0]) == 33, rows[0]
+pieces = []
+for row in rows[1:]:
+    v = [float(x) for x in row]
+    pieces.append(Poly4D(v[0], *(Poly4D.Poly(v[1 + 8 * k: 9 + 8 * k]) for k in range(4))))
+capture = Capture()
+memory = TrajectoryMemory(id=0, type=MemoryElement.TYPE_TRAJ, size=4096, mem_handler=capture)
+memory.trajectory = pieces
+memory.write_data(lambda *a: None)
+ours = open(sys.argv[2], "rb").read()
+assert capture.address == 0 and capture.data == ours, (len(capture.data), len(ours))
+print(f"cflib ok: {len(pieces)} pieces, {len(ours)} bytes identical")
+"#;
+    let out = Command::new(&python).args(["-c", check]).arg(dir("csv").join("wespr.csv")).arg(dir("poly4d").join("wespr.poly4d")).output().unwrap();
+    let text = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    assert!(out.status.success() && text.contains("bytes identical"), "{text}");
+    for format in ["poly4d", "compressed"] {
+        let script = dir(format).join("fly_trajectory.py");
+        let out = Command::new(&python).arg(&script).arg("--check").output().unwrap();
+        let text = String::from_utf8_lossy(&out.stdout);
+        assert!(out.status.success() && text.contains(&format!("({format})")), "{format}: {text}{}", String::from_utf8_lossy(&out.stderr));
+    }
+    let out = Command::new(&python).arg(dir("csv").join("fly_trajectory.py")).arg("--check").output().unwrap();
+    assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("Crazyswarm2"), "a CSV is not uploaded");
 }

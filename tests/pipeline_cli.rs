@@ -374,6 +374,39 @@ fn base_star_flies_bases_path_in_the_simplified_environment() {
     assert!(wind_x(&star).iter().all(|&w| w == 0.0), "the fans stay off");
 }
 
+/// `wespr export trajectory`: the plan as a file the Crazyflie flies, with its script and uSD
+/// config; a plan copied out of the store needs the altitude its scene would have given.
+#[test]
+fn a_plan_exports_as_a_crazyflie_trajectory() {
+    let s = Sandbox::new();
+    s.run();
+    let out = s.dir.path().join("fly");
+    let printed = s.ok(&["export", "trajectory", "env2:plan", "--planner", "wespr", "--out-dir", out.to_str().unwrap()]);
+    assert!(printed.contains("wespr.poly4d") && printed.contains("largest error"), "{printed}");
+    let manifest: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("trajectory.json")).unwrap()).unwrap();
+    let pieces = manifest["pieces"].as_u64().unwrap() as usize;
+    assert_eq!(std::fs::metadata(out.join("wespr.poly4d")).unwrap().len() as usize, pieces * 132);
+    assert_eq!((manifest["format"].as_str(), manifest["altitude_m"].as_f64()), (Some("poly4d"), Some(0.2)));
+    assert!(out.join("fly_trajectory.py").is_file() && out.join("config.txt").is_file());
+
+    let copied = s.dir.path().join("path.parquet");
+    std::fs::copy(s.open_store().file(&s.latest_key("plan"), PlanSet::FILE_NAME), &copied).unwrap();
+    let elsewhere = tempfile::tempdir().unwrap();
+    let out = s.dir.path().join("fly2");
+    let args = ["export", "trajectory", copied.to_str().unwrap(), "--planner", "base", "--out-dir", out.to_str().unwrap()];
+    let refused = Command::new(env!("CARGO_BIN_EXE_wespr")).arg("--store").arg(elsewhere.path().join("none")).args(args).output().unwrap();
+    let stderr = String::from_utf8_lossy(&refused.stderr);
+    assert!(!refused.status.success() && stderr.contains("give --altitude"), "{stderr}");
+    let with = Command::new(env!("CARGO_BIN_EXE_wespr"))
+        .arg("--store")
+        .arg(elsewhere.path().join("none"))
+        .args(args)
+        .args(["--altitude", "0.3"])
+        .output()
+        .unwrap();
+    assert!(with.status.success(), "{}", String::from_utf8_lossy(&with.stderr));
+}
+
 /// Simulated flights exported as uSD-deck logs replay through the same metrics: the replayed
 /// figures equal the simulated ones to the uSD log's f32 precision.
 #[test]

@@ -11,6 +11,8 @@ use super::short;
 use crate::artifact::{self, Artifact};
 use crate::flight::FlightLog;
 use crate::output_dir::{OutputDir, Overwrite};
+use crate::plan::PlanSet;
+use crate::store::Store;
 use crate::wind::WindField;
 
 #[derive(Debug, Args)]
@@ -27,6 +29,72 @@ enum ExportCommand {
     /// Write a flight (wespr.flight) as a Crazyflie uSD-deck binary log (version 2, CRC-32).
     #[command(after_help = USD_EXAMPLES)]
     Usd(UsdArgs),
+    /// Write a planned path (wespr.path) as a trajectory a Crazyflie flies, with a cflib script
+    /// that uploads and flies it and a uSD-deck config that logs what `wespr replay` reads.
+    #[command(long_about = TRAJECTORY_ABOUT, after_help = TRAJECTORY_EXAMPLES)]
+    Trajectory(TrajectoryArgs),
+}
+
+const TRAJECTORY_ABOUT: &str = "Write one planner's path from a plan artifact as the trajectory the Crazyflie's high-level \
+    commander flies (crazyflie-firmware, \"Trajectory formats\"), into DIR:\n\n\
+    <planner>.poly4d       the raw trajectory memory image: per piece x^0..x^7, y^0..y^7, z^0..z^7, yaw^0..yaw^7 and the \
+    duration, little-endian f32 (132 bytes a piece; the 4096-byte memory holds 31)\n\
+    <planner>.compressed   the compressed form: the start point (mm, 0.1°), then per piece a 3-byte header and the x, y \
+    Bézier control points in mm (int16); about a quarter of the raw size, for paths of more than 31 pieces. Its \
+    millimetre control points and millisecond durations keep the position within about a millimetre, but make the \
+    acceleration step at the joints of short pieces (printed): prefer poly4d when it fits\n\
+    <planner>.csv          the Crazyswarm2 / uav_trajectory CSV of the raw pieces (Duration,x^0,...,yaw^7)\n\
+    trajectory.json        what was written: format, file, pieces, duration, start, altitude, the pipeline and planner\n\
+    fly_trajectory.py      uploads the file with cflib, defines it, takes off, flies it, lands\n\
+    config.txt             a uSD-deck config logging, at 100 Hz, the variables `wespr replay` reads\n\n\
+    Each span of the path's quintic spline is one piece, so the raw pieces are the curve itself (to f32); the \
+    command prints the largest position, velocity and acceleration error against the path's 100 Hz samples. \
+    z is the scene's h_min (or --altitude), yaw 0.";
+
+const TRAJECTORY_EXAMPLES: &str = "Examples:\n  \
+    wespr export trajectory env2:plan --planner wespr --out-dir fly/            poly4d (the default)\n  \
+    wespr export trajectory env2:plan --planner base --format compressed --out-dir fly/\n  \
+    wespr export trajectory plan.parquet --planner wespr --altitude 0.3 --out-dir fly/\n\n\
+    Then, with the Crazyflie at the start point (its Flow deck's origin) and the uSD deck carrying config.txt:\n  \
+    python fly/fly_trajectory.py radio://0/80/2M/E7E7E7E7E7\n\
+    and replay the log it records: wespr replay pipelines/env2.toml --logs 'wespr-wind-00.usd'";
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum TrajectoryFormat {
+    Poly4d,
+    Compressed,
+    Csv,
+}
+
+impl TrajectoryFormat {
+    fn extension(self) -> &'static str {
+        match self {
+            TrajectoryFormat::Poly4d => "poly4d",
+            TrajectoryFormat::Compressed => "compressed",
+            TrajectoryFormat::Csv => "csv",
+        }
+    }
+}
+
+#[derive(Debug, Args)]
+struct TrajectoryArgs {
+    /// The plan: a path.parquet file, a store key (or unique prefix), or PIPELINE:plan.
+    #[arg(value_name = "ARTIFACT")]
+    artifact: String,
+    /// Whose path.
+    #[arg(long, value_parser = ["base", "wespr"])]
+    planner: String,
+    #[arg(long, value_enum, default_value_t = TrajectoryFormat::Poly4d)]
+    format: TrajectoryFormat,
+    /// Flight altitude, m (default: the h_min of the scene the plan was made for).
+    #[arg(long)]
+    altitude: Option<f64>,
+    /// The directory to write into (created if missing).
+    #[arg(long, value_name = "DIR")]
+    out_dir: PathBuf,
+    /// Replace files in DIR that wespr did not write there or that were edited since.
+    #[arg(long)]
+    force: bool,
 }
 
 const USD_EXAMPLES: &str = "Examples:\n  \
@@ -120,6 +188,7 @@ pub fn export(store_path: &Path, args: &ExportArgs, quiet: bool) -> Result<()> {
             }
             Ok(())
         }
+        ExportCommand::Trajectory(a) => export_trajectory(store_path, a, quiet),
         ExportCommand::Field(a) => {
             let field = export_field_vtk(store_path, &a.artifact, &a.vtk)?;
             if !quiet {
@@ -129,6 +198,77 @@ pub fn export(store_path: &Path, args: &ExportArgs, quiet: bool) -> Result<()> {
             Ok(())
         }
     }
+}
+
+/// The cflib script and the uSD-deck config written beside every exported trajectory.
+const FLY_SCRIPT: &str = include_str!("../export/assets/fly_trajectory.py");
+const USD_CONFIG: &str = include_str!("../export/assets/usd_config.txt");
+
+fn export_trajectory(store_path: &Path, a: &TrajectoryArgs, quiet: bool) -> Result<()> {
+    use crate::export::trajectory;
+    let (source, store) = schema_file(store_path, &a.artifact, PlanSet::SCHEMA, "`wespr export trajectory` needs a plan (PIPELINE:plan)")?;
+    let (plans, meta) = PlanSet::read(&source)?;
+    let planner = crate::plan::Planner::parse(&a.planner).context("--planner")?;
+    let path = plans.get(planner).with_context(|| format!("{} has no {} path", a.artifact, planner.label()))?;
+    let altitude = match a.altitude {
+        Some(z) if z.is_finite() && z > 0.0 => z,
+        Some(z) => bail!("--altitude {z} must be a positive height in metres"),
+        None => plan_altitude(&meta, store.as_ref()).with_context(|| {
+            format!("{}: the scene it was planned for is not in the store, so its h_min is unknown; give --altitude (m)", source.display())
+        })?,
+    };
+    let pieces = trajectory::pieces(path, altitude);
+    let packed = trajectory::compressed(path, altitude)?;
+    // What the Crazyflie will fly: the f32 pieces, or the compressed ones as it expands them.
+    let stored = || pieces.iter().map(trajectory::Piece::as_f32).collect::<Vec<_>>();
+    let (bytes, pieces_in_file) = match a.format {
+        TrajectoryFormat::Poly4d => (trajectory::poly4d(&pieces, packed.len())?, stored()),
+        TrajectoryFormat::Compressed => (packed.clone(), trajectory::decode_compressed(&packed)?),
+        TrajectoryFormat::Csv => (trajectory::csv(&pieces).into_bytes(), stored()),
+    };
+    let [p, v, acc] = trajectory::max_errors(&pieces_in_file, path);
+    let file = format!("{}.{}", planner.name(), a.format.extension());
+    let start = path.samples.first().map_or([0.0; 2], |s| [s.position.x, s.position.y]);
+    let manifest = serde_json::json!({
+        "format": a.format.extension(),
+        "file": file,
+        "pieces": pieces.len(),
+        "bytes": bytes.len(),
+        "duration_s": path.summary.duration_s,
+        "start": [start[0], start[1], altitude],
+        "altitude_m": altitude,
+        "planner": planner.name(),
+        "plan": a.artifact,
+        "max_error": {"position_m": p, "velocity_mps": v, "acceleration_mps2": acc},
+    });
+    let manifest = serde_json::to_string_pretty(&manifest)? + "\n";
+    let mut out = OutputDir::open(&a.out_dir)?;
+    let files: [(&str, &[u8]); 4] = [
+        (&file, &bytes),
+        ("trajectory.json", manifest.as_bytes()),
+        ("fly_trajectory.py", FLY_SCRIPT.as_bytes()),
+        ("config.txt", USD_CONFIG.as_bytes()),
+    ];
+    out.put_all(&files, Overwrite { allowed: a.force, flag: "--force" })?;
+    out.save()?;
+    if !quiet {
+        println!(
+            "wrote {} ({} pieces, {} bytes, {:.2} s) with trajectory.json, fly_trajectory.py and config.txt",
+            a.out_dir.join(&file).display(),
+            pieces.len(),
+            bytes.len(),
+            path.summary.duration_s
+        );
+        println!("largest error against the path's 100 Hz samples: position {p:.1e} m, velocity {v:.1e} m/s, acceleration {acc:.1e} m/s²");
+    }
+    Ok(())
+}
+
+/// The h_min of the scene a plan was made for, from the store entry its lineage names.
+fn plan_altitude(meta: &artifact::ArtifactMeta, store: Option<&Store>) -> Option<f64> {
+    let input = meta.lineage.inputs.iter().find(|i| i.stage == "scene")?;
+    let (scene, _) = crate::scene::Scene::read(&store?.file(&input.key, crate::scene::Scene::FILE_NAME)).ok()?;
+    Some(scene.h_min)
 }
 
 /// Every flight file `target` names, by flight name (a file: its stem).
@@ -175,28 +315,33 @@ fn export_field_vtk(store_path: &Path, target: &str, out: &Path) -> Result<WindF
 
 /// The wespr.field file `target` names, or an error saying what it names instead.
 fn field_file(store_path: &Path, target: &str) -> Result<PathBuf> {
-    let (files, what) = match resolve(store_path, target)? {
-        Resolved::File(path) => (vec![path], target.to_owned()),
+    let need = "`wespr export field` needs a wespr.field artifact, the output of the field stage (e.g. PIPELINE:field)";
+    Ok(schema_file(store_path, target, WindField::SCHEMA, need)?.0)
+}
+
+/// The file of `schema` that `target` names, and the store it is in (a file given by path: the
+/// store, when there is one), or an error saying what `target` names instead and what is `needed`.
+fn schema_file(store_path: &Path, target: &str, schema: &str, needed: &str) -> Result<(PathBuf, Option<Store>)> {
+    let (files, what, store) = match resolve(store_path, target)? {
+        Resolved::File(path) => {
+            let store = if store_path.is_dir() { Store::open(store_path).ok() } else { None };
+            (vec![path], target.to_owned(), store)
+        }
         Resolved::Entry { store, key } => {
             let manifest = verified_manifest(&store, &key)?;
             let files = manifest.files.iter().map(|f| store.file(&key, &f.name)).collect();
-            (files, format!("{target} (stage {}, entry {})", manifest.stage, short(&key)))
+            (files, format!("{target} (stage {}, entry {})", manifest.stage, short(&key)), Some(store))
         }
     };
     let mut schemas = Vec::new();
     for path in files {
         let meta = artifact::read_meta(&path)?;
-        if meta.schema == WindField::SCHEMA {
-            return Ok(path);
+        if meta.schema == schema {
+            return Ok((path, store));
         }
         schemas.push(meta.schema);
     }
-    bail!(
-        "{what} is a {} artifact, not a wind field: `wespr export field` needs a {} artifact, the output of the field stage \
-         (e.g. PIPELINE:field)",
-        schemas.join(" and "),
-        WindField::SCHEMA
-    )
+    bail!("{what} is a {} artifact, not a {schema}: {needed}", schemas.join(" and "))
 }
 
 #[cfg(test)]
@@ -207,7 +352,6 @@ mod tests {
     use crate::artifact::Lineage;
     use crate::export::vtk::tests::field;
     use crate::grid::OccupancyGrid;
-    use crate::store::Store;
 
     fn grid() -> OccupancyGrid {
         OccupancyGrid { nx: 3, ny: 2, resolution: 0.5, origin: Point2::new(1.0, 2.0), h_min: 0.1, solid: vec![false; 6] }
@@ -230,6 +374,17 @@ mod tests {
         let blocked = dir.path().join("field.parquet/out.vtk");
         let err = format!("{:#}", export_field_vtk(&store, source.to_str().unwrap(), &blocked).unwrap_err());
         assert!(err.contains(&format!("cannot write the VTK file {}", blocked.display())), "{err}");
+    }
+
+    /// The uSD config logs exactly the variables `wespr replay` maps, at the simulated log rate.
+    #[test]
+    fn the_usd_config_logs_what_replay_reads() {
+        use crate::logs::variables::{MOTORS, POSITION, QUATERNION, SETPOINT, VELOCITY};
+        let lines: Vec<&str> = USD_CONFIG.lines().map(|l| l.split('#').next().unwrap_or_default().trim()).collect();
+        let rate = format!("{}", crate::flight::sim::FlyParams::default().log_hz);
+        assert_eq!(lines[..7], ["1", "1024", "wespr", "0", "on:fixedFrequency", rate.as_str(), "1"]);
+        let replayed: Vec<&str> = POSITION.iter().chain(&QUATERNION).chain(&VELOCITY).chain(&SETPOINT).chain(&MOTORS).copied().collect();
+        assert_eq!(lines[7..], replayed[..]);
     }
 
     #[test]
