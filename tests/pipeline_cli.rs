@@ -383,7 +383,7 @@ fn a_plan_exports_as_a_crazyflie_trajectory() {
     let out = s.dir.path().join("fly");
     let printed = s.ok(&["export", "trajectory", "env2:plan", "--planner", "wespr", "--out-dir", out.to_str().unwrap()]);
     assert!(printed.contains("wespr.poly4d") && printed.contains("largest error"), "{printed}");
-    let manifest: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("trajectory.json")).unwrap()).unwrap();
+    let manifest: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("wespr.json")).unwrap()).unwrap();
     let pieces = manifest["pieces"].as_u64().unwrap() as usize;
     assert_eq!(std::fs::metadata(out.join("wespr.poly4d")).unwrap().len() as usize, pieces * 132);
     assert_eq!((manifest["format"].as_str(), manifest["altitude_m"].as_f64()), (Some("poly4d"), Some(0.2)));
@@ -405,6 +405,20 @@ fn a_plan_exports_as_a_crazyflie_trajectory() {
         .output()
         .unwrap();
     assert!(with.status.success(), "{}", String::from_utf8_lossy(&with.stderr));
+
+    // `[report] trajectory`: both planners' trajectories beside the tables; a bad value is named.
+    let pipeline = std::fs::read_to_string(s.pipeline()).unwrap();
+    std::fs::write(s.pipeline(), format!("{pipeline}[report]\ntrajectory = \"compressed\"\n")).unwrap();
+    s.run();
+    let report = s.dir.path().join("reports/env2");
+    for name in ["base.compressed", "wespr.compressed", "base.json", "wespr.json", "fly_trajectory.py", "config.txt"] {
+        assert!(report.join(name).is_file(), "no {name} in the report");
+    }
+    assert!(std::fs::read_to_string(report.join("README.md")).unwrap().contains("[wespr.compressed](wespr.compressed)"));
+    std::fs::write(s.pipeline(), format!("{pipeline}[report]\ntrajectory = \"bezier\"\n")).unwrap();
+    let bad = s.wespr(&["run", s.pipeline().to_str().unwrap()]);
+    let stderr = String::from_utf8_lossy(&bad.stderr);
+    assert!(!bad.status.success() && stderr.contains("env2.toml:") && stderr.contains("expected \"poly4d\""), "{stderr}");
 }
 
 /// Simulated flights exported as uSD-deck logs replay through the same metrics: the replayed

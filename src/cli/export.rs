@@ -9,6 +9,7 @@ use clap::{Args, Subcommand};
 use super::inspect::{Resolved, resolve, verified_manifest};
 use super::short;
 use crate::artifact::{self, Artifact};
+use crate::export::trajectory::{self, FLY_SCRIPT, Format, USD_CONFIG};
 use crate::flight::FlightLog;
 use crate::output_dir::{OutputDir, Overwrite};
 use crate::plan::PlanSet;
@@ -44,7 +45,7 @@ const TRAJECTORY_ABOUT: &str = "Write one planner's path from a plan artifact as
     millimetre control points and millisecond durations keep the position within about a millimetre, but make the \
     acceleration step at the joints of short pieces (printed): prefer poly4d when it fits\n\
     <planner>.csv          the Crazyswarm2 / uav_trajectory CSV of the raw pieces (Duration,x^0,...,yaw^7)\n\
-    trajectory.json        what was written: format, file, pieces, duration, start, altitude, the pipeline and planner\n\
+    <planner>.json         what was written: format, file, pieces, duration, start, altitude, the plan, the error\n\
     fly_trajectory.py      uploads the file with cflib, defines it, takes off, flies it, lands\n\
     config.txt             a uSD-deck config logging, at 100 Hz, the variables `wespr replay` reads\n\n\
     Each span of the path's quintic spline is one piece, so the raw pieces are the curve itself (to f32); the \
@@ -59,23 +60,6 @@ const TRAJECTORY_EXAMPLES: &str = "Examples:\n  \
     python fly/fly_trajectory.py radio://0/80/2M/E7E7E7E7E7\n\
     and replay the log it records: wespr replay pipelines/env2.toml --logs 'wespr-wind-00.usd'";
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-enum TrajectoryFormat {
-    Poly4d,
-    Compressed,
-    Csv,
-}
-
-impl TrajectoryFormat {
-    fn extension(self) -> &'static str {
-        match self {
-            TrajectoryFormat::Poly4d => "poly4d",
-            TrajectoryFormat::Compressed => "compressed",
-            TrajectoryFormat::Csv => "csv",
-        }
-    }
-}
-
 #[derive(Debug, Args)]
 struct TrajectoryArgs {
     /// The plan: a path.parquet file, a store key (or unique prefix), or PIPELINE:plan.
@@ -84,8 +68,9 @@ struct TrajectoryArgs {
     /// Whose path.
     #[arg(long, value_parser = ["base", "wespr"])]
     planner: String,
-    #[arg(long, value_enum, default_value_t = TrajectoryFormat::Poly4d)]
-    format: TrajectoryFormat,
+    /// poly4d (the raw memory image), compressed, or csv (Crazyswarm2).
+    #[arg(long, default_value = "poly4d", value_parser = parse_format)]
+    format: Format,
     /// Flight altitude, m (default: the h_min of the scene the plan was made for).
     #[arg(long)]
     altitude: Option<f64>,
@@ -200,12 +185,11 @@ pub fn export(store_path: &Path, args: &ExportArgs, quiet: bool) -> Result<()> {
     }
 }
 
-/// The cflib script and the uSD-deck config written beside every exported trajectory.
-const FLY_SCRIPT: &str = include_str!("../export/assets/fly_trajectory.py");
-const USD_CONFIG: &str = include_str!("../export/assets/usd_config.txt");
+fn parse_format(name: &str) -> Result<Format, String> {
+    Format::parse(name).ok_or_else(|| format!("unknown format {name:?}: expected poly4d, compressed or csv"))
+}
 
 fn export_trajectory(store_path: &Path, a: &TrajectoryArgs, quiet: bool) -> Result<()> {
-    use crate::export::trajectory;
     let (source, store) = schema_file(store_path, &a.artifact, PlanSet::SCHEMA, "`wespr export trajectory` needs a plan (PIPELINE:plan)")?;
     let (plans, meta) = PlanSet::read(&source)?;
     let planner = crate::plan::Planner::parse(&a.planner).context("--planner")?;
@@ -217,47 +201,22 @@ fn export_trajectory(store_path: &Path, a: &TrajectoryArgs, quiet: bool) -> Resu
             format!("{}: the scene it was planned for is not in the store, so its h_min is unknown; give --altitude (m)", source.display())
         })?,
     };
-    let pieces = trajectory::pieces(path, altitude);
-    let packed = trajectory::compressed(path, altitude)?;
-    // What the Crazyflie will fly: the f32 pieces, or the compressed ones as it expands them.
-    let stored = || pieces.iter().map(trajectory::Piece::as_f32).collect::<Vec<_>>();
-    let (bytes, pieces_in_file) = match a.format {
-        TrajectoryFormat::Poly4d => (trajectory::poly4d(&pieces, packed.len())?, stored()),
-        TrajectoryFormat::Compressed => (packed.clone(), trajectory::decode_compressed(&packed)?),
-        TrajectoryFormat::Csv => (trajectory::csv(&pieces).into_bytes(), stored()),
-    };
-    let [p, v, acc] = trajectory::max_errors(&pieces_in_file, path);
-    let file = format!("{}.{}", planner.name(), a.format.extension());
-    let start = path.samples.first().map_or([0.0; 2], |s| [s.position.x, s.position.y]);
-    let manifest = serde_json::json!({
-        "format": a.format.extension(),
-        "file": file,
-        "pieces": pieces.len(),
-        "bytes": bytes.len(),
-        "duration_s": path.summary.duration_s,
-        "start": [start[0], start[1], altitude],
-        "altitude_m": altitude,
-        "planner": planner.name(),
-        "plan": a.artifact,
-        "max_error": {"position_m": p, "velocity_mps": v, "acceleration_mps2": acc},
-    });
-    let manifest = serde_json::to_string_pretty(&manifest)? + "\n";
+    let exported = trajectory::export(path, altitude, a.format, &a.artifact)?;
+    let mut files: Vec<(&str, &[u8])> = exported.files.iter().map(|(n, b)| (n.as_str(), b.as_slice())).collect();
+    files.extend([FLY_SCRIPT, USD_CONFIG].map(|(n, text)| (n, text.as_bytes())));
     let mut out = OutputDir::open(&a.out_dir)?;
-    let files: [(&str, &[u8]); 4] = [
-        (&file, &bytes),
-        ("trajectory.json", manifest.as_bytes()),
-        ("fly_trajectory.py", FLY_SCRIPT.as_bytes()),
-        ("config.txt", USD_CONFIG.as_bytes()),
-    ];
     out.put_all(&files, Overwrite { allowed: a.force, flag: "--force" })?;
     out.save()?;
     if !quiet {
+        let [p, v, acc] = exported.errors;
+        let names: Vec<&str> = files.iter().skip(1).map(|(n, _)| *n).collect();
         println!(
-            "wrote {} ({} pieces, {} bytes, {:.2} s) with trajectory.json, fly_trajectory.py and config.txt",
-            a.out_dir.join(&file).display(),
-            pieces.len(),
-            bytes.len(),
-            path.summary.duration_s
+            "wrote {} ({} pieces, {} bytes, {:.2} s) with {}",
+            a.out_dir.join(files[0].0).display(),
+            exported.pieces,
+            exported.bytes,
+            path.summary.duration_s,
+            names.join(", ")
         );
         println!("largest error against the path's 100 Hz samples: position {p:.1e} m, velocity {v:.1e} m/s, acceleration {acc:.1e} m/s²");
     }
@@ -380,7 +339,7 @@ mod tests {
     #[test]
     fn the_usd_config_logs_what_replay_reads() {
         use crate::logs::variables::{MOTORS, POSITION, QUATERNION, SETPOINT, VELOCITY};
-        let lines: Vec<&str> = USD_CONFIG.lines().map(|l| l.split('#').next().unwrap_or_default().trim()).collect();
+        let lines: Vec<&str> = USD_CONFIG.1.lines().map(|l| l.split('#').next().unwrap_or_default().trim()).collect();
         let rate = format!("{}", crate::flight::sim::FlyParams::default().log_hz);
         assert_eq!(lines[..7], ["1", "1024", "wespr", "0", "on:fixedFrequency", rate.as_str(), "1"]);
         let replayed: Vec<&str> = POSITION.iter().chain(&QUATERNION).chain(&VELOCITY).chain(&SETPOINT).chain(&MOTORS).copied().collect();

@@ -9,6 +9,7 @@ use toml::Spanned;
 
 use super::scene::SceneDoc;
 use super::source::{ConfigError, SourceFile};
+use crate::export::trajectory::Format;
 use crate::flight::sim::FlyParams;
 use crate::perception::occupancy::PerceptionParams;
 use crate::plan::{CostParams, PlanParams};
@@ -38,12 +39,14 @@ struct PipelineDoc {
     report: Option<ReportDoc>,
 }
 
-/// `[report]`: where the report stage's files are published.
+/// `[report]`: where the report stage's files are published, and what goes with them.
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct ReportDoc {
     /// Directory holding one folder per pipeline, relative to the pipeline file.
-    dir: Spanned<String>,
+    dir: Option<Spanned<String>>,
+    /// Each planner's path as a Crazyflie trajectory beside the tables (`wespr export trajectory`).
+    trajectory: Option<Spanned<String>>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -76,6 +79,8 @@ pub struct Pipeline {
     /// Where the report is published: `<[report] dir>/<name>/`, the directory relative to the
     /// pipeline file (default: `reports/` beside it).
     pub report_dir: PathBuf,
+    /// `[report] trajectory`: each planner's path as a Crazyflie trajectory in the report.
+    pub trajectory: Option<Format>,
 }
 
 impl Pipeline {
@@ -147,15 +152,23 @@ impl Pipeline {
             None => None,
         };
         let pipeline_dir = path.parent().unwrap_or(Path::new("."));
-        let report_root = match &doc.report {
-            Some(r) if r.dir.get_ref().trim().is_empty() => {
-                return Err(src.error(Some(r.dir.span()), "[report] dir is empty; name a directory, e.g. dir = \"../reports\""));
+        let report = doc.report.as_ref();
+        let report_root = match report.and_then(|r| r.dir.as_ref()) {
+            Some(dir) if dir.get_ref().trim().is_empty() => {
+                return Err(src.error(Some(dir.span()), "[report] dir is empty; name a directory, e.g. dir = \"../reports\""));
             }
-            Some(r) => pipeline_dir.join(r.dir.get_ref()),
+            Some(dir) => pipeline_dir.join(dir.get_ref()),
             None => pipeline_dir.join("reports"),
         };
         let report_dir = report_root.join(&name);
-        Ok(Pipeline { name, path: path.to_owned(), scene, scene_source, grid, field, costmap, plan, fly, replay, report_dir })
+        let trajectory = match report.and_then(|r| r.trajectory.as_ref()) {
+            None => None,
+            Some(t) if t.get_ref() == "off" => None,
+            Some(t) => Some(Format::parse(t.get_ref()).ok_or_else(|| {
+                src.error(Some(t.span()), format!("[report] trajectory = {:?}: expected \"poly4d\", \"compressed\", \"csv\" or \"off\"", t.get_ref()))
+            })?),
+        };
+        Ok(Pipeline { name, path: path.to_owned(), scene, scene_source, grid, field, costmap, plan, fly, replay, report_dir, trajectory })
     }
 }
 

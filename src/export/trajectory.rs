@@ -250,6 +250,80 @@ pub fn decode_compressed(bytes: &[u8]) -> Result<Vec<Piece>, TrajectoryError> {
     Ok(pieces)
 }
 
+/// How the pieces are written.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Format {
+    Poly4d,
+    Compressed,
+    Csv,
+}
+
+impl Format {
+    pub const ALL: [Format; 3] = [Format::Poly4d, Format::Compressed, Format::Csv];
+
+    /// Its name, and its files' extension.
+    pub fn name(self) -> &'static str {
+        match self {
+            Format::Poly4d => "poly4d",
+            Format::Compressed => "compressed",
+            Format::Csv => "csv",
+        }
+    }
+
+    pub fn parse(name: &str) -> Option<Format> {
+        Format::ALL.into_iter().find(|f| f.name() == name)
+    }
+}
+
+/// The cflib script and the uSD-deck config written beside every exported trajectory.
+pub const FLY_SCRIPT: (&str, &str) = ("fly_trajectory.py", include_str!("assets/fly_trajectory.py"));
+pub const USD_CONFIG: (&str, &str) = ("config.txt", include_str!("assets/usd_config.txt"));
+
+/// One planner's exported trajectory: its files and how far what the Crazyflie flies is from
+/// the planned path.
+#[derive(Debug, Clone)]
+pub struct Exported {
+    /// `<planner>.<format>` and `<planner>.json` (what was written, for the script and a reader).
+    pub files: Vec<(String, Vec<u8>)>,
+    pub pieces: usize,
+    pub bytes: usize,
+    /// Position, velocity, acceleration ([`max_errors`]) of the pieces as stored.
+    pub errors: [f64; 3],
+}
+
+/// `path` at altitude `z` in `format`, with its manifest; `plan` names the plan it came from.
+pub fn export(path: &PlannedPath, z: f64, format: Format, plan: &str) -> Result<Exported, TrajectoryError> {
+    let raw = pieces(path, z);
+    let packed = compressed(path, z)?;
+    // What the Crazyflie will fly: the f32 pieces, or the compressed ones as it expands them.
+    let stored = || raw.iter().map(Piece::as_f32).collect::<Vec<_>>();
+    let (bytes, flown) = match format {
+        Format::Poly4d => (poly4d(&raw, packed.len())?, stored()),
+        Format::Compressed => (packed.clone(), decode_compressed(&packed)?),
+        Format::Csv => (csv(&raw).into_bytes(), stored()),
+    };
+    let [p, v, a] = max_errors(&flown, path);
+    let planner = path.planner.name();
+    let file = format!("{planner}.{}", format.name());
+    let start = path.samples.first().map_or([0.0; 2], |s| [s.position.x, s.position.y]);
+    let manifest = serde_json::json!({
+        "format": format.name(),
+        "file": file,
+        "pieces": raw.len(),
+        "bytes": bytes.len(),
+        "duration_s": path.summary.duration_s,
+        "start": [start[0], start[1], z],
+        "altitude_m": z,
+        "planner": planner,
+        "plan": plan,
+        "max_error": {"position_m": p, "velocity_mps": v, "acceleration_mps2": a},
+    });
+    let manifest = serde_json::to_string_pretty(&manifest).expect("a JSON value serialises") + "\n";
+    let size = bytes.len();
+    Ok(Exported { files: vec![(file, bytes), (format!("{planner}.json"), manifest.into_bytes())], pieces: raw.len(), bytes: size, errors: [p, v, a] })
+}
+
 /// Where piece and local time a trajectory time falls (the last piece holds past its end).
 fn locate(pieces: &[Piece], t: f64) -> Option<(&Piece, f64)> {
     let mut start = 0.0;

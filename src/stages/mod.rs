@@ -38,6 +38,6 @@ pub fn for_pipeline(pipeline: &Pipeline) -> Vec<Box<dyn Stage>> {
         }
     };
     stages.push(Box::new(metrics::MetricsStage { source: flights_from }));
-    stages.push(Box::new(report::ReportStage { pipeline: pipeline.name.clone(), flights_from }));
+    stages.push(Box::new(report::ReportStage { pipeline: pipeline.name.clone(), flights_from, trajectory: pipeline.trajectory }));
     stages
 }

@@ -12,6 +12,7 @@ use crate::artifact::Artifact;
 use crate::artifact::metrics::{FlightMetrics, MetricsSummary};
 use crate::artifact::report::{IndexedFile, ReportIndex};
 use crate::dag::{Stage, StageContext};
+use crate::export::trajectory::{self, Format};
 use crate::flight::FlightLog;
 use crate::output_dir::{Existing, Kept, OutputDir, Overwrite, Put};
 use crate::report::scene_checks::SceneChecks;
@@ -23,6 +24,8 @@ pub struct ReportStage {
     pub pipeline: String,
     /// The stage whose flights are reported: "fly" or "replay".
     pub flights_from: &'static str,
+    /// `[report] trajectory`: each planner's path as a Crazyflie trajectory beside the tables.
+    pub trajectory: Option<Format>,
 }
 
 impl Stage for ReportStage {
@@ -44,7 +47,11 @@ impl Stage for ReportStage {
     }
 
     fn params(&self) -> Value {
-        json!({"pipeline": self.pipeline, "flights_from": self.flights_from})
+        let mut params = json!({"pipeline": self.pipeline, "flights_from": self.flights_from});
+        if let Some(format) = self.trajectory {
+            params["trajectory"] = Value::from(format.name());
+        }
+        params
     }
 
     fn run(&self, ctx: &StageContext) -> Result<()> {
@@ -60,13 +67,14 @@ impl Stage for ReportStage {
             metrics: ctx.input::<FlightMetrics>("metrics")?.0,
             summary: ctx.input::<MetricsSummary>("metrics")?.0,
         };
-        let files = render(&env, self.flights_from == "replay")?;
+        let files = render(&env, self.flights_from == "replay", self.trajectory)?;
         write_report(ctx, &self.pipeline, &files)
     }
 }
 
-/// Every file of one environment's report, in a fixed order.
-pub fn render(env: &EnvData, replayed: bool) -> Result<Vec<ReportFile>> {
+/// Every file of one environment's report, in a fixed order; with `trajectory`, each planner's
+/// path as a Crazyflie trajectory too.
+pub fn render(env: &EnvData, replayed: bool, trajectory: Option<Format>) -> Result<Vec<ReportFile>> {
     let ((tables, figures), rrd) = rayon::join(
         || {
             rayon::join(
@@ -84,11 +92,35 @@ pub fn render(env: &EnvData, replayed: bool) -> Result<Vec<ReportFile>> {
         || recording::recording(env),
     );
     let (tables, figures, rrd) = (tables.context("report: tables")?, figures.context("report: figures")?, rrd.context("report: recording")?);
-    let intro = if replayed { "Flights: replayed from recorded logs (the pipeline's `[replay]` source).\n" } else { "" };
-    let mut files = vec![ReportFile::new("README.md", readme(&env.pipeline, intro, &tables, &figures, Some(&env.pipeline)))];
+    let mut intro = String::from(if replayed { "Flights: replayed from recorded logs (the pipeline's `[replay]` source).\n" } else { "" });
+    let flyable = trajectory.map(|format| trajectories(env, format)).transpose()?.unwrap_or_default();
+    if let Some(format) = trajectory {
+        let planners: Vec<&str> = env.plans.paths.iter().map(|p| p.planner.name()).collect();
+        intro += &format!(
+            "Trajectories for a real Crazyflie (`[report] trajectory`): {}, each with its `.json`; fly one with `python fly_trajectory.py URI --planner {}` after putting `config.txt` on the uSD deck (`wespr export trajectory --help`).\n",
+            planners.iter().map(|p| format!("[{p}.{f}]({p}.{f})", f = format.name())).collect::<Vec<_>>().join(", "),
+            planners.last().copied().unwrap_or("wespr"),
+        );
+    }
+    let mut files = vec![ReportFile::new("README.md", readme(&env.pipeline, &intro, &tables, &figures, Some(&env.pipeline)))];
     files.extend(tables.iter().flat_map(Table::files));
     files.extend(figures);
+    files.extend(flyable);
     files.push(ReportFile::new(format!("{}.rrd", env.pipeline), rrd));
+    Ok(files)
+}
+
+/// Each planned path as a Crazyflie trajectory (`wespr export trajectory`), with the script that
+/// flies them and the uSD config that logs what replay reads.
+fn trajectories(env: &EnvData, format: Format) -> Result<Vec<ReportFile>> {
+    let mut files = Vec::new();
+    for path in &env.plans.paths {
+        let plan = format!("{}:plan", env.pipeline);
+        let exported =
+            trajectory::export(path, env.scene.h_min, format, &plan).with_context(|| format!("[report] trajectory: {}", path.planner.label()))?;
+        files.extend(exported.files.into_iter().map(|(name, bytes)| ReportFile::new(name, bytes)));
+    }
+    files.extend([trajectory::FLY_SCRIPT, trajectory::USD_CONFIG].map(|(name, text)| ReportFile::new(name, text)));
     Ok(files)
 }
 

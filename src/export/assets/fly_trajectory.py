@@ -3,9 +3,10 @@
 
     python fly_trajectory.py radio://0/80/2M/E7E7E7E7E7            fly it
     python fly_trajectory.py radio://0/80/2M/E7E7E7E7E7 --absolute  in the positioning system's frame
-    python fly_trajectory.py --check                                read the files, touch no radio
+    python fly_trajectory.py --planner base --check                 read the files, touch no radio
 
-It reads trajectory.json beside it, uploads the trajectory file named there byte for byte into
+It reads <planner>.json beside it (--planner: needed when the directory holds both planners'),
+uploads the trajectory file named there byte for byte into
 the trajectory memory, defines it, starts the uSD-deck log (config.txt on the card), takes off to
 the trajectory's altitude, flies it once, lands and stops the log (which writes its CRC).
 
@@ -38,14 +39,19 @@ class RawTrajectory:
         return self.data
 
 
-def load(directory):
-    manifest = json.loads((directory / "trajectory.json").read_text())
+def load(directory, planner):
+    if planner is None:
+        found = sorted(p.stem for p in directory.glob("*.json") if p.stem in ("base", "wespr"))
+        if len(found) != 1:
+            sys.exit(f"{directory} holds {', '.join(found) or 'no'} trajectories: pick one with --planner")
+        planner = found[0]
+    manifest = json.loads((directory / f"{planner}.json").read_text())
     if manifest["format"] not in ("poly4d", "compressed"):
         sys.exit(f"{manifest['file']} is {manifest['format']}: export --format poly4d or compressed to fly it with cflib "
                  "(the CSV is for Crazyswarm2's uav_trajectory)")
     data = (directory / manifest["file"]).read_bytes()
     if len(data) != manifest["bytes"]:
-        sys.exit(f"{manifest['file']} has {len(data)} bytes, trajectory.json says {manifest['bytes']}: export it again")
+        sys.exit(f"{manifest['file']} has {len(data)} bytes, {planner}.json says {manifest['bytes']}: export it again")
     return manifest, data
 
 
@@ -91,10 +97,11 @@ def main():
     parser.add_argument("uri", nargs="?", help="the Crazyflie's link URI, e.g. radio://0/80/2M/E7E7E7E7E7")
     parser.add_argument("--dir", type=pathlib.Path, default=pathlib.Path(__file__).resolve().parent,
                         help="the export directory (default: this script's)")
+    parser.add_argument("--planner", choices=["base", "wespr"], help="whose trajectory (default: the only one in --dir)")
     parser.add_argument("--absolute", action="store_true", help="fly in the positioning system's frame, not from the take-off point")
     parser.add_argument("--check", action="store_true", help="read and check the files only")
     args = parser.parse_args()
-    manifest, data = load(args.dir)
+    manifest, data = load(args.dir, args.planner)
     summary = (f"{manifest['planner']}: {manifest['pieces']} pieces, {len(data)} bytes ({manifest['format']}), "
                f"{manifest['duration_s']:.2f} s at {manifest['altitude_m']:.2f} m")
     if args.check:
