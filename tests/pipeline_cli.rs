@@ -778,6 +778,29 @@ fn wespr_replay_reports_the_logs_against_the_recomputed_paths() {
     assert!(s.dir.path().join("reports/env2/README.md").exists());
     let missing = s.wespr(&["replay", s.pipeline().to_str().unwrap(), "--logs", "nowhere/*.usd"]);
     assert!(!missing.status.success() && String::from_utf8_lossy(&missing.stderr).contains("matches no files"));
+
+    // A firmware log of IMU streams only: refused up front, naming the file, what it lacks and what it has.
+    use wespr::logs::usd::{self, EventType, RecordSpec, UsdLogSpec, VarType, Variable};
+    let imu = UsdLogSpec {
+        event_types: vec![EventType {
+            id: usd::FIXED_FREQUENCY_ID,
+            name: usd::FIXED_FREQUENCY.into(),
+            variables: vec![Variable::new("acc.x", VarType::F32), Variable::new("gyro.z", VarType::F32)],
+        }],
+        records: (0..10).map(|k| RecordSpec { event_id: usd::FIXED_FREQUENCY_ID, timestamp_us: k * 10_000, values: vec![0.1, 0.2] }).collect(),
+    };
+    let only_imu = s.dir.path().join("imu");
+    std::fs::create_dir_all(&only_imu).unwrap();
+    std::fs::write(only_imu.join("base-no_wind-00.usd"), usd::write(&imu)).unwrap();
+    let refused = s.wespr(&["replay", s.pipeline().to_str().unwrap(), "--logs", &format!("{}/*.usd", only_imu.display())]);
+    let stderr = String::from_utf8_lossy(&refused.stderr);
+    assert!(!refused.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("base-no_wind-00.usd has no position samples")
+            && stderr.contains("stateEstimate.x/stateEstimate.y/stateEstimate.z")
+            && stderr.contains("variables acc.x, gyro.z"),
+        "{stderr}"
+    );
 }
 
 /// A pipeline whose scene is a capture runs like any other, and moving a tag or changing how the

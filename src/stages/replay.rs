@@ -8,6 +8,7 @@ use serde::Deserialize;
 use serde_json::{Value, json};
 
 use crate::dag::{Stage, StageContext};
+use crate::flight::FlightLog;
 use crate::logs::{Format, file_stem, import_labelled};
 
 /// `[replay]` in a pipeline.
@@ -91,6 +92,9 @@ impl Stage for ReplayStage {
             for note in notes {
                 tracing::info!("replay: {}: {note}", path.display());
             }
+            if flight.pose.is_empty() {
+                bail!("replay: {}", without_position(path, &flight));
+            }
             let name = match (flight.meta.planner, flight.meta.condition, flight.meta.trial) {
                 (Some(p), Some(c), Some(k)) => crate::stages::fly::flight_name(p, c, k),
                 _ => file_stem(path).to_owned(),
@@ -104,4 +108,30 @@ impl Stage for ReplayStage {
         bar.finish_and_clear();
         Ok(())
     }
+}
+
+/// Why a log with no position samples cannot be replayed, with what it does hold, so the user
+/// can tell a wrong file from a wrong logging config.
+fn without_position(path: &Path, flight: &FlightLog) -> String {
+    let streams = [
+        ("velocities", flight.velocity.len()),
+        ("setpoints", flight.setpoint.len()),
+        ("motor samples", flight.motors.len()),
+        ("events", flight.events.len()),
+    ];
+    let mut has: Vec<String> = streams.iter().filter(|(_, n)| *n > 0).map(|(what, n)| format!("{n} {what}")).collect();
+    const SHOWN: usize = 8;
+    let names: Vec<&str> = flight.extra.iter().map(|(name, _)| name.as_str()).collect();
+    if !names.is_empty() {
+        let more = names.len().saturating_sub(SHOWN);
+        let listed = names[..names.len().min(SHOWN)].join(", ");
+        has.push(if more > 0 { format!("variables {listed} and {more} more") } else { format!("variables {listed}") });
+    }
+    format!(
+        "{} has no position samples, which the metrics measure; it lacks {} (or a pose topic); it has {}. \
+         Log the position (the config.txt `wespr export trajectory` writes does), or leave this file out of [replay] logs",
+        path.display(),
+        crate::logs::variables::POSITION.join("/"),
+        if has.is_empty() { "nothing else".to_owned() } else { has.join(", ") }
+    )
 }
