@@ -171,10 +171,14 @@ impl Scene {
                 out.push(Passage::new([a.name.clone(), b.name.clone()], a.footprint.distance(&b.footprint), dilation));
             }
             let (width, depth) = (self.arena.x, self.arena.y);
-            let gap = |distance: &dyn Fn(&Point2<f64>) -> f64| a.footprint.vertices().iter().map(distance).fold(f64::INFINITY, f64::min).max(0.0);
-            for (side, gap) in
-                [(Side::West, gap(&|p| p.x)), (Side::East, gap(&|p| width - p.x)), (Side::South, gap(&|p| p.y)), (Side::North, gap(&|p| depth - p.y))]
-            {
+            let edge_gap =
+                |distance: &dyn Fn(&Point2<f64>) -> f64| a.footprint.vertices().iter().map(distance).fold(f64::INFINITY, f64::min).max(0.0);
+            for (side, gap) in [
+                (Side::West, edge_gap(&|p| p.x)),
+                (Side::East, edge_gap(&|p| width - p.x)),
+                (Side::South, edge_gap(&|p| p.y)),
+                (Side::North, edge_gap(&|p| depth - p.y)),
+            ] {
                 out.push(Passage::new([a.name.clone(), format!("the {} edge", side.name())], gap, dilation));
             }
         }

@@ -131,6 +131,8 @@ pub fn replay(store_path: &Path, args: &ReplayArgs, quiet: bool) -> Result<()> {
 fn replay_pipeline(path: &Path, logs: &ReplayDoc, base: &Path, name: Option<String>, solver: Option<SolverChoice>) -> Result<(Pipeline, Dag)> {
     let mut pipeline = load_pipeline(path, solver)?;
     pipeline.replay = Some(logs.resolve(base).map_err(anyhow::Error::msg)?);
+    // The replay recomputes the pipeline's own plan: its trajectories are in the pipeline's report.
+    pipeline.trajectory = None;
     let name = name.unwrap_or_else(|| format!("{}-replay", pipeline.name));
     if !crate::config::is_valid_name(&name) {
         anyhow::bail!("replay name {name:?} must be non-empty letters, digits, '-' or '_'");

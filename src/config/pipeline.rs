@@ -163,10 +163,7 @@ impl Pipeline {
         let report_dir = report_root.join(&name);
         let trajectory = match report.and_then(|r| r.trajectory.as_ref()) {
             None => None,
-            Some(t) if t.get_ref() == "off" => None,
-            Some(t) => Some(Format::parse(t.get_ref()).ok_or_else(|| {
-                src.error(Some(t.span()), format!("[report] trajectory = {:?}: expected \"poly4d\", \"compressed\", \"csv\" or \"off\"", t.get_ref()))
-            })?),
+            Some(t) => trajectory_format(t.get_ref()).map_err(|m| src.error(Some(t.span()), format!("[report] {m}")))?,
         };
         Ok(Pipeline { name, path: path.to_owned(), scene, scene_source, grid, field, costmap, plan, fly, replay, report_dir, trajectory })
     }
@@ -175,12 +172,15 @@ impl Pipeline {
 impl Pipeline {
     /// This pipeline named `name`, with `set` applied to its stage tables: each key is
     /// `table.key` (e.g. `"costmap.model"`) over `grid`, `field`, `costmap`, `plan` or `fly`,
-    /// checked as the file's own tables are. Its report goes beside this one's, under `name`.
+    /// checked as the file's own tables are, or `report.trajectory`. Its report goes beside this
+    /// one's, under `name`. A variant is a comparison, so it writes no Crazyflie trajectories
+    /// unless `set` asks for them: the pipeline's own report has those.
     pub fn variant(&self, name: &str, set: &BTreeMap<String, toml::Value>) -> Result<Pipeline, String> {
         if !super::is_valid_name(name) {
             return Err(format!("variant name {name:?} must be non-empty letters, digits, '-' or '_'"));
         }
         let mut p = self.clone();
+        p.trajectory = None;
         for (path, value) in set {
             let (table, key) = path.split_once('.').ok_or_else(|| format!("set key {path:?} must be TABLE.KEY, e.g. \"costmap.model\""))?;
             let done = match table {
@@ -189,7 +189,11 @@ impl Pipeline {
                 "costmap" => set_key(&mut p.costmap, key, value),
                 "plan" => set_key(&mut p.plan, key, value),
                 "fly" => set_key(&mut p.fly, key, value),
-                _ => return Err(format!("set key {path:?}: no stage table {table:?}; use grid, field, costmap, plan or fly")),
+                "report" if key == "trajectory" => value.as_str().ok_or_else(|| "expected a string".to_owned()).and_then(|v| {
+                    p.trajectory = trajectory_format(v)?;
+                    Ok(())
+                }),
+                _ => return Err(format!("set key {path:?}: no stage table {table:?}; use grid, field, costmap, plan, fly or report.trajectory")),
             };
             done.map_err(|e| format!("set {path:?}: {e}"))?;
         }
@@ -197,6 +201,14 @@ impl Pipeline {
         p.report_dir = self.report_dir.with_file_name(name);
         p.name = name.to_owned();
         Ok(p)
+    }
+}
+
+/// `[report] trajectory`'s value: a format, or "off".
+fn trajectory_format(value: &str) -> Result<Option<Format>, String> {
+    match value {
+        "off" => Ok(None),
+        v => Format::parse(v).map(Some).ok_or_else(|| format!("trajectory = {v:?}: expected \"poly4d\", \"compressed\", \"csv\" or \"off\"")),
     }
 }
 
@@ -231,5 +243,23 @@ fn table<T: Clone + Default>(doc: &Option<Spanned<T>>) -> (T, Option<std::ops::R
     match doc {
         Some(t) => (t.get_ref().clone(), Some(t.span())),
         None => (T::default(), None),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// env2 writes trajectories; its variants do not unless `set` asks, in a format it checks.
+    #[test]
+    fn variants_write_trajectories_only_when_set_asks() {
+        let env2 = Pipeline::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("pipelines/env2.toml")).unwrap();
+        assert_eq!(env2.trajectory, Some(Format::Poly4d));
+        assert_eq!(env2.variant("v", &BTreeMap::new()).unwrap().trajectory, None);
+        let set = |v: &str| BTreeMap::from([("report.trajectory".to_owned(), toml::Value::String(v.into()))]);
+        assert_eq!(env2.variant("v", &set("csv")).unwrap().trajectory, Some(Format::Csv));
+        assert_eq!(env2.variant("v", &set("off")).unwrap().trajectory, None);
+        let err = env2.variant("v", &set("bezier")).unwrap_err();
+        assert!(err.contains("report.trajectory") && err.contains("expected \"poly4d\""), "{err}");
     }
 }

@@ -41,20 +41,20 @@ fn relative(base: Option<f64>, wespr: Option<f64>) -> Option<f64> {
 pub fn findings(envs: &[EnvResults]) -> String {
     let mut out = String::from("## What the simulation reproduces of the original's findings\n\n");
     out += "Generated from the tables below; “orig.” is the original's real-flight figure (SPEC §7).\n\n";
-    out += &bullet("WESPR reduces the wind displacement Δ (η_r, Max Dev / P95 Dev / Fréchet)", envs, |e, k| {
-        let ours: Vec<String> = DISPLACEMENT_METRICS.iter().map(|m| percent(figure(e.summary, "reduction", None, None, m))).collect();
-        (ours.join(" / "), k.map(|k| original::COMPARISON[k].iter().map(|c| percent(Some(c.reduction))).collect::<Vec<_>>().join(" / ")))
-    });
+    // η_r from summary rows of `kind` per metric, beside the original's.
+    let reduction = |kind: &'static str| {
+        move |e: &EnvResults, k: Option<usize>| {
+            let ours: Vec<String> = DISPLACEMENT_METRICS.iter().map(|m| percent(figure(e.summary, kind, None, None, m))).collect();
+            (ours.join(" / "), k.map(|k| original::COMPARISON[k].iter().map(|c| percent(Some(c.reduction))).collect::<Vec<_>>().join(" / ")))
+        }
+    };
+    out += &bullet("WESPR reduces the wind displacement Δ (η_r, Max Dev / P95 Dev / Fréchet)", envs, reduction("reduction"));
     let star: Vec<EnvResults> = envs.iter().copied().filter(|e| e.summary.iter().any(|r| r.kind == "reduction_vs_base_star")).collect();
     if !star.is_empty() {
         out += &bullet(
             "Like with like: η_r against Base*, Base flown in the original's simplified environment as its E2/E3 Base figures were (Max Dev / P95 Dev / Fréchet)",
             &star,
-            |e, k| {
-                let ours: Vec<String> =
-                    DISPLACEMENT_METRICS.iter().map(|m| percent(figure(e.summary, "reduction_vs_base_star", None, None, m))).collect();
-                (ours.join(" / "), k.map(|k| original::COMPARISON[k].iter().map(|c| percent(Some(c.reduction))).collect::<Vec<_>>().join(" / ")))
-            },
+            reduction("reduction_vs_base_star"),
         );
     }
     out += &bullet("WESPR's wind-induced penalty is below Base's (Δ/M_nowind as the original's figures, of the 3 metrics)", envs, |e, k| {

@@ -45,18 +45,16 @@ impl Stage for FlyStage {
 
     fn run(&self, ctx: &StageContext) -> Result<()> {
         let scene: Scene = ctx.input("scene")?;
-        let full = Environment { scene, field: ctx.input("field")?, frames: ctx.input_if_written("field")?, fans: true };
+        let wind_of = |stage: &str| -> Result<Wind> { Ok(Wind { field: ctx.input(stage)?, frames: ctx.input_if_written(stage)? }) };
         let plans: PlanSet = ctx.input("plan")?;
         let star = match self.params.base_star {
             BaseStar::Off => None,
-            BaseStar::ObstaclesRemoved => Some(Environment {
-                scene: Scene { obstacles: vec![], ..full.scene.clone() },
-                field: ctx.input(FieldStage::BASE_STAR)?,
-                frames: ctx.input_if_written(FieldStage::BASE_STAR)?,
-                fans: true,
-            }),
-            BaseStar::FansOff => Some(Environment { fans: false, ..full.clone() }),
+            BaseStar::ObstaclesRemoved => {
+                Some(Environment { scene: Scene { obstacles: vec![], ..scene.clone() }, wind: Some(wind_of(FieldStage::BASE_STAR)?) })
+            }
+            BaseStar::FansOff => Some(Environment { scene: scene.clone(), wind: None }),
         };
+        let full = Environment { scene, wind: Some(wind_of("field")?) };
         // Base*: Base's path, relabelled, so its flights carry their own label and seeds.
         let star_path = star.as_ref().and_then(|_| plans.get(Planner::Base)).map(|p| PlannedPath { planner: Planner::BaseStar, ..p.clone() });
         let flown = plans.paths.iter().map(|p| (p, &full)).chain(star_path.iter().zip(star.iter()));
@@ -83,23 +81,27 @@ impl Stage for FlyStage {
     }
 }
 
-/// Where a flight flies: the scene it can collide with and the wind it meets with the fans on.
-#[derive(Clone)]
+/// Where a flight flies: the scene it can collide with and, if its fans run, the wind it meets
+/// with them on.
 struct Environment {
     scene: Scene,
+    /// None: the fans stay off in both conditions (Base* with `fans_off`).
+    wind: Option<Wind>,
+}
+
+/// A field's mean and, when it recorded them, its time-resolved frames.
+struct Wind {
     field: WindField,
     frames: Option<WindFrames>,
-    /// false: the fans stay off in both conditions (Base* with `fans_off`).
-    fans: bool,
 }
 
 impl Environment {
     /// One flight: with the fans on through the field's frames when it has them, else its mean
     /// with Dryden gusts.
     fn fly(&self, path: &PlannedPath, condition: Condition, params: &FlyParams, trial: u32) -> FlightLog {
-        match (condition, self.fans, &self.frames) {
-            (Condition::Wind, true, Some(frames)) => fly_through_frames(&self.scene, path, &self.field, frames, params, trial),
-            (Condition::Wind, true, None) => fly(&self.scene, path, Some(&self.field), params, trial),
+        match (condition, &self.wind) {
+            (Condition::Wind, Some(Wind { field, frames: Some(frames) })) => fly_through_frames(&self.scene, path, field, frames, params, trial),
+            (Condition::Wind, Some(Wind { field, frames: None })) => fly(&self.scene, path, Some(field), params, trial),
             _ => fly_in_still_air(&self.scene, path, condition, params, trial),
         }
     }
