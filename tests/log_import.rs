@@ -9,7 +9,7 @@ use std::time::{Duration, Instant};
 use nalgebra::{UnitQuaternion, Vector3};
 use wespr::flight::{Event, EventKind, FlightLog, FlightMeta, MotorSample, PoseSample, SetpointSample, Source, VelocitySample};
 use wespr::logs::usd::{self, EventType, RecordSpec, UsdLogSpec, VarType, Variable};
-use wespr::logs::{Format, ImportError, Imported, UsdError, import_file};
+use wespr::logs::{Format, ImportError, ImportOptions, Imported, UsdError, import_file};
 
 fn fixture(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/logs").join(name)
@@ -112,15 +112,15 @@ fn usd_round_trip_through_a_file() {
         let path = dir.path().join(format!("log_{unit}"));
         std::fs::write(&path, &bytes).unwrap();
 
-        let Imported { flight: imported, notes } = import_file(&path, None).unwrap();
+        let Imported { flight: imported, notes } = import_file(&path, None, &ImportOptions::default()).unwrap();
         assert_round_trip(&original, &imported);
         assert!(!notes.iter().any(|n| n.contains("truncated") || n.contains("CRC")), "{notes:?}");
         assert_eq!(
             imported.meta.source,
-            Source::Imported { file: format!("log_{unit}"), format: "usd".into(), blake3: blake3::hash(&bytes).to_hex().to_string() }
+            Source::Imported { file: format!("log_{unit}"), format: "usd".into(), blake3: blake3::hash(&bytes).to_hex().to_string(), damage: None }
         );
         // Named explicitly, the same.
-        assert_eq!(import_file(&path, Some(Format::Usd)).unwrap().flight, imported);
+        assert_eq!(import_file(&path, Some(Format::Usd), &ImportOptions::default()).unwrap().flight, imported);
     }
 }
 
@@ -130,7 +130,7 @@ fn usd_round_trip_keeps_missing_streams_missing() {
     original.setpoint.clear();
     original.motors.clear();
     original.events.clear();
-    let imported = usd::import(&usd::write(&usd::from_flight(&original)), "x").unwrap().flight;
+    let imported = usd::import(&usd::write(&usd::from_flight(&original)), "x", false).unwrap().flight;
     assert_eq!(imported.pose.len(), 200);
     assert_eq!(imported.velocity.len(), 200);
     assert!(imported.setpoint.is_empty() && imported.motors.is_empty() && imported.events.is_empty());
@@ -143,7 +143,7 @@ fn truncated_usd_file_imports_what_it_kept_and_says_what_was_lost() {
     let bytes = usd::write(&usd::from_flight(&flight("pwm")));
     let path = dir.path().join("cut.bin");
     std::fs::write(&path, &bytes[..bytes.len() - 50]).unwrap();
-    let imported = import_file(&path, None).unwrap();
+    let imported = import_file(&path, None, &ImportOptions::default()).unwrap();
     assert!(imported.flight.pose.len() < 200 && imported.flight.pose.len() > 190);
     let notes = imported.notes.join("\n");
     assert!(notes.contains("truncated") && notes.contains("bytes lost"), "{notes}");
@@ -157,29 +157,32 @@ fn import_errors_are_prefixed_with_the_path() {
     bytes[n - 20] ^= 0xFF;
     let path = dir.path().join("bad_crc.bin");
     std::fs::write(&path, &bytes).unwrap();
-    let err = import_file(&path, None).unwrap_err();
+    let err = import_file(&path, None, &ImportOptions { strict: true }).unwrap_err();
     let msg = err.to_string();
     assert!(msg.starts_with(&format!("{}: ", path.display())) && msg.contains("CRC mismatch"), "{msg}");
     let e = err.downcast_ref::<ImportError>().unwrap();
     assert_eq!(e.format, Some(Format::Usd));
     assert!(matches!(e.error.downcast_ref::<UsdError>(), Some(UsdError::CrcMismatch { .. })));
+    // Without --strict the same file is read, and marked.
+    let salvaged = import_file(&path, None, &ImportOptions::default()).unwrap();
+    assert_eq!(salvaged.flight.meta.source.label(), "usd (damaged)");
 
     let unknown = dir.path().join("notes.txt");
     std::fs::write(&unknown, "hello").unwrap();
-    let msg = import_file(&unknown, None).unwrap_err().to_string();
+    let msg = import_file(&unknown, None, &ImportOptions::default()).unwrap_err().to_string();
     assert!(msg.starts_with(&unknown.display().to_string()) && msg.contains("cannot tell the log format"), "{msg}");
 
     let missing = dir.path().join("missing.csv");
-    let msg = import_file(&missing, Some(Format::MocapCsv)).unwrap_err().to_string();
+    let msg = import_file(&missing, Some(Format::MocapCsv), &ImportOptions::default()).unwrap_err().to_string();
     assert!(msg.starts_with(&missing.display().to_string()) && msg.contains("cannot read"), "{msg}");
 
-    let msg = import_file(&fixture("mocap.csv"), Some(Format::CfclientCsv)).unwrap_err().to_string();
+    let msg = import_file(&fixture("mocap.csv"), Some(Format::CfclientCsv), &ImportOptions::default()).unwrap_err().to_string();
     assert!(msg.contains("mocap.csv: line 1, column 1"), "{msg}");
 }
 
 #[test]
 fn cfclient_csv_fixture() {
-    let imported = import_file(&fixture("cfclient.csv"), None).unwrap();
+    let imported = import_file(&fixture("cfclient.csv"), None, &ImportOptions::default()).unwrap();
     let f = &imported.flight;
     assert!(matches!(&f.meta.source, Source::Imported { file, format, .. } if file == "cfclient.csv" && format == "cfclient_csv"));
     // Rows 51230..51270 ms; the 51260 row has only pm.vbat.
@@ -202,7 +205,7 @@ fn cfclient_csv_fixture() {
 
 #[test]
 fn mocap_csv_fixture() {
-    let imported = import_file(&fixture("mocap.csv"), None).unwrap();
+    let imported = import_file(&fixture("mocap.csv"), None, &ImportOptions::default()).unwrap();
     let f = &imported.flight;
     assert!(matches!(&f.meta.source, Source::Imported { format, .. } if format == "mocap_csv"));
     assert_eq!(f.pose.len(), 3);
@@ -287,7 +290,7 @@ fn usd_parser_survives_2000_mutations() {
     let base = fuzz_base();
     assert!(usd::parse(&base).unwrap().truncation.is_complete());
     let mut rng = Lcg(0x5EED_u64);
-    let (mut ok, mut err) = (0, 0);
+    let (mut ok, mut err, mut salvaged) = (0, 0, 0);
     let start = Instant::now();
     for i in 0..2000 {
         let input = mutate(&mut rng, &base);
@@ -298,15 +301,30 @@ fn usd_parser_survives_2000_mutations() {
                 ok += 1;
                 assert_eq!(t.records_kept, records);
                 assert!(t.bytes_lost <= input.len());
+                // What the strict parser reads, salvage reads the same.
+                assert_eq!(usd::salvage(&input).map(|log| log.records.len()), Ok(records), "mutation {i}");
                 // The importer on top must not panic either.
-                assert!(catch_unwind(AssertUnwindSafe(|| usd::import(&input, "m").is_ok())).is_ok(), "import panicked on mutation {i}");
+                assert!(catch_unwind(AssertUnwindSafe(|| usd::import(&input, "m", false).is_ok())).is_ok(), "import panicked on mutation {i}");
             }
             Ok(Err(e)) => {
                 err += 1;
                 assert!(!e.to_string().is_empty());
+                // Salvage refuses only what has no readable header, and never panics.
+                match catch_unwind(AssertUnwindSafe(|| usd::salvage(&input))) {
+                    Err(_) => panic!("salvage panicked on mutation {i}: {input:02x?}"),
+                    Ok(Ok(log)) => {
+                        salvaged += 1;
+                        assert_eq!(log.truncation.records_kept, log.records.len());
+                        let skipped: usize = log.damage.iter().map(|d| d.bytes_skipped).sum();
+                        assert!(log.header_len + skipped <= input.len(), "mutation {i}");
+                        assert!(matches!(e, UsdError::UnknownEventId { .. } | UsdError::CrcMismatch { .. }), "salvaged a {e:?}");
+                    }
+                    Ok(Err(salvage_error)) => assert_eq!(salvage_error, e, "mutation {i}"),
+                }
             }
         }
     }
+    assert!(salvaged > 50, "mutations should exercise salvage: {salvaged} of {err} errors salvaged");
     let elapsed = start.elapsed();
     assert!(elapsed < Duration::from_secs(1), "2000 parses took {elapsed:?}");
     assert!(ok > 100 && err > 100, "mutations should exercise both outcomes: {ok} ok, {err} errors");

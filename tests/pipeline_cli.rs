@@ -283,7 +283,7 @@ fn dag_and_inspect_describe_the_pipeline_and_its_artifacts() {
     let p = s.pipeline();
     assert_eq!(
         s.ok(&["dag", p.to_str().unwrap(), "--format", "mermaid"]),
-        "flowchart LR\n  scene[\"scene v1.0.0\"]\n  grid[\"grid v1.0.0\"]\n  field[\"field v1.1.0\"]\n  costmap[\"costmap v1.0.0\"]\n  plan[\"plan v1.1.0\"]\n  fly[\"fly v2.0.0\"]\n  metrics[\"metrics v1.2.0\"]\n  report[\"report v1.3.0\"]\n  scene --> grid\n  scene --> field\n  grid --> field\n  scene --> costmap\n  field --> costmap\n  scene --> plan\n  field --> plan\n  costmap --> plan\n  scene --> fly\n  field --> fly\n  plan --> fly\n  scene --> metrics\n  plan --> metrics\n  fly --> metrics\n  scene --> report\n  grid --> report\n  field --> report\n  costmap --> report\n  plan --> report\n  fly --> report\n  metrics --> report\n"
+        "flowchart LR\n  scene[\"scene v1.0.0\"]\n  grid[\"grid v1.0.0\"]\n  field[\"field v1.1.0\"]\n  costmap[\"costmap v1.0.0\"]\n  plan[\"plan v1.1.0\"]\n  fly[\"fly v2.0.0\"]\n  metrics[\"metrics v1.3.0\"]\n  report[\"report v1.3.0\"]\n  scene --> grid\n  scene --> field\n  grid --> field\n  scene --> costmap\n  field --> costmap\n  scene --> plan\n  field --> plan\n  costmap --> plan\n  scene --> fly\n  field --> fly\n  plan --> fly\n  scene --> metrics\n  plan --> metrics\n  fly --> metrics\n  scene --> report\n  grid --> report\n  field --> report\n  costmap --> report\n  plan --> report\n  fly --> report\n  metrics --> report\n"
     );
     assert!(s.ok(&["dag", p.to_str().unwrap(), "--format", "dot"]).contains("\"scene\" -> \"grid\";"));
     s.run();
@@ -444,6 +444,23 @@ fn flights_exported_as_usd_logs_replay_to_the_same_metrics() {
     assert!(again.contains("a wespr flight file"), "{again}");
     let read = |p: &Path| wespr::flight::FlightLog::read(p).unwrap().0;
     assert_eq!(read(&s.dir.path().join("again/base-wind-00.flight.mcap")), read(&flight_file));
+    // A log with one corrupt record: salvaged and marked by default, refused with --strict.
+    let mut bytes = std::fs::read(logs.join("base-wind-00.usd")).unwrap();
+    let log = wespr::logs::usd::parse(&bytes).unwrap();
+    let size = |r: &wespr::logs::RecordTime| log.event_type(r.event_id).unwrap().record_size(log.version);
+    let bad = log.header_len + log.records[..100].iter().map(size).sum::<usize>();
+    bytes[bad] ^= 0x5A;
+    let damaged = s.dir.path().join("damaged.usd");
+    std::fs::write(&damaged, &bytes).unwrap();
+    let out = s.dir.path().join("salvaged");
+    let strict = s.wespr(&["import", damaged.to_str().unwrap(), "--strict", "--out", out.to_str().unwrap()]);
+    let stderr = String::from_utf8_lossy(&strict.stderr);
+    assert!(!strict.status.success() && stderr.contains(&format!("offset {bad}")), "{stderr}");
+    let (stdout, stderr) = ok_with_stderr(&s, &["import", damaged.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(stderr.contains("damaged.usd is damaged") && stdout.contains(&format!("byte offset {bad}")), "{stdout}\n{stderr}");
+    let salvaged = read(&out.join("damaged.flight.mcap"));
+    assert_eq!(salvaged.pose.len(), read(&flight_file).pose.len() - 1);
+    assert!(matches!(salvaged.meta.source, wespr::flight::Source::Imported { damage: Some(_), .. }));
 
     let replay = s.dir.path().join("replay.toml");
     let pipeline = std::fs::read_to_string(s.pipeline()).unwrap().replace("name = \"env2\"", "name = \"env2_replay\"");
@@ -656,7 +673,7 @@ fn commands_writing_into_a_named_directory_replace_only_their_own_files() {
     // Its own files it replaces freely: the same export again succeeds.
     assert!(export(&[]).status.success());
     // A replay glob over the directory does not pick up its manifest.
-    let doc = wespr::stages::replay::ReplayDoc { logs: "logs/*".into(), format: None };
+    let doc = wespr::stages::replay::ReplayDoc { logs: "logs/*".into(), format: None, strict: false };
     let source = doc.resolve(s.dir.path()).unwrap();
     assert!(source.files.iter().all(|(p, _)| !p.ends_with(MANIFEST)) && source.files.len() == count, "{:?}", source.files);
 

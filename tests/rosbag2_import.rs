@@ -199,7 +199,7 @@ fn little_endian_pose_and_odometry() {
     check_standard_flight(&imported);
     assert_eq!(
         imported.flight.meta.source,
-        Source::Imported { file: "flight_01.mcap".into(), format: "rosbag2".into(), blake3: blake3::hash(&bytes).to_hex().to_string() }
+        Source::Imported { file: "flight_01.mcap".into(), format: "rosbag2".into(), blake3: blake3::hash(&bytes).to_hex().to_string(), damage: None }
     );
     let notes = imported.notes.join("\n");
     assert!(notes.contains("pose from /cf1/pose"), "{notes}");

@@ -8,5 +8,5 @@ fuzz_target!(|data: &[u8]| {
         assert_eq!(log.truncation.records_kept, log.records.len());
         assert!(log.truncation.bytes_lost <= data.len());
     }
-    let _ = wespr::logs::usd::import(data, "fuzz");
+    let _ = wespr::logs::usd::import(data, "fuzz", false);
 });

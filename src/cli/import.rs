@@ -8,7 +8,7 @@ use clap::Args;
 
 use crate::artifact::{Artifact, Lineage};
 use crate::flight::{Condition, FlightLog};
-use crate::logs::{Format, file_stem, import_labelled};
+use crate::logs::{Format, ImportOptions, file_stem, import_labelled};
 use crate::output_dir::{OutputDir, Overwrite, Put};
 use crate::plan::Planner;
 use crate::store::TMP_PREFIX;
@@ -43,6 +43,11 @@ pub struct ImportArgs {
     condition: Option<Condition>,
     #[arg(long)]
     trial: Option<u32>,
+    /// Refuse a damaged log (a uSD log with a corrupt record or a CRC that does not match).
+    /// Without it every complete record is kept, the damage is reported with its byte offset,
+    /// and the flight file is marked damaged.
+    #[arg(long)]
+    strict: bool,
 }
 
 fn parse_planner(s: &str) -> Result<Planner, String> {
@@ -58,9 +63,9 @@ pub fn import(args: &ImportArgs, quiet: bool) -> Result<()> {
     let overwrite = Overwrite { allowed: args.force, flag: "--force" };
     let mut failures = 0;
     for path in &args.files {
-        let imported = std::fs::read(path)
-            .with_context(|| format!("{}: cannot read the file", path.display()))
-            .and_then(|bytes| import_labelled(path, &bytes, args.format, args.planner, args.condition, args.trial));
+        let imported = std::fs::read(path).with_context(|| format!("{}: cannot read the file", path.display())).and_then(|bytes| {
+            import_labelled(path, &bytes, args.format, &ImportOptions { strict: args.strict }, args.planner, args.condition, args.trial)
+        });
         match imported {
             Ok((flight, notes)) => {
                 let stem = match file_stem(path) {
@@ -77,6 +82,9 @@ pub fn import(args: &ImportArgs, quiet: bool) -> Result<()> {
                     continue;
                 }
                 out_dir.save()?;
+                if let crate::flight::Source::Imported { damage: Some(damage), .. } = &flight.meta.source {
+                    eprintln!("warning: {} is damaged ({damage}); imported what could be read, --strict refuses it", path.display());
+                }
                 if !quiet {
                     println!(
                         "{} → {} ({} poses, {} setpoints, {} events)",

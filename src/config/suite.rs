@@ -62,6 +62,8 @@ struct ReplayEntryDoc {
     /// Glob of logs, relative to the suite file.
     logs: String,
     format: Option<String>,
+    #[serde(default)]
+    strict: bool,
 }
 
 /// One `[[replay]]` of a suite.
@@ -70,6 +72,7 @@ pub struct SuiteReplay {
     pub pipeline: PathBuf,
     pub logs: String,
     pub format: Option<String>,
+    pub strict: bool,
 }
 
 #[derive(Debug, Deserialize)]
@@ -123,7 +126,7 @@ impl Suite {
         let replays = doc
             .replay
             .iter()
-            .map(|r| Ok(SuiteReplay { pipeline: pipeline_file(&r.pipeline)?, logs: r.logs.clone(), format: r.format.clone() }))
+            .map(|r| Ok(SuiteReplay { pipeline: pipeline_file(&r.pipeline)?, logs: r.logs.clone(), format: r.format.clone(), strict: r.strict }))
             .collect::<Result<Vec<_>, ConfigError>>()?;
         let variants = doc
             .variant

@@ -37,12 +37,31 @@ pub enum Source {
         seed: u64,
     },
     /// `format` is the importer's name ("usd", "cfclient_csv", "rosbag2", "mocap_csv");
-    /// `blake3` the hash of the imported file's bytes.
+    /// `blake3` the hash of the imported file's bytes; `damage` what a salvaged log lost
+    /// (`None`: read whole).
     Imported {
         file: String,
         format: String,
         blake3: String,
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        damage: Option<String>,
     },
+}
+
+impl Source {
+    /// An intact imported file.
+    pub fn imported(file: &str, format: &str, bytes: &[u8]) -> Source {
+        Source::Imported { file: file.to_owned(), format: format.to_owned(), blake3: blake3::hash(bytes).to_hex().to_string(), damage: None }
+    }
+
+    /// The importer's name with "(damaged)" for a salvaged log; "simulated".
+    pub fn label(&self) -> String {
+        match self {
+            Source::Simulated { .. } => "simulated".into(),
+            Source::Imported { format, damage: None, .. } => format.clone(),
+            Source::Imported { format, damage: Some(_), .. } => format!("{format} (damaged)"),
+        }
+    }
 }
 
 /// What the flight was: which path, fans off or on, which trial. Importers leave the first

@@ -137,7 +137,7 @@ fn parse_cfclient_ms(text: &str) -> Result<Vec<(String, Series)>, CsvError> {
 }
 
 fn imported_meta(bytes: &[u8], file_name: &str, format: &str) -> FlightMeta {
-    let source = Source::Imported { file: file_name.to_string(), format: format.into(), blake3: blake3::hash(bytes).to_hex().to_string() };
+    let source = Source::imported(file_name, format, bytes);
     FlightMeta { planner: None, condition: None, trial: None, source }
 }
 

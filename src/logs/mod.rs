@@ -17,7 +17,7 @@ use crate::flight::{Condition, FlightLog};
 use crate::plan::Planner;
 
 pub use csv::{CsvError, MocapPoses, import_cfclient, import_mocap, parse_cfclient, parse_mocap};
-pub use usd::{CrcStatus, EventType, RecordSpec, RecordTime, Truncation, UsdError, UsdLog, UsdLogSpec, VarSeries, VarType, Variable};
+pub use usd::{CrcStatus, Damage, EventType, RecordSpec, RecordTime, Truncation, UsdError, UsdLog, UsdLogSpec, VarSeries, VarType, Variable};
 pub use variables::{Series, to_flight};
 
 /// A log file format.
@@ -128,10 +128,18 @@ impl fmt::Display for ImportError {
 
 impl std::error::Error for ImportError {}
 
+/// How to import: what the user chose beyond the format.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ImportOptions {
+    /// Refuse a damaged log (a uSD log with a corrupt record or CRC) instead of keeping what
+    /// can be read (`--strict`, `[replay] strict`).
+    pub strict: bool,
+}
+
 /// Import `bytes` as `format`; `file_name` is recorded in the flight's source. Pure.
-pub fn import_bytes(bytes: &[u8], file_name: &str, format: Format) -> anyhow::Result<Imported> {
+pub fn import_bytes(bytes: &[u8], file_name: &str, format: Format, options: &ImportOptions) -> anyhow::Result<Imported> {
     Ok(match format {
-        Format::Usd => usd::import(bytes, file_name)?,
+        Format::Usd => usd::import(bytes, file_name, options.strict)?,
         Format::CfclientCsv => csv::import_cfclient(bytes, file_name)?,
         Format::MocapCsv => csv::import_mocap(bytes, file_name)?,
         Format::Rosbag2 => rosbag2::import(bytes, file_name)?,
@@ -142,17 +150,17 @@ pub fn import_bytes(bytes: &[u8], file_name: &str, format: Format) -> anyhow::Re
 /// The flight's source records the file name (not the whole path) and the hash of its bytes.
 /// Errors are [`ImportError`]s, prefixed with the path.
 /// A wespr flight file (MCAP too, like a ROS bag) is read as it is.
-pub fn import_file(path: &Path, format: Option<Format>) -> anyhow::Result<Imported> {
+pub fn import_file(path: &Path, format: Option<Format>, options: &ImportOptions) -> anyhow::Result<Imported> {
     let bytes = std::fs::read(path).map_err(|e| ImportError {
         path: path.to_path_buf(),
         format,
         error: anyhow::Error::new(e).context("cannot read the file"),
     })?;
-    import_read(path, &bytes, format)
+    import_read(path, &bytes, format, options)
 }
 
 /// [`import_file`] for a file whose bytes the caller has already read (and checked).
-pub fn import_read(path: &Path, bytes: &[u8], format: Option<Format>) -> anyhow::Result<Imported> {
+pub fn import_read(path: &Path, bytes: &[u8], format: Option<Format>, options: &ImportOptions) -> anyhow::Result<Imported> {
     if format.is_none() && is_wespr_flight(path) {
         use crate::artifact::Artifact;
         let (flight, _) = FlightLog::read(path)?;
@@ -164,7 +172,7 @@ pub fn import_read(path: &Path, bytes: &[u8], format: Option<Format>) -> anyhow:
         None => return Err(fail(None, anyhow::anyhow!("cannot tell the log format: pass one of {}", names())).into()),
     };
     let file_name = path.file_name().map_or_else(|| path.to_string_lossy(), |n| n.to_string_lossy());
-    import_bytes(bytes, &file_name, format).map_err(|e| fail(Some(format), e).into())
+    import_bytes(bytes, &file_name, format, options).map_err(|e| fail(Some(format), e).into())
 }
 
 /// A log file's name up to its first dot: `base-wind-03` for `base-wind-03.flight.mcap`.
@@ -192,11 +200,12 @@ pub fn import_labelled(
     path: &Path,
     bytes: &[u8],
     format: Option<Format>,
+    options: &ImportOptions,
     planner: Option<Planner>,
     condition: Option<Condition>,
     trial: Option<u32>,
 ) -> anyhow::Result<(FlightLog, Vec<String>)> {
-    let imported = import_read(path, bytes, format)?;
+    let imported = import_read(path, bytes, format, options)?;
     let mut flight = imported.flight;
     let from_stem = labels_from_stem(file_stem(path));
     let meta = &mut flight.meta;
@@ -236,7 +245,7 @@ mod tests {
 
     #[test]
     fn rosbag2_garbage_is_an_error() {
-        let e = import_bytes(b"", "x.mcap", Format::Rosbag2).unwrap_err();
+        let e = import_bytes(b"", "x.mcap", Format::Rosbag2, &ImportOptions::default()).unwrap_err();
         assert!(!e.to_string().is_empty());
     }
 }

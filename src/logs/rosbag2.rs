@@ -350,7 +350,7 @@ fn build(mut bag: Bag, bytes: &[u8], file_name: &str) -> Result<Imported> {
         notes.push("messages were not in time order: sorted by stamp".into());
     }
 
-    let source = Source::Imported { file: file_name.to_string(), format: FORMAT.into(), blake3: blake3::hash(bytes).to_hex().to_string() };
+    let source = Source::imported(file_name, FORMAT, bytes);
     let mut flight = FlightLog::empty(FlightMeta { planner: None, condition: None, trial: None, source });
     flight.pose = pose;
     flight.velocity = velocity;

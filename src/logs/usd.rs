@@ -29,7 +29,14 @@
 //! but those 4 bytes do not match as a CRC and start with a declared event id, they are taken
 //! for an incomplete record (a file cut 4 bytes into a record) rather than a corrupt CRC.
 //! Corruption that shifts record boundaries (e.g. a flipped event id) can also read as
-//! truncation or as [`UsdError::UnknownEventId`].
+//! truncation or as an unknown event id.
+//!
+//! **Damage.** [`parse`] refuses a file with an unknown event id where a record should start, or
+//! with a CRC that does not match. [`salvage`] keeps what it can instead: at an unknown id it
+//! skips forward to the first offset where [`RESYNC_RECORDS`] records chain (declared ids, times
+//! that never go back and none before the last good record), records each skipped span as a
+//! [`Damage`], and goes on; a CRC that does not match is reported ([`CrcStatus::Mismatch`]) and
+//! the records are kept. Either way the CRC result is in [`Truncation::crc`].
 //!
 //! **Bounds.** Every read is bounds checked; counts from the header only pre-allocate what the
 //! remaining bytes could hold, and the decoded data grow with the records actually present.
@@ -233,11 +240,51 @@ pub struct VarSeries {
     pub samples: Series,
 }
 
-/// Whether the trailing CRC was there to check. (A CRC that is there and wrong is an error.)
+/// The trailing CRC: there and matching, absent, or there and wrong (only [`salvage`] returns
+/// a log with a wrong one; [`parse`] refuses it).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum CrcStatus {
     Verified,
     Missing,
+    Mismatch { expected: u32, found: u32 },
+}
+
+impl CrcStatus {
+    /// A clause for the user: "CRC verified", "no CRC", "CRC mismatch (…)".
+    pub fn describe(self) -> String {
+        match self {
+            CrcStatus::Verified => "CRC verified".into(),
+            CrcStatus::Missing => "no CRC to check".into(),
+            CrcStatus::Mismatch { expected, found } => format!("CRC mismatch (computed {expected:#010x}, stored {found:#010x})"),
+        }
+    }
+}
+
+/// How many records must chain from an offset for [`salvage`] to resume there: four declared
+/// event ids in a row by chance is below 1e-15 for a file with a handful of event types.
+pub const RESYNC_RECORDS: usize = 4;
+
+/// A span [`salvage`] could not read: where it starts, how many bytes were skipped to the next
+/// record that chains (or to the end), and the event id found where a record should start.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Damage {
+    pub offset: usize,
+    pub bytes_skipped: usize,
+    pub unknown_id: u16,
+    /// Whether reading resumed after the span (false: the damage ran to the end of the file).
+    pub resumed: bool,
+}
+
+impl Damage {
+    pub fn describe(&self) -> String {
+        format!(
+            "uSD log is damaged at byte offset {}: event id {:#06x} is not declared where a record should start; skipped {} bytes {}",
+            self.offset,
+            self.unknown_id,
+            self.bytes_skipped,
+            if self.resumed { "to the next records that chain" } else { "to the end of the file" }
+        )
+    }
 }
 
 /// What a cut-short file lost; all zero/`None` with [`CrcStatus::Verified`] for a complete file.
@@ -262,12 +309,19 @@ impl Truncation {
     pub fn describe(&self) -> Option<String> {
         match (self.crc, self.incomplete_record_offset) {
             (CrcStatus::Verified, _) => None,
+            (_, Some(offset)) => Some(format!(
+                "uSD log is truncated: the record at byte offset {offset} is incomplete ({} bytes lost); kept {} complete records, {}",
+                self.bytes_lost,
+                self.records_kept,
+                self.crc.describe()
+            )),
             (CrcStatus::Missing, None) => {
                 Some(format!("uSD log has no CRC (it ends right after a complete record): kept all {} records, unverified", self.records_kept))
             }
-            (CrcStatus::Missing, Some(offset)) => Some(format!(
-                "uSD log is truncated: the record at byte offset {offset} is incomplete ({} bytes lost); kept {} complete records, no CRC to check",
-                self.bytes_lost, self.records_kept
+            (CrcStatus::Mismatch { .. }, None) => Some(format!(
+                "uSD log fails its {}: kept all {} records, but some bytes were changed after the Crazyflie wrote them",
+                self.crc.describe(),
+                self.records_kept
             )),
         }
     }
@@ -285,11 +339,31 @@ pub struct UsdLog {
     /// One per variable of each event type, in header order.
     pub series: Vec<VarSeries>,
     pub truncation: Truncation,
+    /// The spans [`salvage`] skipped, in file order (always empty from [`parse`]).
+    pub damage: Vec<Damage>,
 }
 
 impl UsdLog {
     pub fn event_type(&self, id: u16) -> Option<&EventType> {
         self.event_types.iter().find(|e| e.id == id)
+    }
+
+    /// What [`salvage`] had to work around, as one sentence for the flight's metadata; `None`
+    /// when nothing was skipped and the CRC does not contradict the bytes.
+    pub fn damage_summary(&self) -> Option<String> {
+        let skipped: usize = self.damage.iter().map(|d| d.bytes_skipped).sum();
+        let spans: Vec<String> = self.damage.iter().map(|d| format!("{}..{}", d.offset, d.offset + d.bytes_skipped)).collect();
+        let crc_failed = matches!(self.truncation.crc, CrcStatus::Mismatch { .. });
+        match (spans.is_empty(), crc_failed) {
+            (true, false) => None,
+            (true, true) => Some(format!("{}; every record read, a value may be corrupt", self.truncation.crc.describe())),
+            (false, _) => Some(format!(
+                "{skipped} bytes skipped in {} damaged span(s) (bytes {}); {}",
+                spans.len(),
+                spans.join(", "),
+                self.truncation.crc.describe()
+            )),
+        }
     }
 }
 
@@ -369,8 +443,19 @@ fn parse_variable(spec: String, offset: usize) -> Result<Variable, UsdError> {
     }
 }
 
-/// Parse a uSD log (see the module docs for the layout and how truncation is reported).
+/// Parse a uSD log (see the module docs for the layout and how truncation is reported);
+/// refuses a damaged one.
 pub fn parse(bytes: &[u8]) -> Result<UsdLog, UsdError> {
+    parse_with(bytes, false)
+}
+
+/// Parse a uSD log, keeping every complete record around damaged spans (see the module docs).
+/// Header errors are still errors: without the header no record can be read.
+pub fn salvage(bytes: &[u8]) -> Result<UsdLog, UsdError> {
+    parse_with(bytes, true)
+}
+
+fn parse_with(bytes: &[u8], salvaging: bool) -> Result<UsdLog, UsdError> {
     let mut r = Reader { bytes, pos: 0 };
     let magic = r.take(1, "the magic byte 0xBC")?[0];
     if magic != MAGIC {
@@ -417,9 +502,41 @@ pub fn parse(bytes: &[u8]) -> Result<UsdLog, UsdError> {
         End,
         Incomplete,
         Unknown(u16),
+        /// [`salvage`] found no records to resume at after damage.
+        Damaged,
     }
     let end = bytes.len();
-    let mut records = Vec::new();
+    // The record at `at`, if its id is declared and it fits: (event type index, time).
+    let record_at = |at: usize| -> Option<(usize, u64)> {
+        let id = u16::from_le_bytes([*bytes.get(at)?, *bytes.get(at + 1)?]);
+        let &ti = index.get(&id)?;
+        let ts = bytes.get(at + 2..at + sizes[ti])?.get(..ts_size)?;
+        let timestamp_us = match version {
+            1 => u64::from(u32::from_le_bytes([ts[0], ts[1], ts[2], ts[3]])) * 1000,
+            _ => u64::from_le_bytes([ts[0], ts[1], ts[2], ts[3], ts[4], ts[5], ts[6], ts[7]]),
+        };
+        Some((ti, timestamp_us))
+    };
+    // Whether reading can resume at `at` after damage: RESYNC_RECORDS records chain from there
+    // (or fewer that end exactly at the end of the file or at a CRC), in time order, none
+    // before `after_us`.
+    let chains = |mut at: usize, mut after_us: u64| -> bool {
+        for n in 0..RESYNC_RECORDS {
+            if n > 0 && (at == end || at + 4 == end) {
+                return true;
+            }
+            match record_at(at) {
+                Some((ti, t)) if t >= after_us => {
+                    after_us = t;
+                    at += sizes[ti];
+                }
+                _ => return false,
+            }
+        }
+        true
+    };
+    let mut records: Vec<RecordTime> = Vec::new();
+    let mut damage = Vec::new();
     let mut pos = header_len;
     let stop = loop {
         if pos == end {
@@ -429,15 +546,27 @@ pub fn parse(bytes: &[u8]) -> Result<UsdLog, UsdError> {
             break Stop::Incomplete;
         }
         let id = u16::from_le_bytes([bytes[pos], bytes[pos + 1]]);
-        let Some(&ti) = index.get(&id) else { break Stop::Unknown(id) };
-        if end - pos < sizes[ti] {
-            break Stop::Incomplete;
+        if !index.contains_key(&id) {
+            if !salvaging {
+                break Stop::Unknown(id);
+            }
+            let last_us = records.last().map_or(0, |r| r.timestamp_us);
+            match (pos + 1..end).find(|&at| chains(at, last_us)) {
+                Some(next) => {
+                    damage.push(Damage { offset: pos, bytes_skipped: next - pos, unknown_id: id, resumed: true });
+                    pos = next;
+                    continue;
+                }
+                None => {
+                    // A CRC that still matches the bytes before it is not part of the damage.
+                    let crc_ok = end >= pos + 4 && crc32fast::hash(&bytes[..end - 4]).to_le_bytes() == bytes[end - 4..];
+                    let skipped = end - pos - if crc_ok { 4 } else { 0 };
+                    damage.push(Damage { offset: pos, bytes_skipped: skipped, unknown_id: id, resumed: false });
+                    break Stop::Damaged;
+                }
+            }
         }
-        let ts = &bytes[pos + 2..pos + 2 + ts_size];
-        let timestamp_us = match version {
-            1 => u64::from(u32::from_le_bytes([ts[0], ts[1], ts[2], ts[3]])) * 1000,
-            _ => u64::from_le_bytes([ts[0], ts[1], ts[2], ts[3], ts[4], ts[5], ts[6], ts[7]]),
-        };
+        let Some((ti, timestamp_us)) = record_at(pos) else { break Stop::Incomplete };
         let record = RecordTime { event_id: id, timestamp_us };
         let t = record.seconds();
         let mut at = pos + 2 + ts_size;
@@ -461,6 +590,8 @@ pub fn parse(bytes: &[u8]) -> Result<UsdLog, UsdError> {
         } else if index.contains_key(&u16::from_le_bytes([bytes[pos], bytes[pos + 1]])) {
             // More likely a file cut 4 bytes into a record than a corrupt CRC.
             truncated(pos)
+        } else if salvaging {
+            Truncation { records_kept: kept, crc: CrcStatus::Mismatch { expected, found }, incomplete_record_offset: None, bytes_lost: 0 }
         } else {
             return Err(UsdError::CrcMismatch { offset: pos, expected, found });
         }
@@ -469,9 +600,14 @@ pub fn parse(bytes: &[u8]) -> Result<UsdLog, UsdError> {
             Stop::End => Truncation { records_kept: kept, crc: CrcStatus::Missing, incomplete_record_offset: None, bytes_lost: 0 },
             Stop::Incomplete => truncated(pos),
             Stop::Unknown(id) => return Err(UsdError::UnknownEventId { offset: pos, id }),
+            Stop::Damaged => {
+                let skipped = damage.last().map_or(0, |d| d.bytes_skipped);
+                let crc = if pos + skipped + 4 == end { CrcStatus::Verified } else { CrcStatus::Missing };
+                Truncation { records_kept: kept, crc, incomplete_record_offset: None, bytes_lost: 0 }
+            }
         }
     };
-    Ok(UsdLog { version, event_types, header_len, records, series, truncation })
+    Ok(UsdLog { version, event_types, header_len, records, series, truncation, damage })
 }
 
 /// What [`write`] writes: event types and records.
@@ -672,11 +808,16 @@ pub fn from_flight(flight: &FlightLog) -> UsdLogSpec {
 /// Import a uSD log: [`parse`], then the shared [`variables`] mapping (times from the earliest
 /// record); records of event types named `takeoff`, `collision`, `landing` become [`Event`]s
 /// (with an empty detail). The notes say what a truncated file lost, the time offset, and
-/// which other variable-less event types were dropped.
-pub fn import(bytes: &[u8], file_name: &str) -> Result<Imported, UsdError> {
-    let log = parse(bytes)?;
-    let mut notes = Vec::new();
+/// which other variable-less event types were dropped. A damaged log is [`salvage`]d (its
+/// flight's source says what was lost) unless `strict`, which refuses it as [`parse`] does.
+pub fn import(bytes: &[u8], file_name: &str, strict: bool) -> Result<Imported, UsdError> {
+    let log = if strict { parse(bytes)? } else { salvage(bytes)? };
+    let mut notes: Vec<String> = log.damage.iter().map(Damage::describe).collect();
     notes.extend(log.truncation.describe());
+    let damage = log.damage_summary();
+    if damage.is_some() {
+        notes.push("kept what could be read (--strict refuses a damaged log); the flight is marked damaged".into());
+    }
     // Shift in microseconds, then scale: exact up to f64 rounding.
     let us0 = log.records.iter().map(|r| r.timestamp_us).min().unwrap_or(0);
     let seconds = |r: &RecordTime| (r.timestamp_us - us0) as f64 / 1e6;
@@ -700,7 +841,10 @@ pub fn import(bytes: &[u8], file_name: &str) -> Result<Imported, UsdError> {
     }
     events.sort_by(|a, b| a.t.total_cmp(&b.t));
 
-    let source = Source::Imported { file: file_name.to_string(), format: FORMAT.into(), blake3: blake3::hash(bytes).to_hex().to_string() };
+    let mut source = Source::imported(file_name, FORMAT, bytes);
+    if let Source::Imported { damage: slot, .. } = &mut source {
+        *slot = damage;
+    }
     let meta = FlightMeta { planner: None, condition: None, trial: None, source };
     let vars = log
         .series
@@ -954,6 +1098,108 @@ mod tests {
         assert!(err.to_string().contains(&format!("offset {}", h + 11)));
     }
 
+    /// v2, one f32 variable at 100 Hz, `n` records, CRC; and the size of a record.
+    fn fixed_frequency_log(n: u64) -> (Vec<u8>, usize, usize) {
+        let mut b = header(2, &[(FIXED_FREQUENCY_ID, FIXED_FREQUENCY, &["a.x(f)"]), (1, "takeoff", &[])]);
+        let h = b.len();
+        for k in 0..n {
+            record(&mut b, 2, FIXED_FREQUENCY_ID, k * 10_000, &(k as f32).to_le_bytes());
+        }
+        (with_crc(b), h, 2 + 8 + 4)
+    }
+
+    #[test]
+    fn salvage_skips_a_corrupt_record_and_resumes_at_the_next() {
+        let (mut b, h, size) = fixed_frequency_log(10);
+        let bad = h + 3 * size;
+        b[bad] ^= 0x40; // the 4th record's event id
+        assert_eq!(parse(&b), Err(UsdError::UnknownEventId { offset: bad, id: FIXED_FREQUENCY_ID ^ 0x40 }));
+        let log = salvage(&b).unwrap();
+        assert_eq!(log.damage, vec![Damage { offset: bad, bytes_skipped: size, unknown_id: FIXED_FREQUENCY_ID ^ 0x40, resumed: true }]);
+        assert_eq!(log.records.len(), 9);
+        let values: Vec<f64> = log.series[0].samples.iter().map(|s| s.1).collect();
+        assert_eq!(values, [0.0, 1.0, 2.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0]);
+        // The CRC still covers the changed byte, and says so.
+        assert!(matches!(log.truncation.crc, CrcStatus::Mismatch { .. }), "{:?}", log.truncation);
+        let summary = log.damage_summary().unwrap();
+        assert!(
+            summary.contains(&format!("{size} bytes skipped"))
+                && summary.contains(&format!("{bad}..{}", bad + size))
+                && summary.contains("CRC mismatch"),
+            "{summary}"
+        );
+        assert!(log.damage[0].describe().contains(&format!("byte offset {bad}")));
+    }
+
+    #[test]
+    fn salvage_resumes_only_where_records_chain_in_time() {
+        // Garbage that starts with an undeclared id and holds a declared one (takeoff, at its 5th
+        // byte) that starts no chain of records.
+        let (good, h, size) = fixed_frequency_log(8);
+        let mut b = good[..h + 2 * size].to_vec();
+        let garbage = [0x07, 0x00, 0xFF, 0xFF, 0x01, 0x00, 0x55, 0x55, 0x55];
+        b.extend(garbage);
+        b.extend(&good[h + 2 * size..good.len() - 4]);
+        let b = with_crc(b);
+        let log = salvage(&b).unwrap();
+        assert_eq!(log.damage.len(), 1);
+        assert_eq!((log.damage[0].offset, log.damage[0].bytes_skipped), (h + 2 * size, garbage.len()));
+        assert_eq!(log.records.len(), 8);
+        // The CRC was computed over the damaged bytes, as a Crazyflie that wrote them would have.
+        assert_eq!(log.truncation.crc, CrcStatus::Verified);
+        // A record whose time goes back is no place to resume: a second file whose later
+        // records are older than the last good one loses them.
+        let (mut b, h, size) = fixed_frequency_log(6);
+        b[h + 2 * size] ^= 0x01;
+        for k in 3..6 {
+            b[h + k * size + 2..h + k * size + 10].copy_from_slice(&0u64.to_le_bytes());
+        }
+        let log = salvage(&b).unwrap();
+        assert_eq!(log.records.len(), 2);
+        assert!(!log.damage[0].resumed);
+        assert_eq!(log.damage[0].bytes_skipped, b.len() - (h + 2 * size));
+    }
+
+    #[test]
+    fn salvage_keeps_every_record_of_a_file_with_a_bad_crc() {
+        let (mut b, h, size) = fixed_frequency_log(5);
+        b[h + size + 10] ^= 0x01; // a value byte
+        assert!(matches!(parse(&b), Err(UsdError::CrcMismatch { .. })));
+        let log = salvage(&b).unwrap();
+        assert_eq!(log.records.len(), 5);
+        assert!(log.damage.is_empty());
+        assert!(log.damage_summary().unwrap().contains("a value may be corrupt"));
+        assert!(log.truncation.describe().unwrap().contains("CRC mismatch"));
+        // An intact file has nothing to say.
+        let (b, _, _) = fixed_frequency_log(5);
+        assert_eq!(salvage(&b).unwrap(), parse(&b).unwrap());
+        assert_eq!(salvage(&b).unwrap().damage_summary(), None);
+    }
+
+    #[test]
+    fn import_marks_a_salvaged_flight_and_strict_refuses_it() {
+        let mut b = header(2, &[(FIXED_FREQUENCY_ID, FIXED_FREQUENCY, &["stateEstimate.x(f)", "stateEstimate.y(f)", "stateEstimate.z(f)"])]);
+        let h = b.len();
+        let size = 2 + 8 + 12;
+        for k in 0..20u64 {
+            let v: Vec<u8> = [k as f32, 0.0, 0.3].iter().flat_map(|x| x.to_le_bytes()).collect();
+            record(&mut b, 2, FIXED_FREQUENCY_ID, k * 10_000, &v);
+        }
+        let mut b = with_crc(b);
+        b[h + 5 * size + 1] = 0x12; // the 6th record's id
+        let err = import(&b, "log07", true).unwrap_err();
+        assert_eq!(err, UsdError::UnknownEventId { offset: h + 5 * size, id: 0x12FF });
+        let imported = import(&b, "log07", false).unwrap();
+        assert_eq!(imported.flight.pose.len(), 19);
+        match &imported.flight.meta.source {
+            Source::Imported { damage: Some(damage), .. } => assert!(damage.contains(&format!("{size} bytes skipped")), "{damage}"),
+            s => panic!("not marked damaged: {s:?}"),
+        }
+        assert_eq!(imported.flight.meta.source.label(), "usd (damaged)");
+        let notes = imported.notes.join("\n");
+        assert!(notes.contains(&format!("byte offset {}", h + 5 * size)) && notes.contains("--strict"), "{notes}");
+    }
+
     #[test]
     fn header_errors_name_offset_and_expectation() {
         assert_eq!(parse(&[]), Err(UsdError::UnexpectedEof { offset: 0, expected: "the magic byte 0xBC" }));
@@ -1081,7 +1327,7 @@ mod tests {
         record(&mut b, 2, 5, 3_000_000, &[]);
         record(&mut b, 2, 6, 3_500_000, &[]);
         record(&mut b, 2, FIXED_FREQUENCY_ID, 4_000_000, &v[..3]); // cut short, no CRC
-        let imported = import(&b, "log00").unwrap();
+        let imported = import(&b, "log00", false).unwrap();
         let f = &imported.flight;
         assert_eq!(f.pose.len(), 1);
         assert_eq!(f.pose[0].t, 0.0);
@@ -1089,7 +1335,7 @@ mod tests {
         assert_eq!(f.events, vec![Event { t: 1.0, kind: EventKind::Landing, detail: String::new() }]);
         assert_eq!(f.extra, vec![("pm.vbat".to_string(), vec![(0.0, 2.0)])]);
         match &f.meta.source {
-            Source::Imported { file, format, blake3 } => {
+            Source::Imported { file, format, blake3, damage: None } => {
                 assert_eq!((file.as_str(), format.as_str()), ("log00", "usd"));
                 assert_eq!(blake3, &::blake3::hash(&b).to_hex().to_string());
             }

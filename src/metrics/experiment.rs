@@ -112,10 +112,7 @@ pub fn measure(name: &str, flight: &FlightLog, reference: &Track, path_end: Opti
         planner: flight.meta.planner,
         condition: flight.meta.condition,
         trial: flight.meta.trial,
-        source: match &flight.meta.source {
-            crate::flight::Source::Simulated { .. } => "simulated".into(),
-            crate::flight::Source::Imported { format, .. } => format.clone(),
-        },
+        source: flight.meta.source.label(),
         collided: flight.collided(),
         collision_t: flight.events.iter().find(|e| e.kind == EventKind::Collision).map(|e| e.t),
         samples: flown.len(),

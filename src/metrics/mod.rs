@@ -2,6 +2,7 @@
 //!
 //! Pure numerics over validated [`Track`]s (time-stamped positions, strictly increasing times); no I/O.
 
+pub mod align;
 pub mod deviation;
 pub mod displacement;
 pub mod energy;

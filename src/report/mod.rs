@@ -12,6 +12,7 @@ pub mod tables;
 
 use crate::flight::FlightLog;
 use crate::grid::OccupancyGrid;
+use crate::metrics::align::Alignment;
 use crate::metrics::experiment::{FlightRow, SummaryRow};
 use crate::plan::{CostMap, PlanSet};
 use crate::scene::Scene;
@@ -29,6 +30,9 @@ pub struct EnvData {
     pub plans: PlanSet,
     /// Every flight by name (`<planner>-<condition>-<trial>`), in name order.
     pub flights: Vec<(String, FlightLog)>,
+    /// How each flight was moved onto its path (recorded logs; [`Alignment::AS_LOGGED`] for
+    /// simulated ones), in the order of `flights`, which are already moved.
+    pub alignments: Vec<Alignment>,
     pub metrics: Vec<FlightRow>,
     pub summary: Vec<SummaryRow>,
 }
@@ -97,6 +101,8 @@ pub(crate) fn sample_env() -> &'static EnvData {
         let flown: Vec<_> =
             flights.iter().map(|(n, f)| measure(n, f, &setpoint_track(f).expect("setpoints"), path_end(&plans, f)).expect("measurable")).collect();
         let summary = summarise(&flown);
-        EnvData { pipeline: "env2".into(), scene, grid, field, costmap, plans, flights, metrics: flown.into_iter().map(|f| f.row).collect(), summary }
+        let alignments = vec![Alignment::AS_LOGGED; flights.len()];
+        let metrics = flown.into_iter().map(|f| f.row).collect();
+        EnvData { pipeline: "env2".into(), scene, grid, field, costmap, plans, flights, alignments, metrics, summary }
     })
 }

@@ -12,6 +12,7 @@ use polars::prelude::*;
 use super::original;
 use super::table::{Cell, Column as TableColumn, Stat, Table};
 use crate::flight::{Condition, FlightLog};
+use crate::metrics::align::{Alignment, Method};
 use crate::metrics::experiment::{DISPLACEMENT_METRICS, FlightRow, HOVER_METRICS, SummaryRow};
 use crate::plan::{PlanSet, Planner};
 
@@ -493,32 +494,52 @@ fn paths(summary: &DataFrame, envs: &[EnvResults]) -> Result<Table> {
     })
 }
 
-/// Largest and mean horizontal distance between a log's own setpoints and the recomputed path at
-/// the same time since take-off (the path held at its ends outside its duration).
+/// Largest and mean horizontal distance between a log's own setpoints and the recomputed path
+/// at the same time on the path's clock (the flight already aligned; the path held at its ends).
 fn setpoint_distance(flight: &FlightLog, path: &crate::plan::PlannedPath) -> Option<(f64, f64)> {
     path.samples.first()?;
-    let t0 = flight.setpoint.first()?.t;
-    let d: Vec<f64> = flight
-        .setpoint
-        .iter()
-        .map(|s| (s.position.xy() - crate::flight::sim::setpoint_at(&path.samples, s.t - t0, 0.0).position.xy()).norm())
-        .collect();
+    flight.setpoint.first()?;
+    let d: Vec<f64> =
+        flight.setpoint.iter().map(|s| (s.position.xy() - crate::flight::sim::setpoint_at(&path.samples, s.t, 0.0).position.xy()).norm()).collect();
     let max = d.iter().copied().fold(0.0, f64::max);
     Some((max, d.iter().sum::<f64>() / d.len() as f64))
 }
 
-/// For replayed logs: how far each log's recorded setpoints are from the path the current code
-/// plans for its planner. Near zero when the planner is unchanged; a changed planner shows here.
-pub fn setpoint_check(flights: &[(String, FlightLog)], plans: &PlanSet) -> Table {
+/// For replayed logs: how each was aligned to its path, and how far its recorded setpoints are
+/// from the path the current code plans for its planner. Near zero when the planner is
+/// unchanged; a changed planner shows here. The notes say, per flight, why a cell is empty.
+pub fn setpoint_check(flights: &[(String, FlightLog)], alignments: &[Alignment], plans: &PlanSet) -> Table {
+    let mut notes = vec![
+        "Distance in the horizontal plane between each recorded setpoint and the recomputed path at the same time since the path's start in the log (`path start`: found by fitting the log's setpoints, or its positions when it has none, to the path from its take-off on; `metrics::align`).".to_owned(),
+    ];
     let rows = flights
         .iter()
-        .map(|(name, flight)| {
+        .zip(alignments)
+        .map(|((name, flight), alignment)| {
             let path = flight.meta.planner.and_then(|p| plans.get(p));
             let d = path.and_then(|p| setpoint_distance(flight, p));
+            match (path, flight.setpoint.is_empty()) {
+                (None, _) => notes.push(format!(
+                    "{name}: no planner recorded or no such path, so nothing to compare with; name the log <planner>-<condition>-<trial>."
+                )),
+                (Some(_), true) => notes.push(format!(
+                    "{name}: no setpoints logged, so no distances; its tracking is measured against the recomputed path. Alignment: {}.",
+                    alignment.describe()
+                )),
+                (Some(_), false) if !alignment.is_identity() => notes.push(format!("{name}: {}.", alignment.describe())),
+                _ => {}
+            }
             let duration = |log: &FlightLog| Some(log.setpoint.last()?.t - log.setpoint.first()?.t);
+            let aligned_on = match alignment.method {
+                Method::Simulated => "—",
+                Method::Setpoints => "setpoints",
+                Method::Positions => "positions",
+            };
             vec![
                 Cell::Text(name.clone()),
                 Cell::Text(flight.meta.planner.map_or("—", Planner::label).into()),
+                Cell::Text(aligned_on.into()),
+                Cell::Value(path.map(|_| alignment.offset_s)),
                 Cell::Value(d.map(|d| d.0)),
                 Cell::Value(d.map(|d| d.1)),
                 Cell::Value(duration(flight)),
@@ -529,18 +550,55 @@ pub fn setpoint_check(flights: &[(String, FlightLog)], plans: &PlanSet) -> Table
     Table {
         name: "replay_check".into(),
         title: "Recorded setpoints against the recomputed paths".into(),
-        columns: [("flight", 0), ("planner", 0), ("max distance (m)", 3), ("mean distance (m)", 3), ("recorded duration (s)", 2), ("recomputed duration (s)", 2)]
-            .map(|(h, d)| TableColumn::new(h, d))
-            .to_vec(),
+        columns: [
+            ("flight", 0),
+            ("planner", 0),
+            ("aligned on", 0),
+            ("path start (s)", 3),
+            ("max distance (m)", 3),
+            ("mean distance (m)", 3),
+            ("recorded duration (s)", 2),
+            ("recomputed duration (s)", 2),
+        ]
+        .map(|(h, d)| TableColumn::new(h, d))
+        .to_vec(),
         rows,
-        notes: vec!["Distance in the horizontal plane between each recorded setpoint and the recomputed path at the same time since the log's first setpoint.".into()],
+        notes,
     }
 }
 
 /// The three tables over `envs` (one environment, or several with a mean row).
 pub fn tables(envs: &[EnvResults]) -> Result<Vec<Table>> {
     let summary = summary_frame(envs)?;
-    Ok(vec![comparison(&summary, envs)?, penalty(&summary, envs)?, paths(&summary, envs)?, hover(&summary, envs)?])
+    let mut tables = vec![comparison(&summary, envs)?, penalty(&summary, envs)?, paths(&summary, envs)?, hover(&summary, envs)?];
+    for table in tables.iter_mut().filter(|t| lacks_our_figures(t)) {
+        table.notes.push(why_empty(envs));
+    }
+    Ok(tables)
+}
+
+/// Whether a table of flown spreads has none: no rows, or no mean in any of them.
+fn lacks_our_figures(table: &Table) -> bool {
+    let mut stats = table.rows.iter().flatten().filter_map(|c| match c {
+        Cell::Stat(s) => Some(s),
+        _ => None,
+    });
+    table.rows.is_empty() || stats.clone().next().is_some() && stats.all(|s| s.mean.is_none())
+}
+
+/// What an empty table needed and which flights there were.
+fn why_empty(envs: &[EnvResults]) -> String {
+    let mut counts: std::collections::BTreeMap<String, usize> = std::collections::BTreeMap::new();
+    for f in envs.iter().flat_map(|e| e.flights) {
+        let planner = f.planner.map_or("no planner", Planner::label);
+        let condition = f.condition.map_or("no condition", Condition::name);
+        *counts.entry(format!("{planner} / {condition}")).or_default() += 1;
+    }
+    let have: Vec<String> = counts.iter().map(|(k, n)| format!("{k} ×{n}")).collect();
+    format!(
+        "No flown figures here: this table needs flights of each planner under No Wind and Wind, labelled by their file names (<planner>-<condition>-<trial>) or the log; the flights are: {}.",
+        if have.is_empty() { "none".to_owned() } else { have.join(", ") }
+    )
 }
 
 #[cfg(test)]
@@ -637,11 +695,12 @@ mod tests {
     #[test]
     fn setpoint_check_measures_the_distance_to_the_recomputed_path() {
         let env = sample_env();
-        let same = setpoint_check(&env.flights, &env.plans);
+        let same = setpoint_check(&env.flights, &env.alignments, &env.plans);
         assert_eq!(same.rows.len(), env.flights.len());
         for row in &same.rows {
-            let Cell::Value(Some(max)) = row[2] else { panic!("{row:?}") };
+            let Cell::Value(Some(max)) = row[4] else { panic!("{row:?}") };
             assert!(max < 1e-9, "{row:?}");
+            assert_eq!(row[2], Cell::Text("—".into()));
         }
         let mut moved = env.plans.clone();
         for path in &mut moved.paths {
@@ -649,10 +708,44 @@ mod tests {
                 s.position.y += 0.1;
             }
         }
-        for row in &setpoint_check(&env.flights, &moved).rows {
-            let (Cell::Value(Some(max)), Cell::Value(Some(mean))) = (&row[2], &row[3]) else { panic!("{row:?}") };
+        for row in &setpoint_check(&env.flights, &env.alignments, &moved).rows {
+            let (Cell::Value(Some(max)), Cell::Value(Some(mean))) = (&row[4], &row[5]) else { panic!("{row:?}") };
             assert!((max - 0.1).abs() < 1e-9 && (mean - 0.1).abs() < 1e-9, "{row:?}");
         }
+    }
+
+    /// A table with no flown figures says what it needed and which flights there were; one
+    /// with figures says nothing of the kind.
+    #[test]
+    fn empty_tables_say_why() {
+        let env = sample_env();
+        let full = tables_of(env);
+        assert!(full.iter().all(|t| !t.notes.iter().any(|n| n.starts_with("No flown figures here"))));
+        let flights: Vec<FlightRow> = env.metrics.iter().filter(|f| f.planner == Some(Planner::Base)).take(1).cloned().collect();
+        let none = tables(&[EnvResults { env: "env2", summary: &[], flights: &flights, plans: &env.plans }]).unwrap();
+        let comparison = none.iter().find(|t| t.name == "comparison").unwrap();
+        let note = comparison.notes.iter().find(|n| n.starts_with("No flown figures here")).expect("a note");
+        assert!(note.contains("Base / no_wind ×1"), "{note}");
+        // The paths table keeps its planned figures and says why its flown ones are missing.
+        let paths = none.iter().find(|t| t.name == "paths").unwrap();
+        assert!(paths.rows.iter().flatten().any(|c| matches!(c, Cell::Value(Some(_)))));
+        assert!(paths.notes.iter().any(|n| n.starts_with("No flown figures here")), "{:?}", paths.notes);
+    }
+
+    /// A log without setpoints has empty distance cells, and the notes say why and how it was
+    /// aligned instead.
+    #[test]
+    fn setpoint_check_explains_a_log_without_setpoints() {
+        let env = sample_env();
+        let (name, mut flight) = env.flights[0].clone();
+        flight.setpoint.clear();
+        flight.meta.source = crate::flight::Source::imported("log", "usd", b"");
+        let (flight, alignment) = crate::metrics::align::align_to_plan(flight, &env.plans, env.scene.h_min);
+        let table = setpoint_check(&[(name.clone(), flight)], &[alignment], &env.plans);
+        assert_eq!(table.rows[0][2], Cell::Text("positions".into()));
+        assert_eq!(table.rows[0][4], Cell::Value(None));
+        let notes = table.notes.join("\n");
+        assert!(notes.contains(&format!("{name}: no setpoints logged")) && notes.contains("lag is absorbed"), "{notes}");
     }
 
     /// Two environments: rows of each, then the mean over both (its value the mean of the two).

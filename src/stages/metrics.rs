@@ -8,6 +8,7 @@ use crate::artifact::metrics::{FlightMetrics, MetricsSummary};
 use crate::dag::{Stage, StageContext};
 use crate::flight::FlightLog;
 use crate::metrics::Track;
+use crate::metrics::align::align_to_plan;
 use crate::metrics::experiment::{Flown, measure, path_end, setpoint_track, summarise};
 use crate::plan::PlanSet;
 use crate::scene::Scene;
@@ -25,7 +26,8 @@ impl Stage for MetricsStage {
     fn version(&self) -> &'static str {
         // 1.1: the summary adds penalty_displacement (Δ_p / M_nowind).
         // 1.2: metrics up to the path's end, the goal hover apart; jerk of the true positions.
-        "1.2.0"
+        // 1.3: recorded logs aligned to their path (its start on the log's clock, the arena's origin).
+        "1.3.0"
     }
 
     fn inputs(&self) -> &'static [&'static str] {
@@ -44,8 +46,11 @@ impl Stage for MetricsStage {
         let plans: PlanSet = ctx.input("plan")?;
         let flights: Vec<(String, FlightLog)> = ctx.inputs_named(self.source)?;
         let flown: Vec<Flown> = flights
-            .par_iter()
+            .into_par_iter()
             .map(|(name, flight)| {
+                // A recorded log on the path's clock and in the arena's frame.
+                let (flight, _) = align_to_plan(flight, &plans, scene.h_min);
+                let (name, flight) = (&name, &flight);
                 // A log without setpoints is compared with its planner's planned path at the flight altitude.
                 let reference = match setpoint_track(flight) {
                     Some(track) => track,

@@ -9,7 +9,7 @@ use serde_json::{Value, json};
 
 use crate::dag::{Stage, StageContext};
 use crate::flight::FlightLog;
-use crate::logs::{Format, file_stem, import_labelled};
+use crate::logs::{Format, ImportOptions, file_stem, import_labelled};
 
 /// `[replay]` in a pipeline.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
@@ -19,6 +19,9 @@ pub struct ReplayDoc {
     pub logs: String,
     /// usd, cfclient-csv, mocap-csv or rosbag2; guessed per file when absent.
     pub format: Option<String>,
+    /// Refuse a damaged log instead of replaying what could be read of it.
+    #[serde(default)]
+    pub strict: bool,
 }
 
 /// The resolved replay source: the matched files and their content hashes (the stage's
@@ -27,6 +30,7 @@ pub struct ReplayDoc {
 pub struct ReplaySource {
     pub pattern: String,
     pub format: Option<Format>,
+    pub options: ImportOptions,
     pub files: Vec<(PathBuf, String)>,
 }
 
@@ -49,7 +53,7 @@ impl ReplayDoc {
             return Err(format!("logs = {:?} matches no files (looked for {pattern_text})", self.logs));
         }
         files.sort();
-        Ok(ReplaySource { pattern: self.logs.clone(), format, files })
+        Ok(ReplaySource { pattern: self.logs.clone(), format, options: ImportOptions { strict: self.strict }, files })
     }
 }
 
@@ -77,7 +81,12 @@ impl Stage for ReplayStage {
             .iter()
             .map(|(path, hash)| json!({"file": path.file_name().map(|n| n.to_string_lossy()).unwrap_or_default(), "blake3": hash}))
             .collect();
-        json!({"logs": self.source.pattern, "format": self.source.format.map(Format::name), "files": files})
+        let mut params = json!({"logs": self.source.pattern, "format": self.source.format.map(Format::name), "files": files});
+        // Only when set, so the keys of existing replays stay what they were.
+        if self.source.options.strict {
+            params["strict"] = json!(true);
+        }
+        params
     }
 
     fn run(&self, ctx: &StageContext) -> Result<()> {
@@ -88,9 +97,15 @@ impl Stage for ReplayStage {
             if blake3::hash(&bytes).to_hex().as_str() != hash {
                 bail!("replay: {} changed since the pipeline was loaded; run again", path.display());
             }
-            let (flight, notes) = import_labelled(path, &bytes, self.source.format, None, None, None)?;
+            let (flight, notes) = import_labelled(path, &bytes, self.source.format, &self.source.options, None, None, None)?;
             for note in notes {
                 tracing::info!("replay: {}: {note}", path.display());
+            }
+            if let crate::flight::Source::Imported { damage: Some(damage), .. } = &flight.meta.source {
+                tracing::warn!(
+                    "replay: {} is damaged ({damage}); replaying what could be read, `strict = true` in [replay] refuses it",
+                    path.display()
+                );
             }
             if flight.pose.is_empty() {
                 bail!("replay: {}", without_position(path, &flight));

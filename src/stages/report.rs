@@ -14,10 +14,13 @@ use crate::artifact::report::{IndexedFile, ReportIndex};
 use crate::dag::{Stage, StageContext};
 use crate::export::trajectory::{self, Format};
 use crate::flight::FlightLog;
+use crate::metrics::align::align_to_plan;
 use crate::output_dir::{Existing, Kept, OutputDir, Overwrite, Put};
+use crate::plan::PlanSet;
 use crate::report::scene_checks::SceneChecks;
 use crate::report::table::Table;
 use crate::report::{EnvData, ReportFile, figures, recording, tables};
+use crate::scene::Scene;
 use crate::store::Store;
 
 pub struct ReportStage {
@@ -55,15 +58,25 @@ impl Stage for ReportStage {
     }
 
     fn run(&self, ctx: &StageContext) -> Result<()> {
-        let flights: Vec<(String, FlightLog)> = ctx.inputs_named(self.flights_from)?;
+        let (scene, plans): (Scene, PlanSet) = (ctx.input("scene")?, ctx.input("plan")?);
+        // Recorded logs as the metrics measured them: on their path's clock, in the arena.
+        let (flights, alignments) = ctx
+            .inputs_named::<FlightLog>(self.flights_from)?
+            .into_iter()
+            .map(|(name, flight)| {
+                let (flight, alignment) = align_to_plan(flight, &plans, scene.h_min);
+                ((name, flight), alignment)
+            })
+            .unzip();
         let env = EnvData {
             pipeline: self.pipeline.clone(),
-            scene: ctx.input("scene")?,
+            scene,
             grid: ctx.input("grid")?,
             field: ctx.input("field")?,
             costmap: ctx.input("costmap")?,
-            plans: ctx.input("plan")?,
+            plans,
             flights,
+            alignments,
             metrics: ctx.input::<FlightMetrics>("metrics")?.0,
             summary: ctx.input::<MetricsSummary>("metrics")?.0,
         };
@@ -82,7 +95,7 @@ pub fn render(env: &EnvData, replayed: bool, trajectory: Option<Format>) -> Resu
                     let mut t = tables::tables(&[env.results()])?;
                     t.push(SceneChecks::of(&env.scene, &env.field, env.costmap.info.dilation_m).table(&env.scene));
                     if replayed {
-                        t.push(tables::setpoint_check(&env.flights, &env.plans));
+                        t.push(tables::setpoint_check(&env.flights, &env.alignments, &env.plans));
                     }
                     Ok(t)
                 },
