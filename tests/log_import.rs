@@ -157,7 +157,7 @@ fn import_errors_are_prefixed_with_the_path() {
     bytes[n - 20] ^= 0xFF;
     let path = dir.path().join("bad_crc.bin");
     std::fs::write(&path, &bytes).unwrap();
-    let err = import_file(&path, None, &ImportOptions { strict: true }).unwrap_err();
+    let err = import_file(&path, None, &ImportOptions { strict: true, ..ImportOptions::default() }).unwrap_err();
     let msg = err.to_string();
     assert!(msg.starts_with(&format!("{}: ", path.display())) && msg.contains("CRC mismatch"), "{msg}");
     let e = err.downcast_ref::<ImportError>().unwrap();
@@ -340,4 +340,170 @@ fn cfclient_parser_survives_2000_mutations() {
         assert!(catch_unwind(AssertUnwindSafe(|| wespr::logs::import_cfclient(&input, "m").is_ok())).is_ok(), "mutation {i} panicked");
     }
     assert!(start.elapsed() < Duration::from_secs(1), "{:?}", start.elapsed());
+}
+
+// Motion-capture exports in each vendor's layout, written here from a known trajectory.
+
+const MOCAP_FRAMES: usize = 120;
+/// The frame whose cells are written as lost tracking.
+const LOST_FRAME: usize = 40;
+
+/// The truth at frame `k` (100 Hz): Z-up position in metres, roll/pitch/yaw in radians, applied
+/// about X, then Y, then Z in the body's axes.
+fn mocap_truth(k: usize) -> (f64, Vector3<f64>, [f64; 3]) {
+    let t = k as f64 * 0.01;
+    (t, Vector3::new(0.3 + 0.8 * t, 0.5 + 0.1 * (2.0 * t).sin(), 0.4 + 0.05 * t), [0.05 * (3.0 * t).sin(), -0.03 * t, 0.6 * t - 0.2])
+}
+
+fn rpy_quaternion([r, p, y]: [f64; 3]) -> UnitQuaternion<f64> {
+    UnitQuaternion::from_axis_angle(&Vector3::x_axis(), r)
+        * UnitQuaternion::from_axis_angle(&Vector3::y_axis(), p)
+        * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), y)
+}
+
+/// Motive, format 1.23, lengths in mm, Y-up, the Crazyflie second of two rigid bodies, then
+/// marker columns; one frame lost (blank cells).
+fn motive_take() -> String {
+    let mut s = String::from(
+        "Format Version,1.23,Take Name,cf_wind_00,Take Notes,,Capture Frame Rate,100.000000,Export Frame Rate,100.000000,\
+         Capture Start Time,2026-12-17 05.58.30.000 PM,Capture Start Frame,1200,Total Frames in Take,120,Total Exported Frames,120,\
+         Rotation Type,Quaternion,Length Units,Millimeters,Coordinate Space,Global\n\n",
+    );
+    s += ",Type,Rigid Body,Rigid Body,Rigid Body,Rigid Body,Rigid Body,Rigid Body,Rigid Body,Rigid Body,Rigid Body,Rigid Body,Rigid Body,Rigid Body,Rigid Body,Rigid Body,Marker,Marker,Marker\n";
+    s += ",Name,wand,wand,wand,wand,wand,wand,wand,cf231,cf231,cf231,cf231,cf231,cf231,cf231,cf231:Marker1,cf231:Marker1,cf231:Marker1\n";
+    s += ",ID,1,1,1,1,1,1,1,2,2,2,2,2,2,2,3,3,3\n";
+    s += ",,Rotation,Rotation,Rotation,Rotation,Position,Position,Position,Rotation,Rotation,Rotation,Rotation,Position,Position,Position,Position,Position,Position\n";
+    s += "Frame,Time (Seconds),X,Y,Z,W,X,Y,Z,X,Y,Z,W,X,Y,Z,X,Y,Z\n";
+    for k in 0..MOCAP_FRAMES {
+        let (t, p, rpy) = mocap_truth(k);
+        let q = rpy_quaternion(rpy);
+        // Z-up → Motive's Y-up: (x, y, z) → (x, z, −y).
+        let (qv, pm) = (Vector3::new(q.i, q.k, -q.j), Vector3::new(p.x, p.z, -p.y) * 1000.0);
+        let cf = if k == LOST_FRAME {
+            ",,,,,,".to_owned()
+        } else {
+            format!("{:.9},{:.9},{:.9},{:.9},{:.6},{:.6},{:.6}", qv.x, qv.y, qv.z, q.w, pm.x, pm.y, pm.z)
+        };
+        s += &format!("{k},{t:.6},0,0,0,1,1.0,2.0,3.0,{cf},{:.6},{:.6},{:.6}\n", pm.x, pm.y, pm.z);
+    }
+    s
+}
+
+/// Qualisys 6D TSV (no FILE_VERSION, as QTM 2019–2020 writes it), two bodies, mm and degrees,
+/// every line ending in a tab; one frame lost (NaN).
+fn qualisys_6d() -> String {
+    let mut s = format!(
+        "NO_OF_FRAMES\t{MOCAP_FRAMES}\nNO_OF_CAMERAS\t4\nNO_OF_BODIES\t2\nFREQUENCY\t100\nNO_OF_ANALOG\t0\nANALOG_FREQUENCY\t0\nDESCRIPTION\t--\n\
+         TIME_STAMP\t2026-12-17, 17:58:30\t22107.99179716\nDATA_INCLUDED\t6D\nBODY_NAMES\twand\tcf231\n"
+    );
+    let block =
+        |name: &str| format!("{name} X\tY\tZ\tRoll\tPitch\tYaw\tResidual\tRot[0]\tRot[1]\tRot[2]\tRot[3]\tRot[4]\tRot[5]\tRot[6]\tRot[7]\tRot[8]\t");
+    s += &format!("Frame\tTime\t{}{}\n", block("wand"), block("cf231"));
+    for k in 0..MOCAP_FRAMES {
+        let (t, p, rpy) = mocap_truth(k);
+        let r = rpy_quaternion(rpy).to_rotation_matrix();
+        let rot: Vec<String> = (0..9).map(|i| format!("{:.5}", r[(i % 3, i / 3)])).collect();
+        let deg = rpy.map(f64::to_degrees);
+        let cf = if k == LOST_FRAME {
+            "NaN\t".repeat(16)
+        } else {
+            format!("{:.5}\t{:.5}\t{:.5}\t{:.9}\t{:.9}\t{:.9}\t1.2\t{}\t", p.x * 1e3, p.y * 1e3, p.z * 1e3, deg[0], deg[1], deg[2], rot.join("\t"))
+        };
+        s += &format!("{}\t{t:.5}\t{}{cf}\n", k + 1, "0.0\t".repeat(16));
+    }
+    s
+}
+
+/// Vicon Tracker segments: one object, global angle as a helical vector in degrees, mm; one
+/// frame a gap (blank cells).
+fn vicon_segments() -> String {
+    let mut s = String::from("Segments\n100\n,,Global Angle cf231:cf231,,,,,\nFrame,Sub Frame,RX,RY,RZ,TX,TY,TZ\n,,deg,deg,deg,mm,mm,mm\n");
+    for k in 0..MOCAP_FRAMES {
+        let (_, p, rpy) = mocap_truth(k);
+        let v = rpy_quaternion(rpy).scaled_axis().map(f64::to_degrees);
+        let cells = if k == LOST_FRAME {
+            ",,,,,".to_owned()
+        } else {
+            format!("{:.9},{:.9},{:.9},{:.6},{:.6},{:.6}", v.x, v.y, v.z, p.x * 1e3, p.y * 1e3, p.z * 1e3)
+        };
+        s += &format!("{},0,{cells}\n", k + 1);
+    }
+    s
+}
+
+/// Every frame but the lost one, times from 0, position to the file's precision, orientation
+/// to `angle_tolerance`.
+fn check_mocap(imported: &Imported, format: &str, angle_tolerance: f64) {
+    let pose = &imported.flight.pose;
+    assert_eq!(pose.len(), MOCAP_FRAMES - 1, "{:?}", imported.notes);
+    assert!(matches!(&imported.flight.meta.source, Source::Imported { format: f, .. } if f == format));
+    for s in pose {
+        let k = (s.t / 0.01).round() as usize;
+        assert_ne!(k, LOST_FRAME);
+        let (t, p, rpy) = mocap_truth(k);
+        assert!((s.t - t).abs() < 1e-9, "{} vs {t}", s.t);
+        assert!((s.position - p).norm() < 1e-6, "frame {k}: {:?} vs {p:?}", s.position);
+        assert!(s.orientation.angle_to(&rpy_quaternion(rpy)) < angle_tolerance, "frame {k}: {:?}", s.orientation);
+    }
+    assert!(imported.notes.iter().any(|n| n.contains("skipped 1 rows")), "{:?}", imported.notes);
+}
+
+#[test]
+fn motive_csv_in_millimetres_and_y_up_becomes_z_up_poses() {
+    let bytes = motive_take().into_bytes();
+    assert_eq!(Format::guess(Path::new("take.csv"), &bytes[..64]), Some(Format::MotiveCsv));
+    let err = format!("{:#}", wespr::logs::import_bytes(&bytes, "take.csv", Format::MotiveCsv, &ImportOptions::default()).unwrap_err());
+    assert!(err.contains("2 rigid bodys") || err.contains("rigid bodies") || err.contains("--body"), "{err}");
+    let options = ImportOptions { body: Some("cf231".into()), ..ImportOptions::default() };
+    let imported = wespr::logs::import_bytes(&bytes, "take.csv", Format::MotiveCsv, &options).unwrap();
+    check_mocap(&imported, "motive_csv", 1e-8);
+    // Euler exports are refused with the fix.
+    let euler = motive_take().replace("Rotation Type,Quaternion", "Rotation Type,XYZ");
+    let err = format!("{:#}", wespr::logs::import_bytes(euler.as_bytes(), "e.csv", Format::MotiveCsv, &options).unwrap_err());
+    assert!(err.contains("line 1") && err.contains("Rotation Type Quaternion"), "{err}");
+}
+
+#[test]
+fn qualisys_6d_tsv_in_millimetres_and_degrees() {
+    let bytes = qualisys_6d().into_bytes();
+    assert_eq!(Format::guess(Path::new("run_6D.tsv"), &bytes[..64]), Some(Format::QualisysTsv));
+    let options = ImportOptions { body: Some("cf231".into()), ..ImportOptions::default() };
+    let imported = wespr::logs::import_bytes(&bytes, "run_6D.tsv", Format::QualisysTsv, &options).unwrap();
+    check_mocap(&imported, "qualisys_tsv", 1e-8);
+    let other = ImportOptions { body: Some("cf9".into()), ..ImportOptions::default() };
+    let err = format!("{:#}", wespr::logs::import_bytes(&bytes, "run_6D.tsv", Format::QualisysTsv, &other).unwrap_err());
+    assert!(err.contains("line 10") && err.contains("no body named \"cf9\"") && err.contains("\"wand\", \"cf231\""), "{err}");
+}
+
+#[test]
+fn vicon_segments_csv_in_millimetres_with_a_gap() {
+    let bytes = vicon_segments().into_bytes();
+    assert_eq!(Format::guess(Path::new("trial.csv"), &bytes[..64]), Some(Format::ViconCsv));
+    // Frames count from 1 at 100 Hz: times from the first frame, as every importer's.
+    let imported = wespr::logs::import_bytes(&bytes, "trial.csv", Format::ViconCsv, &ImportOptions::default()).unwrap();
+    check_mocap(&imported, "vicon_csv", 1e-8);
+    let mm = vicon_segments().replace(",,deg,deg,deg,mm,mm,mm", ",,deg,deg,deg,in,in,in");
+    let err = format!("{:#}", wespr::logs::import_bytes(mm.as_bytes(), "trial.csv", Format::ViconCsv, &ImportOptions::default()).unwrap_err());
+    assert!(err.contains("line 5, column 6") && err.contains("unit \"in\""), "{err}");
+}
+
+#[test]
+fn motion_capture_importers_survive_2000_mutations_each() {
+    let options = ImportOptions { body: Some("cf231".into()), ..ImportOptions::default() };
+    for (format, base) in [(Format::MotiveCsv, motive_take()), (Format::QualisysTsv, qualisys_6d()), (Format::ViconCsv, vicon_segments())] {
+        let mut rng = Lcg(0xC0FFEE);
+        let (mut ok, mut err) = (0, 0);
+        for i in 0..2000 {
+            let input = mutate(&mut rng, base.as_bytes());
+            match catch_unwind(AssertUnwindSafe(|| wespr::logs::import_bytes(&input, "m", format, &options).map(|i| i.flight.pose.len()))) {
+                Err(_) => panic!("{format}: mutation {i} panicked"),
+                Ok(Ok(_)) => ok += 1,
+                Ok(Err(e)) => {
+                    err += 1;
+                    assert!(!format!("{e:#}").is_empty());
+                }
+            }
+        }
+        assert!(ok > 100 && err > 20, "{format}: {ok} ok, {err} errors");
+    }
 }

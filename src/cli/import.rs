@@ -1,4 +1,4 @@
-//! `wespr import`: recorded flight logs (uSD, cfclient CSV, rosbag2 MCAP, motion-capture CSV)
+//! `wespr import`: recorded flight logs (uSD, cfclient CSV, rosbag2 MCAP, motion-capture exports)
 //! into wespr flight files.
 
 use std::path::PathBuf;
@@ -25,9 +25,12 @@ pub struct ImportArgs {
     /// Log files to import.
     #[arg(required = true, value_name = "FILE")]
     files: Vec<PathBuf>,
-    /// Log format: usd, cfclient-csv, mocap-csv or rosbag2 (default: guessed from the content).
-    #[arg(long)]
+    #[arg(long, help = format!("Log format: {} (default: guessed from the content)", crate::logs::names()))]
     format: Option<Format>,
+    /// The rigid body (Motive, Qualisys) or segment (Vicon) to import from a motion-capture
+    /// export that has several; a Vicon `Subject:Segment` matches its segment name too.
+    #[arg(long, value_name = "NAME")]
+    body: Option<String>,
     /// Directory for the flight files (created if missing).
     #[arg(long, default_value = ".")]
     out: PathBuf,
@@ -64,7 +67,15 @@ pub fn import(args: &ImportArgs, quiet: bool) -> Result<()> {
     let mut failures = 0;
     for path in &args.files {
         let imported = std::fs::read(path).with_context(|| format!("{}: cannot read the file", path.display())).and_then(|bytes| {
-            import_labelled(path, &bytes, args.format, &ImportOptions { strict: args.strict }, args.planner, args.condition, args.trial)
+            import_labelled(
+                path,
+                &bytes,
+                args.format,
+                &ImportOptions { strict: args.strict, body: args.body.clone() },
+                args.planner,
+                args.condition,
+                args.trial,
+            )
         });
         match imported {
             Ok((flight, notes)) => {

@@ -67,8 +67,7 @@ pub struct ReplayArgs {
     /// <planner>-<condition>-<trial> (e.g. base-wind-03.usd) unless the logs say.
     #[arg(long, value_name = "GLOB")]
     logs: String,
-    /// usd, cfclient-csv, mocap-csv or rosbag2 [default: guessed per file].
-    #[arg(long, value_name = "FORMAT")]
+    #[arg(long, value_name = "FORMAT", help = format!("{} [default: guessed per file]", crate::logs::names()))]
     format: Option<String>,
     /// Refuse a damaged log (a uSD log with a corrupt record or CRC) instead of replaying what
     /// could be read of it.

@@ -37,11 +37,11 @@ pub enum CsvError {
     Empty,
 }
 
-fn at(line: usize, column: usize, message: impl Into<String>) -> CsvError {
+pub(crate) fn at(line: usize, column: usize, message: impl Into<String>) -> CsvError {
     CsvError::At { line, column, message: message.into() }
 }
 
-fn decode(bytes: &[u8]) -> Result<&str, CsvError> {
+pub(crate) fn decode(bytes: &[u8]) -> Result<&str, CsvError> {
     let text = std::str::from_utf8(bytes).map_err(|e| {
         let offset = e.valid_up_to();
         CsvError::InvalidUtf8 { line: bytes[..offset].iter().filter(|&&b| b == b'\n').count() + 1, offset }
@@ -82,7 +82,7 @@ fn check_width(line: usize, cells: &mut Vec<&str>, width: usize) -> Result<(), C
     }
 }
 
-fn number(line: usize, column: usize, cell: &str, what: &str) -> Result<f64, CsvError> {
+pub(crate) fn number(line: usize, column: usize, cell: &str, what: &str) -> Result<f64, CsvError> {
     cell.parse::<f64>().map_err(|_| at(line, column, format!("cannot read {cell:?} as a number ({what})")))
 }
 
@@ -136,7 +136,7 @@ fn parse_cfclient_ms(text: &str) -> Result<Vec<(String, Series)>, CsvError> {
     Ok(vars)
 }
 
-fn imported_meta(bytes: &[u8], file_name: &str, format: &str) -> FlightMeta {
+pub(crate) fn imported_meta(bytes: &[u8], file_name: &str, format: &str) -> FlightMeta {
     let source = Source::imported(file_name, format, bytes);
     FlightMeta { planner: None, condition: None, trial: None, source }
 }
@@ -219,13 +219,18 @@ pub fn parse_mocap(text: &str) -> Result<MocapPoses, CsvError> {
 
 /// Import a motion-capture CSV: poses only, sorted by time, times from the earliest row.
 pub fn import_mocap(bytes: &[u8], file_name: &str) -> Result<Imported, CsvError> {
-    let MocapPoses { mut pose, skipped_lines } = parse_mocap(decode(bytes)?)?;
-    let mut notes = Vec::new();
+    Ok(import_poses(parse_mocap(decode(bytes)?)?, imported_meta(bytes, file_name, MOCAP_FORMAT), Vec::new()))
+}
+
+/// A flight of motion-capture poses (any vendor's): sorted by time, times from the earliest
+/// row, the skipped rows counted in the notes (after `notes`).
+pub(crate) fn import_poses(poses: MocapPoses, meta: FlightMeta, mut notes: Vec<String>) -> Imported {
+    let MocapPoses { mut pose, skipped_lines } = poses;
     if !skipped_lines.is_empty() {
         let first: Vec<String> = skipped_lines.iter().take(10).map(usize::to_string).collect();
         let more = if skipped_lines.len() > 10 { ", …" } else { "" };
         notes.push(format!(
-            "skipped {} rows with blank or non-finite values or a zero quaternion (lines {}{more})",
+            "skipped {} rows where tracking was lost: blank, non-finite or zero values (lines {}{more})",
             skipped_lines.len(),
             first.join(", ")
         ));
@@ -241,9 +246,9 @@ pub fn import_mocap(bytes: &[u8], file_name: &str) -> Result<Imported, CsvError>
             p.t -= t0;
         }
     }
-    let mut flight = FlightLog::empty(imported_meta(bytes, file_name, MOCAP_FORMAT));
+    let mut flight = FlightLog::empty(meta);
     flight.pose = pose;
-    Ok(Imported { flight, notes })
+    Imported { flight, notes }
 }
 
 #[cfg(test)]

@@ -5,6 +5,7 @@
 //! file. Times in every imported flight are seconds from the log's earliest record.
 
 pub mod csv;
+pub mod mocap;
 pub mod rosbag2;
 pub mod usd;
 pub mod variables;
@@ -31,10 +32,17 @@ pub enum Format {
     MocapCsv,
     /// ROS 2 bag in MCAP storage (`rosbag2`).
     Rosbag2,
+    /// OptiTrack Motive CSV export ([`mocap`]).
+    MotiveCsv,
+    /// Qualisys QTM 6D TSV export ([`mocap`]).
+    QualisysTsv,
+    /// Vicon Nexus/Tracker CSV export, `Segments` ([`mocap`]).
+    ViconCsv,
 }
 
 impl Format {
-    pub const ALL: [Format; 4] = [Format::Usd, Format::CfclientCsv, Format::MocapCsv, Format::Rosbag2];
+    pub const ALL: [Format; 7] =
+        [Format::Usd, Format::CfclientCsv, Format::MocapCsv, Format::Rosbag2, Format::MotiveCsv, Format::QualisysTsv, Format::ViconCsv];
 
     /// The name users type ("usd", "cfclient-csv", "mocap-csv", "rosbag2").
     pub fn name(self) -> &'static str {
@@ -43,6 +51,9 @@ impl Format {
             Format::CfclientCsv => "cfclient-csv",
             Format::MocapCsv => "mocap-csv",
             Format::Rosbag2 => "rosbag2",
+            Format::MotiveCsv => "motive-csv",
+            Format::QualisysTsv => "qualisys-tsv",
+            Format::ViconCsv => "vicon-csv",
         }
     }
 
@@ -54,6 +65,9 @@ impl Format {
             Format::CfclientCsv => "cfclient_csv",
             Format::MocapCsv => "mocap_csv",
             Format::Rosbag2 => "rosbag2",
+            Format::MotiveCsv => mocap::MOTIVE_FORMAT,
+            Format::QualisysTsv => mocap::QUALISYS_FORMAT,
+            Format::ViconCsv => mocap::VICON_FORMAT,
         }
     }
 
@@ -64,7 +78,8 @@ impl Format {
 
     /// Guess from the file's first bytes and its extension: the uSD magic byte 0xBC → usd; a
     /// `.mcap` extension or the MCAP magic → rosbag2; text starting `Timestamp,` → cfclient CSV;
-    /// text starting `t,x,y,z` → mocap CSV. `None` when nothing matches.
+    /// text starting `t,x,y,z` → mocap CSV; `Format Version,` → Motive; `NO_OF_FRAMES` or
+    /// `FILE_VERSION` → Qualisys; a first line `Segments` → Vicon. `None` when nothing matches.
     pub fn guess(path: &Path, first_bytes: &[u8]) -> Option<Format> {
         let text = first_bytes.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(first_bytes);
         let extension = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
@@ -76,6 +91,12 @@ impl Format {
             Some(Format::CfclientCsv)
         } else if text.starts_with(b"t,x,y,z") {
             Some(Format::MocapCsv)
+        } else if text.starts_with(b"Format Version,") {
+            Some(Format::MotiveCsv)
+        } else if text.starts_with(b"NO_OF_FRAMES") || text.starts_with(b"FILE_VERSION") {
+            Some(Format::QualisysTsv)
+        } else if text.starts_with(b"Segments") {
+            Some(Format::ViconCsv)
         } else {
             None
         }
@@ -98,7 +119,8 @@ impl FromStr for Format {
     }
 }
 
-fn names() -> String {
+/// Every format's name, for help texts and errors: "usd, cfclient-csv, …".
+pub fn names() -> String {
     Format::ALL.map(Format::name).join(", ")
 }
 
@@ -134,6 +156,8 @@ pub struct ImportOptions {
     /// Refuse a damaged log (a uSD log with a corrupt record or CRC) instead of keeping what
     /// can be read (`--strict`, `[replay] strict`).
     pub strict: bool,
+    /// The rigid body of a motion-capture export with several (`--body`).
+    pub body: Option<String>,
 }
 
 /// Import `bytes` as `format`; `file_name` is recorded in the flight's source. Pure.
@@ -143,6 +167,7 @@ pub fn import_bytes(bytes: &[u8], file_name: &str, format: Format, options: &Imp
         Format::CfclientCsv => csv::import_cfclient(bytes, file_name)?,
         Format::MocapCsv => csv::import_mocap(bytes, file_name)?,
         Format::Rosbag2 => rosbag2::import(bytes, file_name)?,
+        Format::MotiveCsv | Format::QualisysTsv | Format::ViconCsv => mocap::import(bytes, file_name, format.source_name(), options.body.as_deref())?,
     })
 }
 

@@ -17,7 +17,7 @@ use crate::logs::{Format, ImportOptions, file_stem, import_labelled};
 pub struct ReplayDoc {
     /// Glob of log files, relative to the pipeline file (e.g. "../datasets/env2/flights/*.usd").
     pub logs: String,
-    /// usd, cfclient-csv, mocap-csv or rosbag2; guessed per file when absent.
+    /// A log format ([`Format::name`]); guessed per file when absent.
     pub format: Option<String>,
     /// Refuse a damaged log instead of replaying what could be read of it.
     #[serde(default)]
@@ -53,7 +53,7 @@ impl ReplayDoc {
             return Err(format!("logs = {:?} matches no files (looked for {pattern_text})", self.logs));
         }
         files.sort();
-        Ok(ReplaySource { pattern: self.logs.clone(), format, options: ImportOptions { strict: self.strict }, files })
+        Ok(ReplaySource { pattern: self.logs.clone(), format, options: ImportOptions { strict: self.strict, body: None }, files })
     }
 }
 
