@@ -507,3 +507,53 @@ fn motion_capture_importers_survive_2000_mutations_each() {
         assert!(ok > 100 && err > 20, "{format}: {ok} ok, {err} errors");
     }
 }
+
+/// cfclient writes one CSV per log block; two blocks of one session, named by the flight, make
+/// one flight, merged on Timestamp, across the 24-bit counter's wrap.
+#[test]
+fn cfclient_blocks_of_one_session_merge_into_one_flight() {
+    let wrap = 16_777_216u64;
+    let start = wrap - 1000; // the counter wraps 1 s into the flight
+    let (mut pose, mut setpoint) =
+        ("Timestamp,stateEstimate.x,stateEstimate.y,stateEstimate.z\n".to_owned(), "Timestamp,ctrltarget.x,ctrltarget.y,ctrltarget.z\n".to_owned());
+    for k in 0..200u64 {
+        let t = k as f64 * 0.01;
+        pose += &format!("{},{:.4},0.5,0.4\n", (start + 10 * k) % wrap, 0.3 + 0.5 * t);
+        setpoint += &format!("{},{:.4},0.5,0.4\n", (start + 10 * k + 5) % wrap, 0.3 + 0.5 * (t + 0.005));
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let (a, b) = (dir.path().join("wespr-wind-02.pose.csv"), dir.path().join("wespr-wind-02.setpoint.csv"));
+    std::fs::write(&a, &pose).unwrap();
+    std::fs::write(&b, &setpoint).unwrap();
+    let paths = [a.clone(), b.clone()];
+    let groups = wespr::logs::group_by_stem(&paths, |p| p);
+    assert_eq!(groups.len(), 1);
+    let files = [(a.as_path(), pose.as_bytes()), (b.as_path(), setpoint.as_bytes())];
+    let (flight, notes) = wespr::logs::import_labelled(&files, None, &ImportOptions::default(), None, None, None).unwrap();
+    assert_eq!((flight.pose.len(), flight.setpoint.len()), (200, 200));
+    assert_eq!(flight.meta.trial, Some(2));
+    assert!(flight.pose.windows(2).all(|w| (w[1].t - w[0].t - 0.01).abs() < 1e-9), "the wrap must not step time back");
+    assert!((flight.setpoint[0].t - 0.005).abs() < 1e-9);
+    assert!((flight.pose[199].position.x - (0.3 + 0.5 * 1.99)).abs() < 1e-4);
+    assert!(
+        notes[0].contains("merged 2 cfclient log blocks") && notes.iter().any(|n| n.contains("wespr-wind-02.setpoint.csv: ctrltarget.x")),
+        "{notes:?}"
+    );
+    assert!(matches!(&flight.meta.source, Source::Imported { file, .. } if file == "wespr-wind-02.pose.csv+wespr-wind-02.setpoint.csv"));
+    // Another log under the same name is not a block: refused, with the fix.
+    let usd_path = dir.path().join("wespr-wind-02.usd");
+    let usd_bytes = usd::write(&usd::from_flight(&flight));
+    let err = format!(
+        "{:#}",
+        wespr::logs::import_labelled(
+            &[(a.as_path(), pose.as_bytes()), (usd_path.as_path(), &usd_bytes)],
+            None,
+            &ImportOptions::default(),
+            None,
+            None,
+            None
+        )
+        .unwrap_err()
+    );
+    assert!(err.contains("wespr-wind-02.usd") && err.contains("only cfclient CSV log blocks"), "{err}");
+}

@@ -1,14 +1,14 @@
 //! `wespr import`: recorded flight logs (uSD, cfclient CSV, rosbag2 MCAP, motion-capture exports)
 //! into wespr flight files.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
 
 use crate::artifact::{Artifact, Lineage};
 use crate::flight::{Condition, FlightLog};
-use crate::logs::{Format, ImportOptions, file_stem, import_labelled};
+use crate::logs::{Format, ImportOptions, file_stem, group_by_stem, import_labelled};
 use crate::output_dir::{OutputDir, Overwrite, Put};
 use crate::plan::Planner;
 use crate::store::TMP_PREFIX;
@@ -20,7 +20,8 @@ use crate::store::TMP_PREFIX;
     wespr import bag.mcap --out flights/                   a Crazyswarm2 rosbag2 bag\n\n\
     Each FILE becomes OUT/<file stem>.flight.mcap (a wespr.flight artifact: Foxglove opens it).\n\
     A stem of the form <planner>-<condition>-<trial> (e.g. base-wind-03) fills those fields\n\
-    when the flags do not.")]
+    when the flags do not. cfclient CSV files of one session, one per log block, that share a\n\
+    stem (base-wind-03.pose.csv, base-wind-03.setpoint.csv) are merged into one flight.")]
 pub struct ImportArgs {
     /// Log files to import.
     #[arg(required = true, value_name = "FILE")]
@@ -65,21 +66,21 @@ pub fn import(args: &ImportArgs, quiet: bool) -> Result<()> {
     let mut out_dir = OutputDir::open(&args.out)?;
     let overwrite = Overwrite { allowed: args.force, flag: "--force" };
     let mut failures = 0;
-    for path in &args.files {
-        let imported = std::fs::read(path).with_context(|| format!("{}: cannot read the file", path.display())).and_then(|bytes| {
-            import_labelled(
-                path,
-                &bytes,
-                args.format,
-                &ImportOptions { strict: args.strict, body: args.body.clone() },
-                args.planner,
-                args.condition,
-                args.trial,
-            )
-        });
+    let groups = group_by_stem(&args.files, |p| p);
+    for group in &groups {
+        let shown = group.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(" + ");
+        let imported = group
+            .iter()
+            .map(|path| std::fs::read(path).map(|bytes| (path.as_path(), bytes)).with_context(|| format!("{}: cannot read the file", path.display())))
+            .collect::<Result<Vec<_>>>()
+            .and_then(|read| {
+                let files: Vec<(&Path, &[u8])> = read.iter().map(|(p, b)| (*p, b.as_slice())).collect();
+                let options = ImportOptions { strict: args.strict, body: args.body.clone() };
+                import_labelled(&files, args.format, &options, args.planner, args.condition, args.trial)
+            });
         match imported {
             Ok((flight, notes)) => {
-                let stem = match file_stem(path) {
+                let stem = match file_stem(group[0]) {
                     "" => "flight",
                     stem => stem,
                 };
@@ -89,17 +90,16 @@ pub fn import(args: &ImportArgs, quiet: bool) -> Result<()> {
                 flight.write(&tmp, &Lineage::standalone("import"))?;
                 if let Put::Kept(kept) = out_dir.put_file(&name, &tmp, overwrite)? {
                     failures += 1;
-                    eprintln!("error: {}: not imported, {kept}", path.display());
+                    eprintln!("error: {shown}: not imported, {kept}");
                     continue;
                 }
                 out_dir.save()?;
                 if let crate::flight::Source::Imported { damage: Some(damage), .. } = &flight.meta.source {
-                    eprintln!("warning: {} is damaged ({damage}); imported what could be read, --strict refuses it", path.display());
+                    eprintln!("warning: {shown} is damaged ({damage}); imported what could be read, --strict refuses it");
                 }
                 if !quiet {
                     println!(
-                        "{} → {} ({} poses, {} setpoints, {} events)",
-                        path.display(),
+                        "{shown} → {} ({} poses, {} setpoints, {} events)",
                         out.display(),
                         flight.pose.len(),
                         flight.setpoint.len(),
@@ -117,7 +117,7 @@ pub fn import(args: &ImportArgs, quiet: bool) -> Result<()> {
         }
     }
     if failures > 0 {
-        bail!("{failures} of {} files could not be imported", args.files.len());
+        bail!("{failures} of {} flights could not be imported", groups.len());
     }
     Ok(())
 }

@@ -26,6 +26,9 @@ pub const CFCLIENT_FORMAT: &str = "cfclient_csv";
 pub const MOCAP_FORMAT: &str = "mocap_csv";
 pub const CFCLIENT_TIMESTAMP: &str = "Timestamp";
 pub const MOCAP_HEADER: [&str; 8] = ["t", "x", "y", "z", "qx", "qy", "qz", "qw"];
+/// The range of a log packet's timestamp: 24 bits of milliseconds (cflib `log.py` unpacks three
+/// bytes).
+pub const TIMESTAMP_RANGE_MS: f64 = 16_777_216.0;
 
 #[derive(Debug, Clone, PartialEq, Eq, Error)]
 pub enum CsvError {
@@ -116,16 +119,24 @@ fn parse_cfclient_ms(text: &str) -> Result<Vec<(String, Series)>, CsvError> {
         }
     }
     let mut vars: Vec<(String, Series)> = header[1..].iter().map(|n| (n.to_string(), Vec::new())).collect();
+    let (mut previous, mut wraps) = (f64::NEG_INFINITY, 0.0);
     for row in rows {
         let (line, mut cells) = row?;
         check_width(line, &mut cells, header.len())?;
         if cells[0].is_empty() {
             return Err(at(line, 1, "blank Timestamp"));
         }
-        let ms = number(line, 1, cells[0], "Timestamp in milliseconds")?;
-        if !ms.is_finite() {
-            return Err(at(line, 1, format!("Timestamp {ms} is not finite")));
+        let logged = number(line, 1, cells[0], "Timestamp in milliseconds")?;
+        if !logged.is_finite() {
+            return Err(at(line, 1, format!("Timestamp {logged} is not finite")));
         }
+        // The Crazyflie's log timestamp is 24 bits of milliseconds: a drop of more than half
+        // its range is the counter wrapping (every 4.66 h), not time going back.
+        if logged + wraps < previous - TIMESTAMP_RANGE_MS / 2.0 {
+            wraps += TIMESTAMP_RANGE_MS;
+        }
+        let ms = logged + wraps;
+        previous = ms;
         for (k, cell) in cells.iter().enumerate().skip(1) {
             if !cell.is_empty() {
                 let value = number(line, k + 1, cell, &vars[k - 1].0)?;
@@ -143,7 +154,19 @@ pub(crate) fn imported_meta(bytes: &[u8], file_name: &str, format: &str) -> Flig
 
 /// Import a cfclient CSV log ([`parse_cfclient`] + the [`variables`] mapping).
 pub fn import_cfclient(bytes: &[u8], file_name: &str) -> Result<Imported, CsvError> {
-    let mut vars = parse_cfclient_ms(decode(bytes)?)?;
+    Ok(cfclient_flight(parse_cfclient_block(bytes)?, imported_meta(bytes, file_name, CFCLIENT_FORMAT)))
+}
+
+/// One cfclient log block's file as named series, times in milliseconds as logged (the 24-bit
+/// counter unwrapped). cfclient writes one file per log block (26 bytes of variables each), so
+/// a session is several of these, merged by [`cfclient_flight`].
+pub fn parse_cfclient_block(bytes: &[u8]) -> Result<Vec<(String, Series)>, CsvError> {
+    parse_cfclient_ms(decode(bytes)?)
+}
+
+/// A flight from the series of one or more log blocks of one session, times in seconds from
+/// the earliest sample of any.
+pub fn cfclient_flight(mut vars: Vec<(String, Series)>, meta: FlightMeta) -> Imported {
     // Shift in milliseconds, then scale: (ms − ms0) / 1000 is as exact as f64 allows.
     let ms0 = variables::earliest_time(&vars).unwrap_or(0.0);
     for (_, series) in &mut vars {
@@ -151,11 +174,11 @@ pub fn import_cfclient(bytes: &[u8], file_name: &str) -> Result<Imported, CsvErr
             p.0 = (p.0 - ms0) / 1000.0;
         }
     }
-    let mut imported = variables::to_flight(vars, imported_meta(bytes, file_name, CFCLIENT_FORMAT), 0.0);
+    let mut imported = variables::to_flight(vars, meta, 0.0);
     if ms0 != 0.0 {
         imported.notes.insert(0, format!("times are seconds from the first sample, at Timestamp {ms0} ms"));
     }
-    Ok(imported)
+    imported
 }
 
 /// Motion-capture poses, as logged (times not shifted, rows in file order).

@@ -220,19 +220,77 @@ pub fn labels_from_stem(stem: &str) -> Option<(Planner, Condition, u32)> {
     Some((planner, condition, trial))
 }
 
-/// Imports `path` (its `bytes`) and labels it: flags first, then the file stem, then what the log said.
+/// Log files grouped into flights by [`file_stem`], in the order the stems first appear: the
+/// files of one flight share a stem (`base-wind-00.pose.csv`, `base-wind-00.setpoint.csv`).
+pub fn group_by_stem<T>(items: &[T], path: impl Fn(&T) -> &Path) -> Vec<Vec<&T>> {
+    let mut groups: Vec<(&str, Vec<&T>)> = Vec::new();
+    for p in items {
+        let stem = file_stem(path(p));
+        match groups.iter_mut().find(|g| g.0 == stem) {
+            Some(g) => g.1.push(p),
+            None => groups.push((stem, vec![p])),
+        }
+    }
+    groups.into_iter().map(|g| g.1).collect()
+}
+
+/// Import the files of one flight (see [`group_by_stem`]): one file as [`import_read`] does;
+/// several only when they are cfclient CSV log blocks of one session, merged on Timestamp.
+pub fn import_flight(files: &[(&Path, &[u8])], format: Option<Format>, options: &ImportOptions) -> anyhow::Result<Imported> {
+    let [(path, bytes)] = files else { return import_blocks(files, format) };
+    import_read(path, bytes, format, options)
+}
+
+/// cfclient writes one CSV per log block (26 bytes of variables each): a session logged in
+/// several blocks is several files, one flight.
+fn import_blocks(files: &[(&Path, &[u8])], format: Option<Format>) -> anyhow::Result<Imported> {
+    let names: Vec<String> =
+        files.iter().map(|(p, _)| p.file_name().map_or_else(|| p.to_string_lossy(), |n| n.to_string_lossy()).into_owned()).collect();
+    let mut vars = Vec::new();
+    let mut notes = Vec::new();
+    for ((path, bytes), name) in files.iter().zip(&names) {
+        let fail = |format, error| ImportError { path: path.to_path_buf(), format, error };
+        let guessed = format.or_else(|| Format::guess(path, &bytes[..bytes.len().min(64)]));
+        if guessed != Some(Format::CfclientCsv) {
+            let error = anyhow::anyhow!(
+                "{} files are named {:?} ({}): only cfclient CSV log blocks of one session are merged into one flight; give each other log its own <planner>-<condition>-<trial> name",
+                files.len(),
+                file_stem(path),
+                names.join(", ")
+            );
+            return Err(fail(guessed, error).into());
+        }
+        let block = csv::parse_cfclient_block(bytes).map_err(|e| fail(guessed, e.into()))?;
+        notes.push(format!("{name}: {}", block.iter().map(|v| v.0.as_str()).collect::<Vec<_>>().join(", ")));
+        vars.extend(block);
+    }
+    let joined: Vec<u8> = files.iter().flat_map(|(_, b)| b.iter().copied()).collect();
+    let meta = crate::flight::FlightMeta {
+        planner: None,
+        condition: None,
+        trial: None,
+        source: crate::flight::Source::imported(&names.join("+"), Format::CfclientCsv.source_name(), &joined),
+    };
+    let mut imported = csv::cfclient_flight(vars, meta);
+    notes.insert(0, format!("merged {} cfclient log blocks on Timestamp:", files.len()));
+    notes.append(&mut imported.notes);
+    imported.notes = notes;
+    Ok(imported)
+}
+
+/// Imports the `files` of one flight (see [`import_flight`]) and labels it: flags first, then
+/// the file stem, then what the log said.
 pub fn import_labelled(
-    path: &Path,
-    bytes: &[u8],
+    files: &[(&Path, &[u8])],
     format: Option<Format>,
     options: &ImportOptions,
     planner: Option<Planner>,
     condition: Option<Condition>,
     trial: Option<u32>,
 ) -> anyhow::Result<(FlightLog, Vec<String>)> {
-    let imported = import_read(path, bytes, format, options)?;
+    let imported = import_flight(files, format, options)?;
     let mut flight = imported.flight;
-    let from_stem = labels_from_stem(file_stem(path));
+    let from_stem = labels_from_stem(files.first().map_or("", |f| file_stem(f.0)));
     let meta = &mut flight.meta;
     meta.planner = planner.or(from_stem.map(|l| l.0)).or(meta.planner);
     meta.condition = condition.or(from_stem.map(|l| l.1)).or(meta.condition);

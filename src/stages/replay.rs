@@ -9,7 +9,7 @@ use serde_json::{Value, json};
 
 use crate::dag::{Stage, StageContext};
 use crate::flight::FlightLog;
-use crate::logs::{Format, ImportOptions, file_stem, import_labelled};
+use crate::logs::{Format, ImportOptions, file_stem, group_by_stem, import_labelled};
 
 /// `[replay]` in a pipeline.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
@@ -92,12 +92,18 @@ impl Stage for ReplayStage {
     fn run(&self, ctx: &StageContext) -> Result<()> {
         let mut names = std::collections::BTreeSet::new();
         let bar = ctx.progress(self.source.files.len() as u64, "logs");
-        for (path, hash) in &self.source.files {
-            let bytes = std::fs::read(path).with_context(|| format!("replay: cannot read {}", path.display()))?;
-            if blake3::hash(&bytes).to_hex().as_str() != hash {
-                bail!("replay: {} changed since the pipeline was loaded; run again", path.display());
+        for group in group_by_stem(&self.source.files, |(path, _)| path) {
+            let mut read = Vec::with_capacity(group.len());
+            for (path, hash) in &group {
+                let bytes = std::fs::read(path).with_context(|| format!("replay: cannot read {}", path.display()))?;
+                if blake3::hash(&bytes).to_hex().as_str() != hash {
+                    bail!("replay: {} changed since the pipeline was loaded; run again", path.display());
+                }
+                read.push((path.as_path(), bytes));
             }
-            let (flight, notes) = import_labelled(path, &bytes, self.source.format, &self.source.options, None, None, None)?;
+            let files: Vec<(&Path, &[u8])> = read.iter().map(|(p, b)| (*p, b.as_slice())).collect();
+            let path = files[0].0;
+            let (flight, notes) = import_labelled(&files, self.source.format, &self.source.options, None, None, None)?;
             for note in notes {
                 tracing::info!("replay: {}: {note}", path.display());
             }
@@ -118,7 +124,7 @@ impl Stage for ReplayStage {
                 bail!("replay: two logs are both flight {name}; name each file <planner>-<condition>-<trial> once");
             }
             ctx.write_named(&flight, &name)?;
-            bar.inc(1);
+            bar.inc(group.len() as u64);
         }
         bar.finish_and_clear();
         Ok(())
