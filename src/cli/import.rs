@@ -32,6 +32,11 @@ pub struct ImportArgs {
     /// export that has several; a Vicon `Subject:Segment` matches its segment name too.
     #[arg(long, value_name = "NAME")]
     body: Option<String>,
+    /// The variable names of a bag's LogDataGeneric topic, in the order of its values, e.g.
+    /// `--log-vars est=stateEstimate.x,stateEstimate.y,stateEstimate.z` (repeatable; the topic
+    /// by its last segment or in full). Without it, a crazyflies.yaml beside the bag names them.
+    #[arg(long, value_name = "TOPIC=VARS", value_parser = parse_log_vars)]
+    log_vars: Vec<(String, Vec<String>)>,
     /// Directory for the flight files (created if missing).
     #[arg(long, default_value = ".")]
     out: PathBuf,
@@ -52,6 +57,15 @@ pub struct ImportArgs {
     /// and the flight file is marked damaged.
     #[arg(long)]
     strict: bool,
+}
+
+fn parse_log_vars(s: &str) -> Result<(String, Vec<String>), String> {
+    let (topic, vars) = s.split_once('=').ok_or_else(|| format!("{s:?}: expected TOPIC=VAR,VAR,… (e.g. est=stateEstimate.x,stateEstimate.y)"))?;
+    let vars: Vec<String> = vars.split(',').map(|v| v.trim().to_owned()).collect();
+    if topic.is_empty() || vars.iter().any(String::is_empty) {
+        return Err(format!("{s:?}: a topic and one or more variable names, none empty"));
+    }
+    Ok((topic.to_owned(), vars))
 }
 
 fn parse_planner(s: &str) -> Result<Planner, String> {
@@ -75,7 +89,7 @@ pub fn import(args: &ImportArgs, quiet: bool) -> Result<()> {
             .collect::<Result<Vec<_>>>()
             .and_then(|read| {
                 let files: Vec<(&Path, &[u8])> = read.iter().map(|(p, b)| (*p, b.as_slice())).collect();
-                let options = ImportOptions { strict: args.strict, body: args.body.clone() };
+                let options = ImportOptions { strict: args.strict, body: args.body.clone(), log_vars: args.log_vars.iter().cloned().collect() };
                 import_labelled(&files, args.format, &options, args.planner, args.condition, args.trial)
             });
         match imported {

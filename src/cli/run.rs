@@ -124,7 +124,7 @@ fn run_file(job: &Job, path: &Path) -> Result<()> {
 /// The pipeline with its flights taken from `--logs` instead of the simulator, under its own
 /// name so the simulated run's records and report stay as they are.
 pub fn replay(store_path: &Path, args: &ReplayArgs, quiet: bool) -> Result<()> {
-    let doc = ReplayDoc { logs: args.logs.clone(), format: args.format.clone(), strict: args.strict };
+    let doc = ReplayDoc { logs: args.logs.clone(), format: args.format.clone(), strict: args.strict, ..ReplayDoc::default() };
     let (pipeline, dag) = replay_pipeline(&args.pipeline, &doc, Path::new("."), args.name.clone(), args.common.solver).context("--logs")?;
     with_job(store_path, &args.common, None, false, quiet, |job| job.run(&pipeline, dag, &args.pipeline).map(|_| ()))
 }
@@ -246,7 +246,7 @@ fn run_suite(job: &Job, suite: &Suite) -> Result<()> {
     let mut loaded = Vec::new();
     let suite_dir = suite.path.parent().unwrap_or(Path::new("."));
     let replays = suite.replays.iter().map(|r| {
-        let logs = ReplayDoc { logs: r.logs.clone(), format: r.format.clone(), strict: r.strict };
+        let logs = ReplayDoc { logs: r.logs.clone(), format: r.format.clone(), strict: r.strict, ..ReplayDoc::default() };
         replay_pipeline(&r.pipeline, &logs, suite_dir, None, job.solver)
             .with_context(|| format!("{}: [[replay]] of {}", suite.path.display(), r.pipeline.display()))
             .map(|l| (l, &r.pipeline))

@@ -156,8 +156,10 @@ pub struct ImportOptions {
     /// Refuse a damaged log (a uSD log with a corrupt record or CRC) instead of keeping what
     /// can be read (`--strict`, `[replay] strict`).
     pub strict: bool,
-    /// The rigid body of a motion-capture export with several (`--body`).
+    /// The rigid body of a motion-capture export with several, or a bag's Crazyflie (`--body`).
     pub body: Option<String>,
+    /// The variable names of a bag's `LogDataGeneric` topics (`--log-vars`, or `crazyflies.yaml`).
+    pub log_vars: std::collections::BTreeMap<String, Vec<String>>,
 }
 
 /// Import `bytes` as `format`; `file_name` is recorded in the flight's source. Pure.
@@ -166,7 +168,10 @@ pub fn import_bytes(bytes: &[u8], file_name: &str, format: Format, options: &Imp
         Format::Usd => usd::import(bytes, file_name, options.strict)?,
         Format::CfclientCsv => csv::import_cfclient(bytes, file_name)?,
         Format::MocapCsv => csv::import_mocap(bytes, file_name)?,
-        Format::Rosbag2 => rosbag2::import(bytes, file_name)?,
+        Format::Rosbag2 => {
+            let bag = rosbag2::BagOptions { robot: options.body.clone(), log_vars: options.log_vars.clone() };
+            rosbag2::import(bytes, file_name, &bag)?
+        }
         Format::MotiveCsv | Format::QualisysTsv | Format::ViconCsv => mocap::import(bytes, file_name, format.source_name(), options.body.as_deref())?,
     })
 }
@@ -197,7 +202,24 @@ pub fn import_read(path: &Path, bytes: &[u8], format: Option<Format>, options: &
         None => return Err(fail(None, anyhow::anyhow!("cannot tell the log format: pass one of {}", names())).into()),
     };
     let file_name = path.file_name().map_or_else(|| path.to_string_lossy(), |n| n.to_string_lossy());
+    let with_config;
+    let options = match (format, crazyflies_yaml(path)) {
+        (Format::Rosbag2, Some(config)) => {
+            let text = std::fs::read_to_string(&config)
+                .map_err(|e| fail(Some(format), anyhow::Error::new(e).context(format!("cannot read {}", config.display()))))?;
+            let mut log_vars = rosbag2::custom_log_topics(&text).map_err(|e| fail(Some(format), e.context(format!("{}", config.display()))))?;
+            log_vars.extend(options.log_vars.clone());
+            with_config = ImportOptions { log_vars, ..options.clone() };
+            &with_config
+        }
+        _ => options,
+    };
     import_bytes(bytes, &file_name, format, options).map_err(|e| fail(Some(format), e).into())
+}
+
+/// A Crazyswarm2 `crazyflies.yaml` beside a bag's `.mcap` (in the bag directory or the one above).
+fn crazyflies_yaml(path: &Path) -> Option<PathBuf> {
+    path.ancestors().skip(1).take(2).map(|dir| dir.join("crazyflies.yaml")).find(|p| p.is_file())
 }
 
 /// A log file's name up to its first dot: `base-wind-03` for `base-wind-03.flight.mcap`.

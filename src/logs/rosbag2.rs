@@ -30,17 +30,64 @@ use crate::logs::Imported;
 pub const FORMAT: &str = "rosbag2";
 pub const POSE_STAMPED: &str = "geometry_msgs/msg/PoseStamped";
 pub const ODOMETRY: &str = "nav_msgs/msg/Odometry";
+pub const TF_MESSAGE: &str = "tf2_msgs/msg/TFMessage";
+pub const NAMED_POSE_ARRAY: &str = "motion_capture_tracking_interfaces/msg/NamedPoseArray";
+pub const LOG_DATA_GENERIC: &str = "crazyflie_interfaces/msg/LogDataGeneric";
 
 const MESSAGE_ENCODING: &str = "cdr";
 const SCHEMA_ENCODING: &str = "ros2msg";
 /// Quaternions this close to unit norm (|q|² within this of 1) are kept bit for bit.
 const UNIT_NORM2_TOLERANCE: f64 = 1e-12;
 
+/// What a bag alone does not say.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct BagOptions {
+    /// The Crazyflie's name (`cf231`): the child frame of its `/tf` transform and its name in
+    /// the motion-capture poses. Default: the one namespace of the bag's Crazyflie topics.
+    pub robot: Option<String>,
+    /// The variable names of each `LogDataGeneric` topic's values, by topic (`/cf231/est`) or
+    /// by its last segment (`est`, as `crazyflies.yaml` names it).
+    pub log_vars: BTreeMap<String, Vec<String>>,
+}
+
+/// The custom log topics a Crazyswarm2 `crazyflies.yaml` declares (`firmware_logging:
+/// custom_topics: <name>: {vars: [...]}` under `all`, then each of `robot_types`, then each of
+/// `robots`, later ones replacing earlier, as the Crazyswarm2 server merges them): topic
+/// name → variable names.
+pub fn custom_log_topics(yaml: &str) -> Result<BTreeMap<String, Vec<String>>> {
+    use yaml_rust2::{Yaml, YamlLoader};
+    let docs = YamlLoader::load_from_str(yaml).map_err(|e| anyhow!("not valid YAML: {e}"))?;
+    let Some(doc) = docs.first() else { return Ok(BTreeMap::new()) };
+    let mut scopes: Vec<(String, &Yaml)> = vec![("all".into(), &doc["all"])];
+    for group in ["robot_types", "robots"] {
+        if let Some(entries) = doc[group].as_hash() {
+            scopes.extend(entries.iter().map(|(k, v)| (format!("{group}.{}", k.as_str().unwrap_or("?")), v)));
+        }
+    }
+    let mut topics = BTreeMap::new();
+    for (scope, node) in scopes {
+        let Some(custom) = node["firmware_logging"]["custom_topics"].as_hash() else { continue };
+        for (name, topic) in custom {
+            let name = name.as_str().with_context(|| format!("{scope}.firmware_logging.custom_topics: a topic name is not a string"))?;
+            let vars = topic["vars"]
+                .as_vec()
+                .with_context(|| format!("{scope}.firmware_logging.custom_topics.{name}.vars: expected a list of variable names"))?
+                .iter()
+                .map(|v| {
+                    v.as_str().map(str::to_owned).with_context(|| format!("{scope}.firmware_logging.custom_topics.{name}.vars: {v:?} is not a name"))
+                })
+                .collect::<Result<Vec<_>>>()?;
+            topics.insert(name.to_owned(), vars);
+        }
+    }
+    Ok(topics)
+}
+
 /// Import a rosbag2 MCAP file (the `.mcap` inside the bag directory). `file_name` is recorded
 /// in the flight's [`Source`]; errors do not repeat it (the caller prefixes the path).
-pub fn import(bytes: &[u8], file_name: &str) -> Result<Imported> {
+pub fn import(bytes: &[u8], file_name: &str, options: &BagOptions) -> Result<Imported> {
     let bag = read_bag(bytes).context("not a readable rosbag2 MCAP file")?;
-    build(bag, bytes, file_name)
+    build(bag, bytes, file_name, options)
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -61,13 +108,21 @@ struct SchemaInfo {
 enum Kind {
     PoseStamped,
     Odometry,
+    Tf,
+    NamedPoses,
+    LogData,
 }
 
 impl Kind {
+    const ALL: [Kind; 5] = [Kind::PoseStamped, Kind::Odometry, Kind::Tf, Kind::NamedPoses, Kind::LogData];
+
     fn schema_name(self) -> &'static str {
         match self {
             Kind::PoseStamped => POSE_STAMPED,
             Kind::Odometry => ODOMETRY,
+            Kind::Tf => TF_MESSAGE,
+            Kind::NamedPoses => NAMED_POSE_ARRAY,
+            Kind::LogData => LOG_DATA_GENERIC,
         }
     }
 }
@@ -103,11 +158,7 @@ impl Bag {
         if schema.encoding != SCHEMA_ENCODING {
             return None;
         }
-        match schema.name.as_str() {
-            POSE_STAMPED => Some(Kind::PoseStamped),
-            ODOMETRY => Some(Kind::Odometry),
-            _ => None,
-        }
+        Kind::ALL.into_iter().find(|k| k.schema_name() == schema.name)
     }
 
     /// "topic (schema, schema encoding, message encoding, N messages)" for every channel.
@@ -235,7 +286,7 @@ struct Stamped<T> {
     value: T,
 }
 
-fn build(mut bag: Bag, bytes: &[u8], file_name: &str) -> Result<Imported> {
+fn build(mut bag: Bag, bytes: &[u8], file_name: &str, options: &BagOptions) -> Result<Imported> {
     let mut notes = Vec::new();
     if let Some(profile) = &bag.profile
         && profile != "ros2"
@@ -251,37 +302,64 @@ fn build(mut bag: Bag, bytes: &[u8], file_name: &str) -> Result<Imported> {
         }
     }
     candidates.sort_by(|a, b| (a.kind, &a.topic, a.channel_id).cmp(&(b.kind, &b.topic, b.channel_id)));
-
-    let pose_topic = choose(&candidates, Kind::PoseStamped, &mut notes);
-    let odom_topic = choose(&candidates, Kind::Odometry, &mut notes);
-    if pose_topic.is_none() && odom_topic.is_none() {
-        bail!("no {POSE_STAMPED} or {ODOMETRY} topic (CDR-encoded, ros2msg schema); {}", bag.describe_channels());
+    if candidates.is_empty() {
+        let kinds: Vec<&str> = Kind::ALL.iter().map(|k| k.schema_name()).collect();
+        bail!("no topic of {} (CDR-encoded, ros2msg schema); {}", kinds.join(", "), bag.describe_channels());
     }
+    let robot = options.robot.clone().or_else(|| robot_name(&candidates));
 
     let mut zero_stamps = 0usize;
-    let mut poses: Vec<Stamped<Pose>> = Vec::new();
+    let mut estimate: Vec<Stamped<Pose>> = Vec::new();
     let mut velocities: Vec<Stamped<[f64; 3]>> = Vec::new();
+    let mut truth: Vec<Stamped<Pose>> = Vec::new();
     let mut pose_source = None;
 
+    let pose_topic = choose(&candidates, Kind::PoseStamped, &mut notes);
     if let Some(c) = pose_topic {
         for (index, m) in c.messages.iter().enumerate() {
             let msg = decode_pose_stamped(&m.data).map_err(|e| e.at(&c.topic, index))?;
-            poses.push(Stamped { ns: stamp_ns(msg.header.stamp, m.log_time, &mut zero_stamps), value: msg.pose });
+            estimate.push(Stamped { ns: stamp_ns(msg.header.stamp, m.log_time, &mut zero_stamps), value: msg.pose });
             if index == 0 {
                 pose_source = Some(format!("pose from {} ({POSE_STAMPED}, frame_id {:?})", c.topic, msg.header.frame_id));
             }
         }
     }
+    // The Crazyflie's transform (world → its name): the estimate when no pose topic has it.
+    for c in candidates.iter().filter(|c| c.kind == Kind::Tf) {
+        let mut found = Vec::new();
+        let mut children = std::collections::BTreeSet::new();
+        for (index, m) in c.messages.iter().enumerate() {
+            for t in decode_tf(&m.data).map_err(|e| e.at(&c.topic, index))? {
+                if robot.as_deref() == Some(t.child_frame_id.as_str()) {
+                    found.push(Stamped { ns: stamp_ns(t.header.stamp, m.log_time, &mut zero_stamps), value: t.transform });
+                } else {
+                    children.insert(t.child_frame_id);
+                }
+            }
+        }
+        match (&robot, found.is_empty(), pose_topic.is_some()) {
+            (None, _, _) => notes.push(format!("{}: which child frame is the Crazyflie? pass --body NAME (frames: {})", c.topic, join(&children))),
+            (Some(r), true, _) => notes.push(format!("{}: no transform to {r:?} (frames: {})", c.topic, join(&children))),
+            (Some(r), false, true) => notes.push(format!("{}: {} transforms to {r:?} not used: the pose topic gives the pose", c.topic, found.len())),
+            (Some(r), false, false) if estimate.is_empty() => {
+                pose_source = Some(format!("pose from {} ({TF_MESSAGE}, the transforms to child frame {r:?})", c.topic));
+                estimate = found;
+            }
+            (Some(_), false, false) => notes.push(format!("{}: a second transform topic, not used", c.topic)),
+        }
+    }
+    let odom_topic = choose(&candidates, Kind::Odometry, &mut notes);
     if let Some(c) = odom_topic {
+        let use_pose = estimate.is_empty();
         for (index, m) in c.messages.iter().enumerate() {
             let msg = decode_odometry(&m.data).map_err(|e| e.at(&c.topic, index))?;
             let ns = stamp_ns(msg.header.stamp, m.log_time, &mut zero_stamps);
-            if pose_topic.is_none() {
-                poses.push(Stamped { ns, value: msg.pose });
+            if use_pose {
+                estimate.push(Stamped { ns, value: msg.pose });
             }
             velocities.push(Stamped { ns, value: msg.twist_linear });
             if index == 0 {
-                if pose_topic.is_none() {
+                if use_pose {
                     pose_source =
                         Some(format!("no {POSE_STAMPED} topic: pose from {} pose.pose ({ODOMETRY}, frame_id {:?})", c.topic, msg.header.frame_id));
                 }
@@ -295,39 +373,85 @@ fn build(mut bag: Bag, bytes: &[u8], file_name: &str) -> Result<Imported> {
     } else {
         notes.push(format!("no {ODOMETRY} topic: no velocity"));
     }
-    if let Some(source) = pose_source {
-        notes.insert(0, source);
+    // Motion capture: ground truth beside the estimate, or the pose when there is none.
+    if let Some(c) = choose(&candidates, Kind::NamedPoses, &mut notes) {
+        let mut names = std::collections::BTreeSet::new();
+        for (index, m) in c.messages.iter().enumerate() {
+            let msg = decode_named_poses(&m.data).map_err(|e| e.at(&c.topic, index))?;
+            let ns = stamp_ns(msg.header.stamp, m.log_time, &mut zero_stamps);
+            for (name, pose) in msg.poses {
+                if robot.as_deref() == Some(name.as_str()) {
+                    truth.push(Stamped { ns, value: pose });
+                } else {
+                    names.insert(name);
+                }
+            }
+        }
+        match &robot {
+            None => notes.push(format!("{}: which rigid body is the Crazyflie? pass --body NAME (bodies: {})", c.topic, join(&names))),
+            Some(r) if truth.is_empty() => notes.push(format!("{}: no pose named {r:?} (bodies: {})", c.topic, join(&names))),
+            Some(r) if estimate.is_empty() => {
+                pose_source = Some(format!("pose from {} ({NAMED_POSE_ARRAY}, body {r:?})", c.topic));
+                estimate = std::mem::take(&mut truth);
+            }
+            Some(r) => notes.push(format!("motion capture from {} (body {r:?}) as ground truth beside the estimate: true.x/y/z", c.topic)),
+        }
     }
-    if poses.is_empty() && velocities.is_empty() {
-        bail!("the pose and odometry topics have no messages; {}", bag.describe_channels());
+    let mut log_vars: Vec<(String, Vec<(i128, f64)>)> = Vec::new();
+    for c in candidates.iter().filter(|c| c.kind == Kind::LogData) {
+        log_vars.extend(log_data(c, options, &mut notes)?);
+    }
+
+    if let Some(source) = &pose_source {
+        notes.insert(0, source.clone());
+    }
+    if estimate.is_empty() && velocities.is_empty() && log_vars.is_empty() {
+        bail!("the bag's pose, transform, odometry, motion-capture and log topics have no messages for the Crazyflie; {}", bag.describe_channels());
     }
     if zero_stamps > 0 {
         notes.push(format!("{zero_stamps} messages had a zero header stamp: their MCAP log time was used instead"));
     }
 
-    let t0 = poses.iter().map(|p| p.ns).chain(velocities.iter().map(|v| v.ns)).min().unwrap_or(0);
+    let t0 = estimate
+        .iter()
+        .chain(&truth)
+        .map(|p| p.ns)
+        .chain(velocities.iter().map(|v| v.ns))
+        .chain(log_vars.iter().flat_map(|(_, s)| s.iter().map(|p| p.0)))
+        .min()
+        .unwrap_or(0);
     let seconds = |ns: i128| (ns - t0) as f64 / 1e9;
 
     let mut skipped = 0usize;
     let mut normalized = 0usize;
-    let mut pose: Vec<PoseSample> = Vec::with_capacity(poses.len());
-    for p in &poses {
-        let position = Vector3::from(p.value.position);
-        let [x, y, z, w] = p.value.orientation;
-        let q = Quaternion::new(w, x, y, z);
-        let norm2 = q.norm_squared();
-        if !position.iter().all(|v| v.is_finite()) || !norm2.is_finite() || norm2 < 1e-12 {
-            skipped += 1;
-            continue;
+    // Motion capture tracking only a position publishes a NaN orientation: its position is kept.
+    let mut poses = |stamped: &[Stamped<Pose>], position_only_ok: bool| -> Vec<PoseSample> {
+        let mut out = Vec::with_capacity(stamped.len());
+        for p in stamped {
+            let position = Vector3::from(p.value.position);
+            let [x, y, z, w] = p.value.orientation;
+            let q = Quaternion::new(w, x, y, z);
+            let norm2 = q.norm_squared();
+            let position_only = position_only_ok && norm2.is_nan();
+            if !position.iter().all(|v| v.is_finite()) || !position_only && (!norm2.is_finite() || norm2 < 1e-12) {
+                skipped += 1;
+                continue;
+            }
+            let orientation = if position_only {
+                UnitQuaternion::identity()
+            } else if (norm2 - 1.0).abs() <= UNIT_NORM2_TOLERANCE {
+                UnitQuaternion::new_unchecked(q)
+            } else {
+                normalized += 1;
+                UnitQuaternion::from_quaternion(q)
+            };
+            out.push(PoseSample { t: seconds(p.ns), position, orientation });
         }
-        let orientation = if (norm2 - 1.0).abs() <= UNIT_NORM2_TOLERANCE {
-            UnitQuaternion::new_unchecked(q)
-        } else {
-            normalized += 1;
-            UnitQuaternion::from_quaternion(q)
-        };
-        pose.push(PoseSample { t: seconds(p.ns), position, orientation });
-    }
+        out
+    };
+    let from_mocap = pose_source.as_deref().is_some_and(|s| s.contains(NAMED_POSE_ARRAY));
+    let mut pose = poses(&estimate, from_mocap);
+    let mut true_pose = poses(&truth, true);
     let mut velocity: Vec<VelocitySample> = Vec::with_capacity(velocities.len());
     for v in &velocities {
         let value = Vector3::from(v.value);
@@ -343,18 +467,105 @@ fn build(mut bag: Bag, bytes: &[u8], file_name: &str) -> Result<Imported> {
     if normalized > 0 {
         notes.push(format!("normalized {normalized} orientation quaternions that were not unit length"));
     }
-    let unsorted = !pose.is_sorted_by(|a, b| a.t <= b.t) || !velocity.is_sorted_by(|a, b| a.t <= b.t);
+    let unsorted = !pose.is_sorted_by(|a, b| a.t <= b.t) || !velocity.is_sorted_by(|a, b| a.t <= b.t) || !true_pose.is_sorted_by(|a, b| a.t <= b.t);
     if unsorted {
         pose.sort_by(|a, b| a.t.total_cmp(&b.t));
+        true_pose.sort_by(|a, b| a.t.total_cmp(&b.t));
         velocity.sort_by(|a, b| a.t.total_cmp(&b.t));
         notes.push("messages were not in time order: sorted by stamp".into());
     }
 
     let source = Source::imported(file_name, FORMAT, bytes);
-    let mut flight = FlightLog::empty(FlightMeta { planner: None, condition: None, trial: None, source });
-    flight.pose = pose;
-    flight.velocity = velocity;
+    let meta = FlightMeta { planner: None, condition: None, trial: None, source };
+    // The log topics' variables (setpoints, motors, …) through the shared mapping; the pose
+    // and velocity topics, where there are any, take precedence over logged estimates.
+    let mut flight = if log_vars.is_empty() {
+        FlightLog::empty(meta)
+    } else {
+        let vars = log_vars.into_iter().map(|(name, s)| (name, s.into_iter().map(|(ns, v)| (seconds(ns), v)).collect())).collect();
+        let mut from_logs = crate::logs::variables::to_flight(vars, meta, 0.0);
+        notes.append(&mut from_logs.notes);
+        from_logs.flight
+    };
+    if !pose.is_empty() {
+        if !flight.pose.is_empty() {
+            notes.push(format!("{} logged stateEstimate poses not used: the pose comes from a topic", flight.pose.len()));
+        }
+        flight.pose = pose;
+    }
+    if !velocity.is_empty() {
+        flight.velocity = velocity;
+    }
+    if !true_pose.is_empty() {
+        for (k, axis) in ["true.x", "true.y", "true.z"].into_iter().enumerate() {
+            flight.extra.push((axis.to_owned(), true_pose.iter().map(|p| (p.t, p.position[k])).collect()));
+        }
+    }
     Ok(Imported { flight, notes })
+}
+
+fn join(names: &std::collections::BTreeSet<String>) -> String {
+    if names.is_empty() { "none".into() } else { names.iter().cloned().collect::<Vec<_>>().join(", ") }
+}
+
+/// The one namespace of the bag's Crazyflie topics (`/cf231/pose` → `cf231`), if there is one.
+fn robot_name(candidates: &[Candidate]) -> Option<String> {
+    let spaces: std::collections::BTreeSet<&str> = candidates
+        .iter()
+        .filter(|c| matches!(c.kind, Kind::PoseStamped | Kind::Odometry | Kind::LogData))
+        .filter_map(|c| c.topic.strip_prefix('/')?.split_once('/').map(|(ns, _)| ns))
+        .collect();
+    match spaces.len() {
+        1 => spaces.into_iter().next().map(str::to_owned),
+        _ => None,
+    }
+}
+
+/// A `LogDataGeneric` topic's values as named series on the bag's clock. Sample times are the
+/// on-board `timestamp` (ms: no radio or ROS jitter) moved onto the header stamps' clock by the
+/// median of (stamp − timestamp) over the topic.
+fn log_data(c: &Candidate, options: &BagOptions, notes: &mut Vec<String>) -> Result<Vec<(String, Vec<(i128, f64)>)>> {
+    let last = c.topic.rsplit('/').next().unwrap_or(&c.topic);
+    let names = options.log_vars.get(&c.topic).or_else(|| options.log_vars.get(last));
+    let mut decoded = Vec::with_capacity(c.messages.len());
+    let mut zero_stamps = 0;
+    for (index, m) in c.messages.iter().enumerate() {
+        let msg = decode_log_data(&m.data).map_err(|e| e.at(&c.topic, index))?;
+        let ns = stamp_ns(msg.header.stamp, m.log_time, &mut zero_stamps);
+        decoded.push((ns, msg));
+    }
+    let Some((_, first)) = decoded.first() else { return Ok(vec![]) };
+    let width = first.values.len();
+    let names: Vec<String> = match names {
+        Some(names) if names.len() == width => names.clone(),
+        Some(names) => bail!("topic {}: {} variable names given ({}), but its messages have {width} values", c.topic, names.len(), names.join(", ")),
+        None => {
+            notes.push(format!(
+                "topic {}: {width} unnamed values kept as {last}[0]…: name them with --log-vars {last}=group.var,… or a crazyflies.yaml beside the bag",
+                c.topic
+            ));
+            (0..width).map(|k| format!("{last}[{k}]")).collect()
+        }
+    };
+    let mut offsets: Vec<i128> = decoded.iter().map(|(ns, m)| ns - i128::from(m.timestamp) * 1_000_000).collect();
+    offsets.sort_unstable();
+    let offset = offsets[offsets.len() / 2];
+    let mut series: Vec<(String, Vec<(i128, f64)>)> = names.into_iter().map(|n| (n, Vec::with_capacity(decoded.len()))).collect();
+    for (index, (_, m)) in decoded.iter().enumerate() {
+        if m.values.len() != width {
+            bail!("topic {}, message {index} (0-based): {} values, the first message has {width}", c.topic, m.values.len());
+        }
+        let ns = i128::from(m.timestamp) * 1_000_000 + offset;
+        for (s, v) in series.iter_mut().zip(&m.values) {
+            s.1.push((ns, f64::from(*v)));
+        }
+    }
+    notes.push(format!(
+        "log topic {} ({LOG_DATA_GENERIC}): {}, timed by its on-board timestamp",
+        c.topic,
+        series.iter().map(|s| s.0.as_str()).collect::<Vec<_>>().join(", ")
+    ));
+    Ok(series)
 }
 
 /// The first topic of `kind` by name (preferring one with messages); a note lists the others.
@@ -380,7 +591,7 @@ fn stamp_ns(stamp: Time, log_time: u64, zero_stamps: &mut usize) -> i128 {
 }
 
 // ---------------------------------------------------------------------------------------------
-// CDR (OMG plain CDR / XCDR1) for the two messages.
+// CDR: XCDR1 (plain CDR) and XCDR2 (CDR2 for final types, D_CDR2 for appendable ones).
 
 /// A CDR decoding error at a byte offset of the message (counted from its first byte, the
 /// encapsulation header included).
@@ -405,10 +616,38 @@ impl fmt::Display for CdrError {
 /// Length of the encapsulation header; alignment is relative to its end.
 const ENCAPSULATION: usize = 4;
 
+/// The representation an encapsulation header names (DDS-XTypes 1.3, §7.6.3.1.2): XCDR1 aligns
+/// 8-byte values to 8; XCDR2 to 4, and puts a 4-byte DHEADER (the byte length) before each
+/// sequence of non-primitive elements, and, for appendable types (D_CDR2), before each struct.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Encoding {
+    Xcdr1,
+    /// CDR2: final types.
+    Xcdr2,
+    /// D_CDR2: appendable types.
+    Xcdr2Delimited,
+}
+
+impl Encoding {
+    fn id(self, little_endian: bool) -> u8 {
+        let base = match self {
+            Encoding::Xcdr1 => 0x00,
+            Encoding::Xcdr2 => 0x06,
+            Encoding::Xcdr2Delimited => 0x08,
+        };
+        base + u8::from(little_endian)
+    }
+
+    fn max_align(self) -> usize {
+        if self == Encoding::Xcdr1 { 8 } else { 4 }
+    }
+}
+
 struct Cdr<'a> {
     data: &'a [u8],
     pos: usize,
     little_endian: bool,
+    encoding: Encoding,
 }
 
 impl<'a> Cdr<'a> {
@@ -416,21 +655,31 @@ impl<'a> Cdr<'a> {
         let Some(header) = data.get(..ENCAPSULATION) else {
             return Err(CdrError { offset: 0, what: format!("message is {} bytes, shorter than the 4-byte CDR encapsulation header", data.len()) });
         };
-        let little_endian = match (header[0], header[1]) {
-            (0x00, 0x01) => true,
-            (0x00, 0x00) => false,
+        let encoding = match (header[0], header[1]) {
+            (0x00, 0x00 | 0x01) => Encoding::Xcdr1,
+            (0x00, 0x06 | 0x07) => Encoding::Xcdr2,
+            (0x00, 0x08 | 0x09) => Encoding::Xcdr2Delimited,
+            (0x00, id @ (0x02 | 0x03 | 0x0a | 0x0b)) => {
+                return Err(CdrError {
+                    offset: 0,
+                    what: format!(
+                        "CDR encapsulation 0x00{id:02x} is a parameter list (mutable types), which ROS 2 messages do not use; not supported"
+                    ),
+                });
+            }
             (a, b) => {
                 return Err(CdrError {
                     offset: 0,
-                    what: format!("unsupported CDR encapsulation 0x{a:02x}{b:02x} (only plain CDR / XCDR1, 0x0000 big- and 0x0001 little-endian)"),
+                    what: format!("unsupported CDR encapsulation 0x{a:02x}{b:02x} (XCDR1 0x0000/0x0001, XCDR2 0x0006–0x0009 are read)"),
                 });
             }
         };
-        Ok(Cdr { data, pos: ENCAPSULATION, little_endian })
+        Ok(Cdr { data, pos: ENCAPSULATION, little_endian: header[1] & 1 == 1, encoding })
     }
 
     /// `n` bytes at the next multiple of `align` (relative to the end of the encapsulation header).
     fn take<const N: usize>(&mut self, align: usize, field: &str) -> Result<[u8; N], CdrError> {
+        let align = align.min(self.encoding.max_align());
         let misalign = (self.pos - ENCAPSULATION) % align;
         let start = if misalign == 0 { self.pos } else { self.pos + (align - misalign) };
         match self.data.get(start..).and_then(|rest| rest.get(..N)) {
@@ -455,6 +704,11 @@ impl<'a> Cdr<'a> {
     fn i32(&mut self, field: &str) -> Result<i32, CdrError> {
         let b = self.take::<4>(4, field)?;
         Ok(if self.little_endian { i32::from_le_bytes(b) } else { i32::from_be_bytes(b) })
+    }
+
+    fn f32(&mut self, field: &str) -> Result<f32, CdrError> {
+        let b = self.take::<4>(4, field)?;
+        Ok(if self.little_endian { f32::from_le_bytes(b) } else { f32::from_be_bytes(b) })
     }
 
     fn f64(&mut self, field: &str) -> Result<f64, CdrError> {
@@ -483,6 +737,41 @@ impl<'a> Cdr<'a> {
         self.pos = start + len;
         let text = bytes.strip_suffix(&[0]).unwrap_or(bytes);
         Ok(String::from_utf8_lossy(text).into_owned())
+    }
+
+    /// A DHEADER, checked against what is left of the message.
+    fn dheader(&mut self, field: &str) -> Result<(), CdrError> {
+        let at = self.pos;
+        let len = self.u32(&format!("{field} DHEADER"))? as usize;
+        if len > self.data.len() - self.pos {
+            return Err(CdrError {
+                offset: at,
+                what: format!("{field} DHEADER says {len} bytes, the message has {} left", self.data.len() - self.pos),
+            });
+        }
+        Ok(())
+    }
+
+    /// The start of a struct: its DHEADER for an appendable type in D_CDR2.
+    fn open(&mut self, field: &str) -> Result<(), CdrError> {
+        if self.encoding == Encoding::Xcdr2Delimited { self.dheader(field) } else { Ok(()) }
+    }
+
+    /// The length of a sequence whose elements take at least `min_size` bytes each (preceded,
+    /// for non-primitive elements in XCDR2, by a DHEADER); refused if the message cannot hold it.
+    fn sequence(&mut self, field: &str, min_size: usize, primitive: bool) -> Result<usize, CdrError> {
+        if !primitive && self.encoding != Encoding::Xcdr1 {
+            self.dheader(field)?;
+        }
+        let at = self.pos;
+        let n = self.u32(&format!("{field} length"))? as usize;
+        if n.saturating_mul(min_size) > self.data.len() - self.pos {
+            return Err(CdrError {
+                offset: at,
+                what: format!("{field} says {n} elements, the message has {} bytes left", self.data.len() - self.pos),
+            });
+        }
+        Ok(n)
     }
 }
 
@@ -521,52 +810,139 @@ struct OdometryMsg {
     twist_linear: [f64; 3],
 }
 
+/// `geometry_msgs/msg/TransformStamped`, its transform as a pose.
+#[derive(Debug, Clone, PartialEq)]
+struct TransformMsg {
+    header: Header,
+    child_frame_id: String,
+    transform: Pose,
+}
+
+/// `motion_capture_tracking_interfaces/msg/NamedPoseArray`.
+#[derive(Debug, Clone, PartialEq)]
+struct NamedPoseArrayMsg {
+    header: Header,
+    poses: Vec<(String, Pose)>,
+}
+
+/// `crazyflie_interfaces/msg/LogDataGeneric`.
+#[derive(Debug, Clone, PartialEq)]
+struct LogDataMsg {
+    header: Header,
+    /// On-board milliseconds.
+    timestamp: u32,
+    values: Vec<f32>,
+}
+
 fn header(cdr: &mut Cdr) -> Result<Header, CdrError> {
+    cdr.open("header")?;
+    cdr.open("header.stamp")?;
     let sec = cdr.i32("header.stamp.sec")?;
     let nanosec = cdr.u32("header.stamp.nanosec")?;
     let frame_id = cdr.string("header.frame_id")?;
     Ok(Header { stamp: Time { sec, nanosec }, frame_id })
 }
 
-fn pose(cdr: &mut Cdr, prefix: &str) -> Result<Pose, CdrError> {
-    let position = cdr.f64s::<3>(&format!("{prefix}.position"))?;
-    let orientation = cdr.f64s::<4>(&format!("{prefix}.orientation"))?;
+fn vector<const N: usize>(cdr: &mut Cdr, field: &str) -> Result<[f64; N], CdrError> {
+    cdr.open(field)?;
+    cdr.f64s::<N>(field)
+}
+
+/// A `Pose` (position, orientation) or a `Transform` (translation, rotation): the same layout.
+fn pose(cdr: &mut Cdr, prefix: &str, names: [&str; 2]) -> Result<Pose, CdrError> {
+    cdr.open(prefix)?;
+    let position = vector::<3>(cdr, &format!("{prefix}.{}", names[0]))?;
+    let orientation = vector::<4>(cdr, &format!("{prefix}.{}", names[1]))?;
     Ok(Pose { position, orientation })
 }
 
+const POSE_FIELDS: [&str; 2] = ["position", "orientation"];
+
 fn decode_pose_stamped(data: &[u8]) -> Result<PoseStampedMsg, CdrError> {
     let mut cdr = Cdr::new(data)?;
+    cdr.open("PoseStamped")?;
     let header = header(&mut cdr)?;
-    let pose = pose(&mut cdr, "pose")?;
+    let pose = pose(&mut cdr, "pose", POSE_FIELDS)?;
     Ok(PoseStampedMsg { header, pose })
 }
 
 fn decode_odometry(data: &[u8]) -> Result<OdometryMsg, CdrError> {
     let mut cdr = Cdr::new(data)?;
+    cdr.open("Odometry")?;
     let header = header(&mut cdr)?;
     let child_frame_id = cdr.string("child_frame_id")?;
-    let pose = pose(&mut cdr, "pose.pose")?;
+    cdr.open("pose")?;
+    let pose = pose(&mut cdr, "pose.pose", POSE_FIELDS)?;
     cdr.f64s::<36>("pose.covariance")?;
-    let twist_linear = cdr.f64s::<3>("twist.twist.linear")?;
-    cdr.f64s::<3>("twist.twist.angular")?;
+    cdr.open("twist")?;
+    cdr.open("twist.twist")?;
+    let twist_linear = vector::<3>(&mut cdr, "twist.twist.linear")?;
+    vector::<3>(&mut cdr, "twist.twist.angular")?;
     cdr.f64s::<36>("twist.covariance")?;
     Ok(OdometryMsg { header, child_frame_id, pose, twist_linear })
 }
 
-/// Writes XCDR1 the way the reader expects it (alignment relative to the end of the 4-byte
-/// encapsulation header): builds bags for tests and tools.
+fn decode_tf(data: &[u8]) -> Result<Vec<TransformMsg>, CdrError> {
+    let mut cdr = Cdr::new(data)?;
+    cdr.open("TFMessage")?;
+    // A TransformStamped takes at least 4 + 8 + 4 + 4 + 56 bytes.
+    let n = cdr.sequence("transforms", 76, false)?;
+    (0..n)
+        .map(|_| {
+            cdr.open("transforms[]")?;
+            let header = header(&mut cdr)?;
+            let child_frame_id = cdr.string("child_frame_id")?;
+            let transform = pose(&mut cdr, "transform", ["translation", "rotation"])?;
+            Ok(TransformMsg { header, child_frame_id, transform })
+        })
+        .collect()
+}
+
+fn decode_named_poses(data: &[u8]) -> Result<NamedPoseArrayMsg, CdrError> {
+    let mut cdr = Cdr::new(data)?;
+    cdr.open("NamedPoseArray")?;
+    let header = header(&mut cdr)?;
+    let n = cdr.sequence("poses", 60, false)?;
+    let poses = (0..n)
+        .map(|_| {
+            cdr.open("poses[]")?;
+            let name = cdr.string("poses[].name")?;
+            Ok((name, pose(&mut cdr, "poses[].pose", POSE_FIELDS)?))
+        })
+        .collect::<Result<_, CdrError>>()?;
+    Ok(NamedPoseArrayMsg { header, poses })
+}
+
+fn decode_log_data(data: &[u8]) -> Result<LogDataMsg, CdrError> {
+    let mut cdr = Cdr::new(data)?;
+    cdr.open("LogDataGeneric")?;
+    let header = header(&mut cdr)?;
+    let timestamp = cdr.u32("timestamp")?;
+    let n = cdr.sequence("values", 4, true)?;
+    let values = (0..n).map(|_| cdr.f32("values[]")).collect::<Result<_, _>>()?;
+    Ok(LogDataMsg { header, timestamp, values })
+}
+
+/// Writes CDR the way the reader expects it (alignment relative to the end of the 4-byte
+/// encapsulation header): builds bags for tests and tools. For D_CDR2, [`CdrWriter::open`]
+/// and [`CdrWriter::close`] bracket each struct (and each sequence of structs, in XCDR2).
 pub struct CdrWriter {
     pub buf: Vec<u8>,
     le: bool,
+    encoding: Encoding,
 }
 
 impl CdrWriter {
     pub fn new(little_endian: bool) -> CdrWriter {
-        CdrWriter { buf: vec![0x00, if little_endian { 0x01 } else { 0x00 }, 0x00, 0x00], le: little_endian }
+        CdrWriter::with(Encoding::Xcdr1, little_endian)
+    }
+
+    pub fn with(encoding: Encoding, little_endian: bool) -> CdrWriter {
+        CdrWriter { buf: vec![0x00, encoding.id(little_endian), 0x00, 0x00], le: little_endian, encoding }
     }
 
     fn align(&mut self, n: usize) {
-        while !(self.buf.len() - 4).is_multiple_of(n) {
+        while !(self.buf.len() - 4).is_multiple_of(n.min(self.encoding.max_align())) {
             self.buf.push(0);
         }
     }
@@ -581,6 +957,11 @@ impl CdrWriter {
         self.buf.extend(if self.le { v.to_le_bytes() } else { v.to_be_bytes() });
     }
 
+    pub fn f32(&mut self, v: f32) {
+        self.align(4);
+        self.buf.extend(if self.le { v.to_le_bytes() } else { v.to_be_bytes() });
+    }
+
     pub fn f64(&mut self, v: f64) {
         self.align(8);
         self.buf.extend(if self.le { v.to_le_bytes() } else { v.to_be_bytes() });
@@ -590,6 +971,29 @@ impl CdrWriter {
         self.u32(s.len() as u32 + 1);
         self.buf.extend(s.as_bytes());
         self.buf.push(0);
+    }
+
+    /// Opens a struct: a DHEADER placeholder in D_CDR2 (`None` otherwise), for [`close`](Self::close).
+    pub fn open(&mut self) -> Option<usize> {
+        (self.encoding == Encoding::Xcdr2Delimited).then(|| self.dheader())
+    }
+
+    /// Opens a sequence of structs: a DHEADER placeholder in XCDR2.
+    pub fn open_sequence(&mut self) -> Option<usize> {
+        (self.encoding != Encoding::Xcdr1).then(|| self.dheader())
+    }
+
+    fn dheader(&mut self) -> usize {
+        self.u32(0);
+        self.buf.len()
+    }
+
+    /// Writes the byte length since `mark` into its DHEADER.
+    pub fn close(&mut self, mark: Option<usize>) {
+        if let Some(end) = mark {
+            let len = (self.buf.len() - end) as u32;
+            self.buf[end - 4..end].copy_from_slice(&if self.le { len.to_le_bytes() } else { len.to_be_bytes() });
+        }
     }
 }
 
@@ -666,8 +1070,10 @@ mod tests {
     #[test]
     fn bad_encapsulation_and_huge_string_lengths_are_errors() {
         let mut m = pose_stamped(true, "world");
-        m[1] = 0x07;
-        assert!(decode_pose_stamped(&m).unwrap_err().what.contains("0x0007"));
+        m[1] = 0x0c;
+        assert!(decode_pose_stamped(&m).unwrap_err().what.contains("0x000c"));
+        m[1] = 0x03;
+        assert!(decode_pose_stamped(&m).unwrap_err().what.contains("parameter list"));
         let mut m = pose_stamped(true, "world");
         m[12..16].copy_from_slice(&u32::MAX.to_le_bytes());
         let err = decode_pose_stamped(&m).unwrap_err();
@@ -686,7 +1092,7 @@ mod tests {
     #[test]
     fn non_mcap_inputs_are_errors() {
         for bytes in [&b""[..], b"SQLite format 3\0rest", &[0x28, 0xb5, 0x2f, 0xfd, 0, 0], b"\x89MCAP0\r\n", b"garbage garbage garbage"] {
-            assert!(import(bytes, "x.mcap").is_err());
+            assert!(import(bytes, "x.mcap", &BagOptions::default()).is_err());
         }
     }
 }

@@ -12,7 +12,7 @@ use crate::flight::FlightLog;
 use crate::logs::{Format, ImportOptions, file_stem, group_by_stem, import_labelled};
 
 /// `[replay]` in a pipeline.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ReplayDoc {
     /// Glob of log files, relative to the pipeline file (e.g. "../datasets/env2/flights/*.usd").
@@ -22,6 +22,12 @@ pub struct ReplayDoc {
     /// Refuse a damaged log instead of replaying what could be read of it.
     #[serde(default)]
     pub strict: bool,
+    /// The rigid body of motion-capture exports, or the bags' Crazyflie (as `wespr import --body`).
+    #[serde(default)]
+    pub body: Option<String>,
+    /// The bags' LogDataGeneric variable names by topic (as `wespr import --log-vars`).
+    #[serde(default)]
+    pub log_vars: std::collections::BTreeMap<String, Vec<String>>,
 }
 
 /// The resolved replay source: the matched files and their content hashes (the stage's
@@ -53,7 +59,12 @@ impl ReplayDoc {
             return Err(format!("logs = {:?} matches no files (looked for {pattern_text})", self.logs));
         }
         files.sort();
-        Ok(ReplaySource { pattern: self.logs.clone(), format, options: ImportOptions { strict: self.strict, body: None }, files })
+        Ok(ReplaySource {
+            pattern: self.logs.clone(),
+            format,
+            options: ImportOptions { strict: self.strict, body: self.body.clone(), log_vars: self.log_vars.clone() },
+            files,
+        })
     }
 }
 
@@ -83,8 +94,15 @@ impl Stage for ReplayStage {
             .collect();
         let mut params = json!({"logs": self.source.pattern, "format": self.source.format.map(Format::name), "files": files});
         // Only when set, so the keys of existing replays stay what they were.
-        if self.source.options.strict {
+        let options = &self.source.options;
+        if options.strict {
             params["strict"] = json!(true);
+        }
+        if let Some(body) = &options.body {
+            params["body"] = json!(body);
+        }
+        if !options.log_vars.is_empty() {
+            params["log_vars"] = json!(options.log_vars);
         }
         params
     }
