@@ -31,7 +31,7 @@ use wespr::wind::WindField;
 mod python;
 use python::python_or_skip;
 
-const MODULES: &str = "pyarrow, polars, duckdb, mcap, meshio, numpy";
+const MODULES: &str = "pyarrow, polars, duckdb, mcap, mcap_protobuf, meshio, numpy";
 
 fn manifest_dir() -> &'static Path {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -65,17 +65,54 @@ fn latest_artifact(store: &Path, pipeline: &str, stage: &str, file: &str) -> Pat
 
 /// What the Python MCAP reader must find in a flight artifact, from wespr's own reading of it:
 /// per topic the message count, schema name, first and last message and log times.
+/// What the Python side must decode from the flight file: per topic, the count, schema, log
+/// times and the fields of the first and last messages, from what wespr reads back.
 fn flight_expectations(path: &Path) -> Value {
     let meta = wespr::artifact::mcap::read_meta(path).expect("wespr reads its flight's metadata");
     let summary = wespr::artifact::mcap::summary(path).expect("wespr summarises its flight");
-    let messages = wespr::artifact::mcap::read_json_messages(path).expect("wespr reads its flight");
+    let messages = wespr::artifact::mcap::read_messages(path).expect("wespr reads its flight");
+    let (flight, _) = wespr::flight::FlightLog::read(path).expect("wespr reads its flight");
+    let xyz = |prefix: &str, v: &nalgebra::Vector3<f64>| json!({format!("{prefix}x"): v.x, format!("{prefix}y"): v.y, format!("{prefix}z"): v.z});
+    let merge = |mut a: Value, b: Value| {
+        a.as_object_mut().unwrap().extend(b.as_object().unwrap().clone());
+        a
+    };
+    // The fields of sample k of a topic's stream.
+    let fields = |topic: &str, k: usize| -> Value {
+        match topic {
+            "/pose" => {
+                let s = &flight.pose[k];
+                let q = s.orientation.quaternion();
+                merge(
+                    xyz("pose.position.", &s.position),
+                    json!({"pose.orientation.x": q.i, "pose.orientation.y": q.j, "pose.orientation.z": q.k, "pose.orientation.w": q.w, "frame_id": "world"}),
+                )
+            }
+            "/velocity" => xyz("", &flight.velocity[k].velocity),
+            "/setpoint" => {
+                let s = &flight.setpoint[k];
+                let v = json!({"vx": s.velocity.x, "vy": s.velocity.y, "vz": s.velocity.z, "ax": s.acceleration.x, "ay": s.acceleration.y, "az": s.acceleration.z, "yaw": s.yaw});
+                merge(xyz("", &s.position), v)
+            }
+            "/motors" => json!({"m": flight.motors[k].motors}),
+            "/events" => json!({"name": flight.events[k].kind, "message": flight.events[k].detail}),
+            // The surroundings (not read back as flight data): their frame is enough here.
+            "/scene" => json!({}),
+            "/wind" => json!({"frame_id": "world"}),
+            other => {
+                let name = other.strip_prefix("/extra/").expect("a known topic");
+                json!({"value": flight.extra.iter().find(|(n, _)| n == name).unwrap().1[k].1})
+            }
+        }
+    };
     let mut topics = serde_json::Map::new();
     for (topic, schema_name, count) in &summary.channels {
-        let on_topic: Vec<&(String, u64, Value)> = messages.iter().filter(|(t, _, _)| t == topic).collect();
-        let (first, last) = (on_topic[0], on_topic[on_topic.len() - 1]);
+        let times: Vec<u64> = messages.iter().filter(|m| &m.topic == topic).map(|m| m.log_time).collect();
+        let n = times.len();
         topics.insert(
             topic.clone(),
-            json!({"count": count, "schema_name": schema_name, "first": first.2, "last": last.2, "first_log_time": first.1, "last_log_time": last.1}),
+            json!({"count": count, "schema_name": schema_name, "first": fields(topic, 0), "last": fields(topic, n - 1),
+                   "first_log_time": times[0], "last_log_time": times[n - 1]}),
         );
     }
     assert!(topics.contains_key("/pose") && topics.contains_key("/events"), "a flight has poses and events: {:?}", topics.keys());
@@ -249,4 +286,33 @@ print(f"cflib ok: {len(pieces)} pieces, {len(ours)} bytes identical")
     }
     let out = Command::new(&python).arg(dir("csv").join("fly_trajectory.py")).arg("--check").output().unwrap();
     assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("Crazyswarm2"), "a CSV is not uploaded");
+}
+
+/// A flight file as Rerun's MCAP loader sees it (`rerun mcap convert`, then `rerun rrd print`):
+/// the pose as 3-D poses in the world frame, the events as text logs, wespr's own streams as
+/// decoded protobuf messages, not raw blobs.
+#[test]
+fn flight_files_open_in_rerun_as_poses_and_decoded_messages() {
+    let Some(python) = python_or_skip("rerun") else { return };
+    let rerun = python.parent().expect("the venv's bin directory").join("rerun");
+    let tmp = tempfile::tempdir().unwrap();
+    let log = manifest_dir().join("datasets/env2/flights/wespr-wind-00.usd");
+    run_wespr(&tmp.path().join("store"), &["import", log.to_str().unwrap(), "--out", tmp.path().to_str().unwrap()]);
+    let flight = tmp.path().join("wespr-wind-00.flight.mcap");
+    let rrd = tmp.path().join("flight.rrd");
+    let run = |args: &[&std::ffi::OsStr]| {
+        let out = Command::new(&rerun).args(args).output().expect("run the rerun CLI");
+        assert!(out.status.success(), "rerun {args:?}: {}", String::from_utf8_lossy(&out.stderr));
+        String::from_utf8_lossy(&out.stdout).into_owned()
+    };
+    run(&["mcap".as_ref(), "convert".as_ref(), flight.as_os_str(), "-o".as_ref(), rrd.as_os_str()]);
+    let printed = run(&["rrd".as_ref(), "print".as_ref(), rrd.as_os_str()]);
+    for needle in [
+        "/pose - data columns: [CoordinateFrame:frame InstancePoses3D:quaternions InstancePoses3D:translations]",
+        "/events - data columns: [TextLog:level TextLog:text]",
+        "/setpoint - data columns: [wespr.Setpoint:message]",
+        "/motors - data columns: [wespr.Motors:message]",
+    ] {
+        assert!(printed.contains(needle), "rerun shows no {needle:?}:\n{printed}");
+    }
 }

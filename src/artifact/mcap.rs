@@ -1,5 +1,5 @@
-//! MCAP time series with JSON-schema channels (Foxglove shows them as they are) and the
-//! artifact metadata in a `wespr` metadata record.
+//! MCAP time series, zstd-compressed chunks, with JSON-schema or protobuf channels (Foxglove and
+//! Rerun show them as they are) and the artifact metadata in a `wespr` metadata record.
 
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -24,7 +24,13 @@ pub struct Channel(u16);
 impl McapArtifactWriter {
     pub fn create(path: &Path, meta: &ArtifactMeta) -> Result<Self> {
         let file = File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
-        let options = mcap::WriteOptions::new().compression(None).profile("").library(format!("wespr {}", env!("CARGO_PKG_VERSION")));
+        let options = mcap::WriteOptions::new()
+            .compression(Some(mcap::Compression::Zstd))
+            // Per-message index records are 16 uncompressed bytes for every message, a third of
+            // a flight file; readers seek by the chunk indexes, which stay.
+            .emit_message_indexes(false)
+            .profile("")
+            .library(format!("wespr {}", env!("CARGO_PKG_VERSION")));
         let mut writer = options.create(BufWriter::new(file))?;
         writer.write_metadata(&Metadata { name: MCAP_METADATA_NAME.into(), metadata: meta.to_map() })?;
         Ok(McapArtifactWriter { writer, sequences: BTreeMap::new() })
@@ -36,11 +42,29 @@ impl McapArtifactWriter {
         Ok(Channel(self.writer.add_channel(schema, topic, "json", &BTreeMap::new())?))
     }
 
+    /// A channel of protobuf messages: `schema_name` (e.g. `foxglove.PoseInFrame`) and the
+    /// serialized `FileDescriptorSet` that defines it; `metadata` for the channel record.
+    pub fn protobuf_channel(
+        &mut self,
+        topic: &str,
+        schema_name: &str,
+        descriptor_set: &[u8],
+        metadata: &BTreeMap<String, String>,
+    ) -> Result<Channel> {
+        let schema = self.writer.add_schema(schema_name, "protobuf", descriptor_set)?;
+        Ok(Channel(self.writer.add_channel(schema, topic, "protobuf", metadata)?))
+    }
+
     pub fn write_json(&mut self, channel: Channel, log_time_ns: u64, message: &Value) -> Result<()> {
+        self.write(channel, log_time_ns, message.to_string().as_bytes())
+    }
+
+    /// One message of `channel`, already encoded.
+    pub fn write(&mut self, channel: Channel, log_time_ns: u64, data: &[u8]) -> Result<()> {
         let sequence = self.sequences.entry(channel.0).or_default();
         *sequence += 1;
         let header = MessageHeader { channel_id: channel.0, sequence: *sequence, log_time: log_time_ns, publish_time: log_time_ns };
-        self.writer.write_to_known_channel(&header, message.to_string().as_bytes())?;
+        self.writer.write_to_known_channel(&header, data)?;
         Ok(())
     }
 
@@ -98,14 +122,32 @@ pub fn summary(path: &Path) -> Result<McapSummary> {
     Ok(McapSummary { channels, start_ns: stats.map_or(0, |s| s.message_start_time), end_ns: stats.map_or(0, |s| s.message_end_time) })
 }
 
-/// Every message as (topic, log time, JSON value), in file order.
-pub fn read_json_messages(path: &Path) -> Result<Vec<(String, u64, Value)>> {
+/// One message as read: its channel's topic and metadata, its log time and its bytes.
+pub struct RawMessage {
+    pub topic: String,
+    pub metadata: BTreeMap<String, String>,
+    pub log_time: u64,
+    pub data: Vec<u8>,
+}
+
+/// Every message, in file order.
+pub fn read_messages(path: &Path) -> Result<Vec<RawMessage>> {
     let bytes = load(path)?;
     mcap::MessageStream::new(&bytes)?
         .map(|m| {
             let m = m.with_context(|| format!("{}: corrupt MCAP record", path.display()))?;
-            let value = serde_json::from_slice(&m.data).with_context(|| format!("{}: message on {} is not JSON", path.display(), m.channel.topic))?;
-            Ok((m.channel.topic.clone(), m.log_time, value))
+            Ok(RawMessage { topic: m.channel.topic.clone(), metadata: m.channel.metadata.clone(), log_time: m.log_time, data: m.data.into_owned() })
+        })
+        .collect()
+}
+
+/// Every message as (topic, log time, JSON value), in file order.
+pub fn read_json_messages(path: &Path) -> Result<Vec<(String, u64, Value)>> {
+    read_messages(path)?
+        .into_iter()
+        .map(|m| {
+            let value = serde_json::from_slice(&m.data).with_context(|| format!("{}: message on {} is not JSON", path.display(), m.topic))?;
+            Ok((m.topic, m.log_time, value))
         })
         .collect()
 }

@@ -68,7 +68,17 @@ impl StageContext<'_> {
 
     /// Writes one of several artifacts of a kind as `<name>.<FILE_NAME>` (a stage's flights).
     pub fn write_named<A: Artifact>(&self, artifact: &A, name: &str) -> Result<()> {
-        artifact.write(&self.out_dir.join(format!("{name}.{}", A::FILE_NAME)), &self.lineage)
+        artifact.write(&self.named_path::<A>(name), &self.lineage)
+    }
+
+    /// Where [`write_named`](Self::write_named) puts artifact `name`, and the lineage it
+    /// records: for an artifact written with more than its own data (a flight's surroundings).
+    pub fn named_path<A: Artifact>(&self, name: &str) -> std::path::PathBuf {
+        self.out_dir.join(format!("{name}.{}", A::FILE_NAME))
+    }
+
+    pub fn lineage(&self) -> &crate::artifact::Lineage {
+        &self.lineage
     }
 
     /// Writes a plain file beside this stage's artifact, which indexes it (a report's figures).

@@ -6,6 +6,7 @@ use anyhow::Result;
 use rayon::prelude::*;
 use serde_json::Value;
 
+use crate::artifact::flight::Surroundings;
 use crate::dag::{Stage, StageContext};
 use crate::flight::sim::{BaseStar, FlyParams, fly, fly_in_still_air, fly_through_frames};
 use crate::flight::{Condition, FlightLog};
@@ -29,7 +30,8 @@ impl Stage for FlyStage {
     }
 
     fn version(&self) -> &'static str {
-        "2.0.0"
+        // 2.1: flight files are protobuf (wespr.flight 2.0) with the flight's surroundings.
+        "2.1.0"
     }
 
     fn inputs(&self) -> &'static [&'static str] {
@@ -71,11 +73,14 @@ impl Stage for FlyStage {
             })
             .collect();
         bar.finish_and_clear();
-        for (flight, &(path, _, condition, trial)) in flights.iter().zip(&runs) {
+        for (flight, &(path, env, condition, trial)) in flights.iter().zip(&runs) {
             if let Some(hit) = flight.events.iter().find(|e| e.kind == crate::flight::EventKind::Collision) {
                 tracing::warn!("fly: {} {} trial {trial} collided at t = {:.2} s with {}", path.planner.name(), condition.name(), hit.t, hit.detail);
             }
-            ctx.write_named(flight, &flight_name(path.planner, condition, trial))?;
+            // What this flight flew through: its environment, the wind only with the fans on.
+            let wind = env.wind.as_ref().filter(|_| condition == Condition::Wind).map(|w| &w.field);
+            let surroundings = Surroundings { scene: &env.scene, path: Some(path), wind };
+            flight.write_with(&ctx.named_path::<FlightLog>(&flight_name(path.planner, condition, trial)), ctx.lineage(), Some(&surroundings))?;
         }
         Ok(())
     }

@@ -78,7 +78,8 @@ impl Stage for ReplayStage {
     }
 
     fn version(&self) -> &'static str {
-        "1.0.0"
+        // 1.1: flight files are protobuf (wespr.flight 2.0).
+        "1.1.0"
     }
 
     fn inputs(&self) -> &'static [&'static str] {

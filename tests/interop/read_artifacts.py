@@ -18,10 +18,13 @@ field's cell centres with the Parquet values, to float32 precision (binary VTK i
       "costmap": {"nx": 150, "ny": 90, "solid_cells": 5424, "dilation_m": 0.1},
       "path":  {"samples": {"base": 408, "wespr": 504}, "sample_hz": 100,
                 "start": [0.3, 1.5], "goal": [2.7, 0.3]},
-      "mcap":  {"schema": "wespr.flight", "schema_major": 1,
+      "mcap":  {"schema": "wespr.flight", "schema_major": 2,
                 "topics": {"/pose": {"count": 100, "schema_name": "foxglove.PoseInFrame",
-                                     "first": {...}, "last": {...},
+                                     "first": {"pose.position.x": 0.3, ...}, "last": {...},
                                      "first_log_time": 0, "last_log_time": 990000000}}}
+
+A flight's messages are protobuf, decoded with the descriptors in the file (mcap-protobuf-support);
+`first`/`last` name fields by their dotted path in the decoded message.
     }
 
 Exits 0 and prints one `interop ok: ...` line when every check passes; otherwise exits 1 with
@@ -48,6 +51,7 @@ try:
     import pyarrow.parquet as pq
     from mcap.reader import make_reader
     from mcap.stream_reader import StreamReader
+    from mcap_protobuf.decoder import DecoderFactory
 except ImportError as e:  # the Rust test checks the imports first; this is for runs by hand
     sys.exit(f"interop FAILED: missing Python module ({e}); install tests/interop/requirements.txt")
 
@@ -451,6 +455,14 @@ def check_summary_crc(path: Path) -> None:
     check(actual == summary_crc, f"{where}: summary CRC mismatch: footer says {summary_crc:#010x}, computed {actual:#010x}")
 
 
+def field_at(message, dotted: str):
+    """A decoded protobuf message's field by its dotted path; repeated fields as lists."""
+    value = message
+    for part in dotted.split("."):
+        value = getattr(value, part)
+    return list(value) if hasattr(value, "__len__") and not isinstance(value, str) else value
+
+
 def check_mcap(path: Path, expect: dict) -> str:
     where = f"mcap {path.name}"
     # Linear pass with CRC validation: the data section CRC (DataEnd) and every chunk CRC.
@@ -478,27 +490,19 @@ def check_mcap(path: Path, expect: dict) -> str:
         topics = expect.get("topics", {})
         seen: dict[str, list] = {}
         last_seq: dict[int, int] = {}
-        for schema, channel, message in reader.iter_messages(log_time_order=False):
+    with open(path, "rb") as f:
+        reader = make_reader(f, validate_crcs=True, decoder_factories=[DecoderFactory()])
+        for schema, channel, message, decoded in reader.iter_decoded_messages(log_time_order=False):
             t = channel.topic
-            if channel.message_encoding != "json":
-                fail(f"{where}: channel {t} has message encoding {channel.message_encoding!r}, expected 'json'")
-            if schema is None or schema.encoding != "jsonschema":
-                fail(f"{where}: channel {t} has schema encoding {schema and schema.encoding!r}, expected 'jsonschema'")
-            try:
-                payload = json.loads(message.data)
-            except (json.JSONDecodeError, UnicodeDecodeError) as e:
-                fail(f"{where}: message {message.sequence} on {t} is not JSON ({e})")
-                continue
+            if channel.message_encoding != "protobuf":
+                fail(f"{where}: channel {t} has message encoding {channel.message_encoding!r}, expected 'protobuf'")
+            if schema is None or schema.encoding != "protobuf":
+                fail(f"{where}: channel {t} has schema encoding {schema and schema.encoding!r}, expected 'protobuf'")
             prev = last_seq.get(channel.id, 0)
             if message.sequence != prev + 1:
                 fail(f"{where}: message on {t} has sequence {message.sequence} after {prev}")
             last_seq[channel.id] = message.sequence
-            if schema is not None and schema.encoding == "jsonschema":
-                js = json.loads(schema.data)
-                missing = [k for k in js.get("required", []) if k not in payload]
-                if missing:
-                    fail(f"{where}: message {message.sequence} on {t} lacks required fields {missing}")
-            seen.setdefault(t, []).append((schema.name if schema else None, message.log_time, payload))
+            seen.setdefault(t, []).append((schema.name if schema else None, message.log_time, decoded))
 
         check(set(seen) == set(topics) or not topics, f"{where}: topics {sorted(seen)}, expected {sorted(topics)}")
         for t, want in topics.items():
@@ -513,12 +517,15 @@ def check_mcap(path: Path, expect: dict) -> str:
             times = [lt for _, lt, _ in got]
             check(times == sorted(times), f"{where}: log times on {t} are not in order")
             for key, idx in (("first", 0), ("last", -1)):
-                if key in want:
-                    check(got[idx][2] == want[key], f"{where}: {key} message on {t} is {got[idx][2]}, expected {want[key]}")
+                for field, value in want.get(key, {}).items():
+                    decoded = field_at(got[idx][2], field)
+                    check(decoded == value, f"{where}: {key} message on {t}: {field} = {decoded!r}, expected {value!r}")
                 if f"{key}_log_time" in want:
                     check(times[idx] == want[f"{key}_log_time"],
                           f"{where}: {key} log time on {t} is {times[idx]}, expected {want[f'{key}_log_time']}")
 
+    with open(path, "rb") as f:
+        summary = make_reader(f).get_summary()
         stats = summary.statistics
         total = sum(len(v) for v in seen.values())
         if check(stats is not None, f"{where}: summary has no statistics record"):
