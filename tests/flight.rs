@@ -121,8 +121,10 @@ fn a_strong_crosswind_pushes_the_drone_into_the_box_and_the_flight_ends_there() 
     assert!(flight.pose.last().unwrap().t <= hit.t + 1e-9);
 }
 
+/// Every value exactly; times to the nanosecond, the resolution of MCAP log times and of
+/// Foxglove's timestamps, which a flight file's times are.
 #[test]
-fn flight_artifact_round_trips_exactly() {
+fn flight_artifact_round_trips_values_exactly_and_times_to_the_nanosecond() {
     let s = scene([0.3, 0.9], [2.7, 0.9], &[]);
     let wind = field(&s, |x, _| Vector2::new(1.0, 0.3 * x));
     let path = planned(&s, &wind, Planner::Wespr);
@@ -132,7 +134,16 @@ fn flight_artifact_round_trips_exactly() {
     flight.write(&file, &Lineage::standalone("test")).unwrap();
     let (back, meta) = FlightLog::read(&file).unwrap();
     assert_eq!(meta.schema, "wespr.flight");
-    assert_eq!(back, flight);
+    let mut on_the_nanosecond = flight.clone();
+    let round = |t: &mut f64| *t = (*t * 1e9).round() / 1e9;
+    on_the_nanosecond.pose.iter_mut().for_each(|s| round(&mut s.t));
+    on_the_nanosecond.velocity.iter_mut().for_each(|s| round(&mut s.t));
+    on_the_nanosecond.setpoint.iter_mut().for_each(|s| round(&mut s.t));
+    on_the_nanosecond.motors.iter_mut().for_each(|s| round(&mut s.t));
+    on_the_nanosecond.events.iter_mut().for_each(|e| round(&mut e.t));
+    on_the_nanosecond.extra.iter_mut().flat_map(|(_, s)| s.iter_mut()).for_each(|p| round(&mut p.0));
+    assert_eq!(back, on_the_nanosecond);
+    assert!(flight.pose.iter().zip(&back.pose).all(|(a, b)| (a.t - b.t).abs() <= 0.5e-9));
 }
 
 /// Through recorded frames the drone feels them exactly (no synthetic gust on top, although the

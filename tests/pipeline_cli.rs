@@ -789,7 +789,11 @@ fn wespr_replay_reports_the_logs_against_the_recomputed_paths() {
     let rows: Vec<&str> = check.lines().skip(1).collect();
     assert_eq!(rows.len(), 20, "{check}");
     for row in rows {
-        let max: f64 = row.split(',').nth(2).unwrap().parse().unwrap();
+        // flight, planner, aligned on, path start (s), max distance (m), …
+        let cells: Vec<&str> = row.split(',').collect();
+        assert_eq!(cells[2], "setpoints", "{row}");
+        let (start, max): (f64, f64) = (cells[3].parse().unwrap(), cells[4].parse().unwrap());
+        assert_eq!(start, 0.0, "wespr's own logs start their path at once: {row}");
         assert!(max < 1e-4, "setpoints differ from the recomputed path by {max} m: {row}");
     }
     assert!(s.dir.path().join("reports/env2/README.md").exists());

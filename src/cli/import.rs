@@ -17,7 +17,9 @@ use crate::store::TMP_PREFIX;
 #[command(after_help = "Examples:\n  \
     wespr import log00 --out flights/                      a uSD-deck log (format guessed from its magic byte)\n  \
     wespr import run.csv --format cfclient-csv --planner wespr --condition wind --trial 2\n  \
-    wespr import bag.mcap --out flights/                   a Crazyswarm2 rosbag2 bag\n\n\
+    wespr import bag.mcap --out flights/                   a Crazyswarm2 rosbag2 bag\n  \
+    wespr import take.csv --body cf231                     an OptiTrack Motive export, one rigid body\n  \
+    wespr import wespr-wind-00.pose.csv wespr-wind-00.target.csv   two cfclient log blocks, one flight\n\n\
     Each FILE becomes OUT/<file stem>.flight.mcap (a wespr.flight artifact: Foxglove opens it).\n\
     A stem of the form <planner>-<condition>-<trial> (e.g. base-wind-03) fills those fields\n\
     when the flags do not. cfclient CSV files of one session, one per log block, that share a\n\
@@ -29,7 +31,8 @@ pub struct ImportArgs {
     #[arg(long, help = format!("Log format: {} (default: guessed from the content)", crate::logs::names()))]
     format: Option<Format>,
     /// The rigid body (Motive, Qualisys) or segment (Vicon) to import from a motion-capture
-    /// export that has several; a Vicon `Subject:Segment` matches its segment name too.
+    /// export that has several (a Vicon `Subject:Segment` matches its segment name too); for a
+    /// bag, the Crazyflie's name: its /tf child frame and its motion-capture body.
     #[arg(long, value_name = "NAME")]
     body: Option<String>,
     /// The variable names of a bag's LogDataGeneric topic, in the order of its values, e.g.
@@ -59,7 +62,7 @@ pub struct ImportArgs {
     strict: bool,
 }
 
-fn parse_log_vars(s: &str) -> Result<(String, Vec<String>), String> {
+pub(super) fn parse_log_vars(s: &str) -> Result<(String, Vec<String>), String> {
     let (topic, vars) = s.split_once('=').ok_or_else(|| format!("{s:?}: expected TOPIC=VAR,VAR,… (e.g. est=stateEstimate.x,stateEstimate.y)"))?;
     let vars: Vec<String> = vars.split(',').map(|v| v.trim().to_owned()).collect();
     if topic.is_empty() || vars.iter().any(String::is_empty) {

@@ -73,6 +73,12 @@ pub struct ReplayArgs {
     /// could be read of it.
     #[arg(long)]
     strict: bool,
+    /// The rigid body of motion-capture exports, or the bags' Crazyflie (as `wespr import --body`).
+    #[arg(long, value_name = "NAME")]
+    body: Option<String>,
+    /// The variable names of the bags' LogDataGeneric topics (as `wespr import --log-vars`).
+    #[arg(long, value_name = "TOPIC=VARS", value_parser = super::import::parse_log_vars)]
+    log_vars: Vec<(String, Vec<String>)>,
     /// Name of the replay's runs and report [default: <pipeline name>-replay].
     #[arg(long, value_name = "NAME")]
     name: Option<String>,
@@ -124,7 +130,13 @@ fn run_file(job: &Job, path: &Path) -> Result<()> {
 /// The pipeline with its flights taken from `--logs` instead of the simulator, under its own
 /// name so the simulated run's records and report stay as they are.
 pub fn replay(store_path: &Path, args: &ReplayArgs, quiet: bool) -> Result<()> {
-    let doc = ReplayDoc { logs: args.logs.clone(), format: args.format.clone(), strict: args.strict, ..ReplayDoc::default() };
+    let doc = ReplayDoc {
+        logs: args.logs.clone(),
+        format: args.format.clone(),
+        strict: args.strict,
+        body: args.body.clone(),
+        log_vars: args.log_vars.iter().cloned().collect(),
+    };
     let (pipeline, dag) = replay_pipeline(&args.pipeline, &doc, Path::new("."), args.name.clone(), args.common.solver).context("--logs")?;
     with_job(store_path, &args.common, None, false, quiet, |job| job.run(&pipeline, dag, &args.pipeline).map(|_| ()))
 }
@@ -246,8 +258,7 @@ fn run_suite(job: &Job, suite: &Suite) -> Result<()> {
     let mut loaded = Vec::new();
     let suite_dir = suite.path.parent().unwrap_or(Path::new("."));
     let replays = suite.replays.iter().map(|r| {
-        let logs = ReplayDoc { logs: r.logs.clone(), format: r.format.clone(), strict: r.strict, ..ReplayDoc::default() };
-        replay_pipeline(&r.pipeline, &logs, suite_dir, None, job.solver)
+        replay_pipeline(&r.pipeline, &r.doc, suite_dir, None, job.solver)
             .with_context(|| format!("{}: [[replay]] of {}", suite.path.display(), r.pipeline.display()))
             .map(|l| (l, &r.pipeline))
     });

@@ -8,6 +8,7 @@ use serde::Deserialize;
 use toml::Spanned;
 
 use super::source::{ConfigError, SourceFile};
+use crate::stages::replay::ReplayDoc;
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -64,15 +65,18 @@ struct ReplayEntryDoc {
     format: Option<String>,
     #[serde(default)]
     strict: bool,
+    #[serde(default)]
+    body: Option<String>,
+    #[serde(default)]
+    log_vars: BTreeMap<String, Vec<String>>,
 }
 
 /// One `[[replay]]` of a suite.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SuiteReplay {
     pub pipeline: PathBuf,
-    pub logs: String,
-    pub format: Option<String>,
-    pub strict: bool,
+    /// What the replay reads, as a pipeline's `[replay]` (its `logs` relative to the suite file).
+    pub doc: ReplayDoc,
 }
 
 #[derive(Debug, Deserialize)]
@@ -126,7 +130,18 @@ impl Suite {
         let replays = doc
             .replay
             .iter()
-            .map(|r| Ok(SuiteReplay { pipeline: pipeline_file(&r.pipeline)?, logs: r.logs.clone(), format: r.format.clone(), strict: r.strict }))
+            .map(|r| {
+                Ok(SuiteReplay {
+                    pipeline: pipeline_file(&r.pipeline)?,
+                    doc: ReplayDoc {
+                        logs: r.logs.clone(),
+                        format: r.format.clone(),
+                        strict: r.strict,
+                        body: r.body.clone(),
+                        log_vars: r.log_vars.clone(),
+                    },
+                })
+            })
             .collect::<Result<Vec<_>, ConfigError>>()?;
         let variants = doc
             .variant
