@@ -15,7 +15,7 @@
 //! world/occupancy              GridMap of the occupancy grid (ROS values 0 / 100, RViz map colours)
 //! world/wind/speed             GridMap of the mean wind speed (viridis over 0 … max m/s; walls grey)
 //! world/wind/arrows            Arrows3D of the mean wind on a 10 cm lattice (longest = 9 cm)
-//! world/wind/rms               GridMap of the RMS fluctuation (viridis over 0 … max m/s)
+//! world/wind/rms               GridMap of the RMS fluctuation (viridis over the speed map's 0 … max m/s)
 //! world/cost/{base,wespr}      GridMaps of both cost maps (one viridis range; dilated obstacles grey)
 //! world/obstacles/<name>       LineStrips3D prism of each obstacle
 //! world/fans/<name>            Arrows3D: outlet and jet direction, labelled with the speed
@@ -114,9 +114,12 @@ impl Layout {
         let costs: Vec<f64> = [&env.costmap.base, &env.costmap.wespr].into_iter().flat_map(|c| free(c, &env.costmap.obstacle)).collect();
         let lo = costs.iter().copied().fold(f64::INFINITY, f64::min);
         let hi = costs.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let speed = upto_max(free(&field.speed, &field.solid));
         Layout {
-            speed: upto_max(free(&field.speed, &field.solid)),
-            rms: upto_max(free(&field.rms, &field.solid)),
+            speed,
+            // The RMS on the speed's scale: a fluctuation of a few mm/s stays dark instead of
+            // being stretched over the whole colour range to look like turbulence.
+            rms: (0.0, speed.1.max(upto_max(free(&field.rms, &field.solid)).1)),
             cost: if lo.is_finite() { (lo, hi) } else { (0.0, 0.0) },
         }
     }
@@ -467,6 +470,17 @@ mod tests {
         assert_eq!(decode(&a), decode(&b));
         let diff = a.len().abs_diff(b.len());
         assert!(diff * 100 <= a.len(), "{} vs {} bytes: only random ids should differ", a.len(), b.len());
+    }
+
+    /// The RMS map shares the speed map's physical range, so weak fluctuations look weak.
+    #[test]
+    fn the_rms_colour_range_is_the_speed_range() {
+        let env = sample_env();
+        let layout = Layout::of(env);
+        let max = |v: &[f32]| v.iter().zip(&env.field.solid).filter(|(_, s)| !**s).map(|(x, _)| *x as f64).fold(0.0, f64::max);
+        assert!(max(&env.field.rms) < max(&env.field.speed));
+        assert_eq!(layout.rms, layout.speed);
+        assert_eq!(layout.speed, (0.0, max(&env.field.speed)));
     }
 
     #[test]
