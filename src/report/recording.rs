@@ -12,31 +12,37 @@
 //! ```text
 //! world                        view coordinates (right-handed, z up)
 //! world/arena                  arena outline at the flight altitude
-//! world/occupancy              GridMap of the occupancy grid (ROS values 0 / 100, RViz map colours)
-//! world/wind/speed             GridMap of the mean wind speed (viridis over 0 … max m/s; walls grey)
-//! world/wind/arrows            Arrows3D of the mean wind on a 10 cm lattice (longest = 9 cm)
-//! world/wind/rms               GridMap of the RMS fluctuation (viridis over the speed map's 0 … max m/s)
-//! world/cost/{base,wespr}      GridMaps of both cost maps (one viridis range; dilated obstacles grey)
+//! world/occupancy              GridMap of the occupancy grid on the floor (ROS values 0 / 100, RViz map colours)
+//! world/wind/speed             GridMap of the mean wind speed on the floor (viridis over 0 … max m/s; walls grey)
+//! world/wind/arrows            Arrows3D of the mean wind at the flight altitude, 10 cm lattice (longest = 9 cm)
+//! world/wind/rms               GridMap of the RMS fluctuation on the floor (viridis over the speed map's 0 … max m/s)
+//! world/cost/{base,wespr}      GridMaps of both cost maps on the floor (one viridis range; dilated obstacles grey)
+//! legend                       TextDocument: each map's colour key, its physical range
 //! world/obstacles/<name>       LineStrips3D prism of each obstacle
 //! world/fans/<name>            Arrows3D: outlet and jet direction, labelled with the speed
 //! world/start_goal             Points3D, labelled
 //! world/paths/<planner>/astar  LineStrips3D of the A* cell centres (thin)
 //! world/paths/<planner>/bezier LineStrips3D of the refined curve's samples (thick)
-//! world/flights/<name>/track   LineStrips3D of the whole flown track (static)
-//! world/flights/<name>/pose    Points3D on `time`, the drone's radius
-//! world/flights/<name>/setpoint  Points3D on `time`
-//! plots/deviation/<name>       Scalars on `time`: ‖p − setpoint‖, m
-//! plots/setpoint_speed/<name>  Scalars on `time`: ‖setpoint velocity‖, m/s
-//! events/<name>                TextLog on `time`: take-off, collisions (WARN), landing
+//! world/paths/<planner>/label  Points3D: the planner's name, a third (Base) or two thirds (WESPR)
+//!                              along its curve, so the labels never share a spot
+//! world/flights/<flight>/track   LineStrips3D of the whole flown track (static)
+//! world/flights/<flight>/pose    Points3D on `time`, the drone's radius
+//! world/flights/<flight>/setpoint  Points3D on `time`, white, half the drone's radius
+//! plots/deviation/<flight>       Scalars on `time`: ‖p − setpoint‖, m
+//! plots/setpoint_speed/<flight>  Scalars on `time`: ‖setpoint velocity‖, m/s
+//! events/<flight>                TextLog on `time`: take-off, collisions (WARN), landing; the text names the flight
 //! ```
 //!
+//! `<flight>` is `<planner>/<condition>/<trial>` (`wespr/wind/03`), so the entity tree and the
+//! plots' legends fold by planner and condition; a flight without those labels is its name.
 //! The plots are grouped by quantity, not by flight, so one time-series view per quantity can
 //! select its subtree (entity queries match subtrees, not a wildcard in the middle of a path).
 //! Base flights are orange, WESPR flights blue; flights without wind are drawn lighter.
 //!
 //! Rasters are coloured here (RGBA) rather than sent as floats with a viewer colormap: `GridMap`
 //! has no value range, so how the viewer would stretch floats is unspecified, while baked colours
-//! look the same in every viewer; the ranges are in the view names.
+//! look the same in every viewer; the ranges are in the `legend` document beside the plots. The
+//! maps lie on the floor, under the paths and the drone markers at the flight altitude.
 //!
 //! The data is deterministic, the bytes are not: row and chunk ids are time-based random ids, and
 //! the blueprint (its store id, view and container ids) is random too. Nothing carries wall-clock
@@ -46,12 +52,13 @@
 use anyhow::{Context, Result, ensure};
 use nalgebra::{Point2, Vector3};
 use rerun::blueprint::{
-    Blueprint, BlueprintActivation, ContainerLike, Horizontal, Spatial3DView, Tabs, TextLogView, TimePanel, TimeSeriesView, Vertical,
+    Blueprint, BlueprintActivation, ContainerLike, Horizontal, Spatial3DView, Tabs, TextDocumentView, TextLogView, TimePanel, TimeSeriesView,
+    Vertical,
 };
 use rerun::components::Colormap;
 use rerun::{
     Arrows3D, ChannelDatatype, ColorModel, EntityPath, EntityPathPart, GridMap, ImageFormat, LineStrip3D, LineStrips3D, Points3D, RecordingStream,
-    RecordingStreamBuilder, Scalars, SeriesLines, TextLog, TimeColumn, ViewCoordinates,
+    RecordingStreamBuilder, Scalars, SeriesLines, TextDocument, TextLog, TimeColumn, ViewCoordinates,
 };
 
 use super::EnvData;
@@ -69,6 +76,9 @@ const MAX_RATE_HZ: f64 = 100.0;
 const ARROW_SPACING_M: f64 = 0.1;
 /// Arrows slower than this fraction of the fastest are left out: they would be dots.
 const ARROW_MIN_FRACTION: f64 = 0.01;
+/// The height of the maps: the floor, so the paths and the drone markers at the flight altitude
+/// are not cut by an opaque map.
+const FLOOR: f32 = 0.0;
 /// Cells the planner or the flow cannot enter.
 const BLOCKED: [u8; 4] = [90, 90, 90, 255];
 
@@ -124,6 +134,19 @@ impl Layout {
         }
     }
 
+    /// Each map's colour key with its physical range, as Markdown.
+    fn legend(&self) -> String {
+        format!(
+            "**Colour keys** (viridis, dark → bright; grey: blocked)\n\n\
+             - Speed: mean wind {:.2} – {:.2} m/s\n\
+             - RMS: fluctuation {:.2} – {:.2} m/s (the speed's scale)\n\
+             - Cost: {:.2} – {:.2} (both planners' maps)\n\
+             - Occupancy: free / occupied\n\n\
+             Base flights orange, WESPR blue; lighter without wind. White dots: the setpoints.",
+            self.speed.0, self.speed.1, self.rms.0, self.rms.1, self.cost.0, self.cost.1
+        )
+    }
+
     /// Maps in tabs (each map with the obstacles, paths and flights over it), the plots beside.
     fn blueprint(&self) -> Blueprint {
         let overlay = [
@@ -139,18 +162,21 @@ impl Layout {
             let contents = overlay.iter().map(|q| q.to_string()).chain(maps.iter().map(|m| format!("+ /world/{m}")));
             Spatial3DView::new(name).with_origin("/world").with_contents(contents).into()
         };
+        // Short tab names, so every tab fits; the colour keys are in the legend.
         let tabs = Tabs::new([
-            map(format!("Wind speed (viridis {:.2}–{:.2} m/s)", self.speed.0, self.speed.1), &["wind/speed", "wind/arrows"]),
-            map(format!("Wind RMS (viridis {:.2}–{:.2} m/s)", self.rms.0, self.rms.1), &["wind/rms", "wind/arrows"]),
-            map(format!("Cost: Base (viridis {:.2}–{:.2})", self.cost.0, self.cost.1), &["cost/base"]),
-            map(format!("Cost: WESPR (viridis {:.2}–{:.2})", self.cost.0, self.cost.1), &["cost/wespr"]),
+            map("Speed".into(), &["wind/speed", "wind/arrows"]),
+            map("RMS".into(), &["wind/rms", "wind/arrows"]),
+            map("Cost Base".into(), &["cost/base"]),
+            map("Cost WESPR".into(), &["cost/wespr"]),
             map("Occupancy".into(), &["occupancy"]),
         ]);
         let plots = Vertical::new([
+            TextDocumentView::new("Colour keys").with_origin("/legend").into(),
             TimeSeriesView::new("Tracking deviation ‖p − setpoint‖ (m)").with_origin("/plots/deviation").into(),
             TimeSeriesView::new("Setpoint speed (m/s)").with_origin("/plots/setpoint_speed").into(),
             TextLogView::new("Flight events").with_origin("/events").into(),
-        ]);
+        ])
+        .with_row_shares(vec![1.0, 1.0, 1.0, 0.8]);
         Blueprint::new(Horizontal::new([tabs.into(), plots.into()]).with_column_shares(vec![2.0, 1.0]))
             .with_time_panel(TimePanel::new().with_timeline(TIMELINE))
     }
@@ -159,6 +185,7 @@ impl Layout {
 fn log_world(rec: &RecordingStream, env: &EnvData, layout: &Layout) -> Result<()> {
     let scene = &env.scene;
     let z = scene.h_min as f32;
+    rec.log_static("legend", &TextDocument::new(layout.legend()).with_media_type(rerun::components::MediaType::markdown()))?;
     let at = |p: Point2<f64>| [p.x as f32, p.y as f32, z];
     rec.log_static("world", &ViewCoordinates::RIGHT_HAND_Z_UP())?;
 
@@ -168,15 +195,15 @@ fn log_world(rec: &RecordingStream, env: &EnvData, layout: &Layout) -> Result<()
 
     let grid = &env.grid;
     let occupancy: Vec<u8> = grid.solid.iter().map(|&s| if s { 100 } else { 0 }).collect();
-    let occupancy = grid_map(&grid.frame(), z, occupancy, ColorModel::L).context("occupancy grid")?.with_colormap(Colormap::RvizMap);
+    let occupancy = grid_map(&grid.frame(), FLOOR, occupancy, ColorModel::L).context("occupancy grid")?.with_colormap(Colormap::RvizMap);
     rec.log_static("world/occupancy", &occupancy)?;
 
     let field = &env.field;
     let frame = field.frame();
     let speed = coloured(&frame, &field.speed, &field.solid, layout.speed).context("wind speed")?;
-    rec.log_static("world/wind/speed", &grid_map(&frame, z, speed, ColorModel::RGBA).context("wind speed")?)?;
+    rec.log_static("world/wind/speed", &grid_map(&frame, FLOOR, speed, ColorModel::RGBA).context("wind speed")?)?;
     let rms = coloured(&frame, &field.rms, &field.solid, layout.rms).context("wind RMS")?;
-    rec.log_static("world/wind/rms", &grid_map(&frame, z, rms, ColorModel::RGBA).context("wind RMS")?)?;
+    rec.log_static("world/wind/rms", &grid_map(&frame, FLOOR, rms, ColorModel::RGBA).context("wind RMS")?)?;
     rec.log_static("world/wind/arrows", &wind_arrows(env, layout.speed.1))?;
 
     let costmap = &env.costmap;
@@ -184,7 +211,7 @@ fn log_world(rec: &RecordingStream, env: &EnvData, layout: &Layout) -> Result<()
         let rgba = coloured(&costmap.frame, values, &costmap.obstacle, layout.cost).with_context(|| format!("{name} cost map"))?;
         rec.log_static(
             entity(&["world", "cost", name]),
-            &grid_map(&costmap.frame, z, rgba, ColorModel::RGBA).with_context(|| format!("{name} cost map"))?,
+            &grid_map(&costmap.frame, FLOOR, rgba, ColorModel::RGBA).with_context(|| format!("{name} cost map"))?,
         )?;
     }
 
@@ -234,8 +261,16 @@ fn log_world(rec: &RecordingStream, env: &EnvData, layout: &Layout) -> Result<()
         let curve = LineStrip3D::from_iter(path.samples.iter().map(|s| at(s.position)));
         rec.log_static(
             entity(&["world", "paths", path.planner.name(), "bezier"]),
-            &LineStrips3D::new([curve]).with_colors([colour]).with_radii([0.008_f32]).with_labels([path.planner.name()]),
+            &LineStrips3D::new([curve]).with_colors([colour]).with_radii([0.008_f32]),
         )?;
+        // Both curves share their ends: label each at its own fraction of its length.
+        let fraction = if path.planner == Planner::Base { 1.0 / 3.0 } else { 2.0 / 3.0 };
+        if let Some(s) = path.samples.get(((path.samples.len() as f64 - 1.0) * fraction).round() as usize) {
+            rec.log_static(
+                entity(&["world", "paths", path.planner.name(), "label"]),
+                &Points3D::new([at(s.position)]).with_colors([colour]).with_radii([0.012_f32]).with_labels([path.planner.label()]),
+            )?;
+        }
     }
     Ok(())
 }
@@ -306,7 +341,7 @@ fn wind_arrows(env: &EnvData, max_speed: f64) -> Arrows3D {
             vectors.push([(ux as f64 * scale) as f32, (uy as f64 * scale) as f32, 0.0]);
         }
     }
-    Arrows3D::from_vectors(vectors).with_origins(origins).with_colors([[255, 255, 255]]).with_radii([0.002_f32])
+    Arrows3D::from_vectors(vectors).with_origins(origins).with_colors([[255, 255, 255]]).with_radii([0.004_f32])
 }
 
 fn planner_colour(planner: Option<Planner>) -> [u8; 3] {
@@ -341,7 +376,22 @@ fn thin(times: &[f64], min_dt: f64) -> Vec<usize> {
     kept
 }
 
+/// A flight's place in the entity tree: planner / condition / trial, or its name.
+fn flight_parts<'a>(name: &'a str, flight: &FlightLog) -> Vec<std::borrow::Cow<'a, str>> {
+    match (flight.meta.planner, flight.meta.condition, flight.meta.trial) {
+        (Some(p), Some(c), Some(k)) => vec![p.name().into(), c.name().into(), format!("{k:02}").into()],
+        _ => vec![name.into()],
+    }
+}
+
 fn log_flight(rec: &RecordingStream, env: &EnvData, name: &str, flight: &FlightLog) -> Result<()> {
+    let parts = flight_parts(name, flight);
+    let under = |prefix: &[&str], leaf: Option<&str>| {
+        let mut all: Vec<&str> = prefix.to_vec();
+        all.extend(parts.iter().map(|p| p.as_ref()));
+        all.extend(leaf);
+        entity(&all)
+    };
     let flown = flown_track(flight).context("pose stream")?;
     let kept = thin(flown.times(), 1.0 / MAX_RATE_HZ);
     let times: Vec<f64> = kept.iter().map(|&i| flown.times()[i]).collect();
@@ -351,16 +401,19 @@ fn log_flight(rec: &RecordingStream, env: &EnvData, name: &str, flight: &FlightL
     let colour = flight_colour(flight);
 
     let track = LineStrip3D::from_iter(positions.iter().map(xyz));
-    rec.log_static(entity(&["world", "flights", name, "track"]), &LineStrips3D::new([track]).with_colors([colour]).with_radii([0.003_f32]))?;
-    let pose = entity(&["world", "flights", name, "pose"]);
+    rec.log_static(under(&["world", "flights"], Some("track")), &LineStrips3D::new([track]).with_colors([colour]).with_radii([0.003_f32]))?;
+    let pose = under(&["world", "flights"], Some("pose"));
     rec.log_static(pose.clone(), &Points3D::update_fields().with_colors([colour]).with_radii([env.scene.drone_radius as f32]))?;
     rec.send_columns(pose, time(), Points3D::update_fields().with_positions(positions.iter().map(xyz)).columns_of_unit_batches()?)?;
 
     // A flight without setpoints (motion capture) has no deviation to plot.
     if let Some(reference) = setpoint_track(flight) {
         let setpoints: Vec<Vector3<f64>> = times.iter().map(|&t| reference.position_at(t)).collect();
-        let setpoint = entity(&["world", "flights", name, "setpoint"]);
-        rec.log_static(setpoint.clone(), &Points3D::update_fields().with_colors([[255, 255, 255]]).with_radii([0.01_f32]))?;
+        let setpoint = under(&["world", "flights"], Some("setpoint"));
+        rec.log_static(
+            setpoint.clone(),
+            &Points3D::update_fields().with_colors([[255, 255, 255]]).with_radii([0.5 * env.scene.drone_radius as f32]),
+        )?;
         rec.send_columns(setpoint, time(), Points3D::update_fields().with_positions(setpoints.iter().map(xyz)).columns_of_unit_batches()?)?;
 
         // The deviation exactly as the metrics define it (setpoint interpolated at the pose time).
@@ -370,17 +423,20 @@ fn log_flight(rec: &RecordingStream, env: &EnvData, name: &str, flight: &FlightL
             .context("setpoint velocities")?;
         let speed: Vec<f64> = times.iter().map(|&t| velocity.position_at(t).norm()).collect();
         for (quantity, values) in [("deviation", deviation), ("setpoint_speed", speed)] {
-            let series = entity(&["plots", quantity, name]);
+            let series = under(&["plots", quantity], None);
             rec.log_static(series.clone(), &SeriesLines::new().with_names([name]).with_colors([colour]))?;
             rec.send_columns(series, time(), Scalars::new(values).columns_of_unit_batches()?)?;
         }
     }
 
     if !flight.events.is_empty() {
-        let texts = flight.events.iter().map(|e| if e.detail.is_empty() { format!("{:?}", e.kind) } else { format!("{:?}: {}", e.kind, e.detail) });
+        let texts = flight
+            .events
+            .iter()
+            .map(|e| if e.detail.is_empty() { format!("{name}: {:?}", e.kind) } else { format!("{name}: {:?}: {}", e.kind, e.detail) });
         let levels = flight.events.iter().map(|e| if e.kind == EventKind::Collision { "WARN" } else { "INFO" });
         rec.send_columns(
-            entity(&["events", name]),
+            under(&["events"], None),
             [TimeColumn::new_duration_secs(TIMELINE, flight.events.iter().map(|e| e.t))],
             TextLog::update_fields().with_many_text(texts).with_many_level(levels).columns_of_unit_batches()?,
         )?;
@@ -444,6 +500,9 @@ mod tests {
             "/world/paths/base/bezier",
             "/world/paths/wespr/astar",
             "/world/paths/wespr/bezier",
+            "/world/paths/base/label",
+            "/world/paths/wespr/label",
+            "/legend",
         ] {
             assert!(rows.get(path).is_some_and(|r| r.0 >= 1), "{path} is logged statically: {rows:#?}");
         }
@@ -451,15 +510,17 @@ mod tests {
         for (name, flight) in &env.flights {
             let samples = thin(&flight.pose.iter().map(|p| p.t).collect::<Vec<_>>(), 1.0 / MAX_RATE_HZ).len();
             assert_eq!(samples, flight.pose.len(), "{name}: a 100 Hz log is kept whole");
+            // wespr-wind-01 lives at wespr/wind/01.
+            let place = name.replace('-', "/");
             for path in [
-                format!("/world/flights/{name}/pose"),
-                format!("/world/flights/{name}/setpoint"),
-                format!("/plots/deviation/{name}"),
-                format!("/plots/setpoint_speed/{name}"),
+                format!("/world/flights/{place}/pose"),
+                format!("/world/flights/{place}/setpoint"),
+                format!("/plots/deviation/{place}"),
+                format!("/plots/setpoint_speed/{place}"),
             ] {
                 assert_eq!(rows.get(&path).map(|r| r.1), Some(samples), "{path}: one row per kept pose");
             }
-            assert_eq!(rows.get(&format!("/events/{name}")).map(|r| r.1), Some(flight.events.len()), "{name}: every event");
+            assert_eq!(rows.get(&format!("/events/{place}")).map(|r| r.1), Some(flight.events.len()), "{name}: every event");
         }
     }
 
