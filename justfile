@@ -54,3 +54,8 @@ datasets:
     cargo run --release --locked -- capture render pipelines/env1.toml --out datasets/env1/capture --seed 0 --force
     cargo run --release --locked -- capture render pipelines/env2.toml --out datasets/env2/capture --seed 0 --force
     cargo run --release --locked -- capture render pipelines/env3.toml --out datasets/env3/capture --seed 0 --cloud-format pcd --force
+
+# Render env2's recording as the Rerun viewer shows it, headless on lavapipe, into docs/
+# (docs/recording.md says what to look for); after `just report`.
+screenshot:
+    scripts/render-recording reports/env2/env2.rrd docs/recording-env2.png 1600x900
