@@ -28,7 +28,8 @@
 //! world/flights/<flight>/track   LineStrips3D of the whole flown track (static)
 //! world/flights/<flight>/pose    Points3D on `time`, the drone's radius
 //! world/flights/<flight>/setpoint  Points3D on `time`, white, half the drone's radius
-//! plots/deviation/<flight>       Scalars on `time`: ‖p − setpoint‖, m
+//! plots/deviation/<flight>       Scalars on `time`: ‖p − setpoint‖, m; named `<Planner> <condition>`, so
+//!                                the legend has one entry per planner and condition
 //! plots/setpoint_speed/<flight>  Scalars on `time`: ‖setpoint velocity‖, m/s
 //! events/<flight>                TextLog on `time`: take-off, collisions (WARN), landing; the text names the flight
 //! ```
@@ -392,6 +393,12 @@ fn log_flight(rec: &RecordingStream, env: &EnvData, name: &str, flight: &FlightL
         all.extend(leaf);
         entity(&all)
     };
+    // The plots' legend merges series of one name: one entry per planner and condition, not
+    // one per trial (the entity tree tells the trials apart).
+    let legend_name = match (flight.meta.planner, flight.meta.condition) {
+        (Some(p), Some(c)) => format!("{} {}", p.label(), c.name().replace('_', " ")),
+        _ => name.to_owned(),
+    };
     let flown = flown_track(flight).context("pose stream")?;
     let kept = thin(flown.times(), 1.0 / MAX_RATE_HZ);
     let times: Vec<f64> = kept.iter().map(|&i| flown.times()[i]).collect();
@@ -424,7 +431,7 @@ fn log_flight(rec: &RecordingStream, env: &EnvData, name: &str, flight: &FlightL
         let speed: Vec<f64> = times.iter().map(|&t| velocity.position_at(t).norm()).collect();
         for (quantity, values) in [("deviation", deviation), ("setpoint_speed", speed)] {
             let series = under(&["plots", quantity], None);
-            rec.log_static(series.clone(), &SeriesLines::new().with_names([name]).with_colors([colour]))?;
+            rec.log_static(series.clone(), &SeriesLines::new().with_names([legend_name.as_str()]).with_colors([colour]))?;
             rec.send_columns(series, time(), Scalars::new(values).columns_of_unit_batches()?)?;
         }
     }
