@@ -490,7 +490,10 @@ fn vicon_segments_csv_in_millimetres_with_a_gap() {
 #[test]
 fn motion_capture_importers_survive_2000_mutations_each() {
     let options = ImportOptions { body: Some("cf231".into()), ..ImportOptions::default() };
-    for (format, base) in [(Format::MotiveCsv, motive_take()), (Format::QualisysTsv, qualisys_6d()), (Format::ViconCsv, vicon_segments())] {
+    let own = std::fs::read_to_string(fixture("mocap.csv")).unwrap();
+    for (format, base) in
+        [(Format::MotiveCsv, motive_take()), (Format::QualisysTsv, qualisys_6d()), (Format::ViconCsv, vicon_segments()), (Format::MocapCsv, own)]
+    {
         let mut rng = Lcg(0xC0FFEE);
         let (mut ok, mut err) = (0, 0);
         for i in 0..2000 {
