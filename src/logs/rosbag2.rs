@@ -313,6 +313,8 @@ fn build(mut bag: Bag, bytes: &[u8], file_name: &str, options: &BagOptions) -> R
     let mut velocities: Vec<Stamped<[f64; 3]>> = Vec::new();
     let mut truth: Vec<Stamped<Pose>> = Vec::new();
     let mut pose_source = None;
+    // Whether the pose is the motion capture's (which may track a position only).
+    let mut from_mocap = false;
 
     let pose_topic = choose(&candidates, Kind::PoseStamped, &mut notes);
     if let Some(c) = pose_topic {
@@ -393,6 +395,7 @@ fn build(mut bag: Bag, bytes: &[u8], file_name: &str, options: &BagOptions) -> R
             Some(r) if estimate.is_empty() => {
                 pose_source = Some(format!("pose from {} ({NAMED_POSE_ARRAY}, body {r:?})", c.topic));
                 estimate = std::mem::take(&mut truth);
+                from_mocap = true;
             }
             Some(r) => notes.push(format!("motion capture from {} (body {r:?}) as ground truth beside the estimate: true.x/y/z", c.topic)),
         }
@@ -449,7 +452,6 @@ fn build(mut bag: Bag, bytes: &[u8], file_name: &str, options: &BagOptions) -> R
         }
         out
     };
-    let from_mocap = pose_source.as_deref().is_some_and(|s| s.contains(NAMED_POSE_ARRAY));
     let mut pose = poses(&estimate, from_mocap);
     let mut true_pose = poses(&truth, true);
     let mut velocity: Vec<VelocitySample> = Vec::with_capacity(velocities.len());
