@@ -46,20 +46,26 @@
 //! maps lie on the floor, under the paths and the drone markers at the flight altitude.
 //!
 //! The data is deterministic, the bytes are not: row and chunk ids are time-based random ids, and
-//! the blueprint (its store id, view and container ids) is random too. Nothing carries wall-clock
+//! the blueprint (its store id, view and container ids) is random too; the view properties the
+//! SDK cannot attach (camera, legend corners) are sent into that store after it. Nothing carries wall-clock
 //! time: all data is static or sent as columns, which inject no `log_time`, and with an explicit
 //! recording id the SDK sends no start time.
 
 use anyhow::{Context, Result, ensure};
 use nalgebra::{Point2, Vector3};
+use rerun::blueprint::components::{Corner2D, Eye3DKind};
 use rerun::blueprint::{
     Blueprint, BlueprintActivation, ContainerLike, Horizontal, Spatial3DView, Tabs, TextDocumentView, TextLogView, TimePanel, TimeSeriesView,
     Vertical,
 };
 use rerun::components::Colormap;
+use rerun::external::re_log_types::BlueprintActivationCommand;
+use rerun::external::re_sdk_types::blueprint::archetypes::{EyeControls3D, PlotLegend};
+use rerun::log::LogMsg;
 use rerun::{
-    Arrows3D, ChannelDatatype, ColorModel, EntityPath, EntityPathPart, GridMap, ImageFormat, LineStrip3D, LineStrips3D, Points3D, RecordingStream,
-    RecordingStreamBuilder, Scalars, SeriesLines, TextDocument, TextLog, TimeColumn, ViewCoordinates,
+    Archetype, Arrows3D, AsComponents, ChannelDatatype, ColorModel, EntityPath, EntityPathPart, GridMap, ImageFormat, LineStrip3D, LineStrips3D,
+    Points3D, RecordingStream, RecordingStreamBuilder, Scalars, SerializedComponentBatch, SeriesLines, StoreKind, TextDocument, TextLog, TimeColumn,
+    ViewCoordinates,
 };
 
 use super::EnvData;
@@ -93,8 +99,7 @@ pub fn recording(env: &EnvData) -> Result<Vec<u8>> {
         .memory()
         .context("open an in-memory Rerun recording")?;
     let layout = Layout::of(env);
-    // Active as well as default: the viewer otherwise keeps a layout it stored for "wespr" earlier.
-    layout.blueprint().send(&rec, BlueprintActivation { make_active: true, make_default: true })?;
+    send_blueprint(&rec, &layout)?;
     rec.send_recording_name(format!("wespr {}", env.pipeline))?;
     log_world(&rec, env, &layout)?;
     for (name, flight) in &env.flights {
@@ -108,11 +113,75 @@ fn entity(parts: &[&str]) -> EntityPath {
     EntityPath::new(parts.iter().map(|p| EntityPathPart::new(*p)).collect())
 }
 
-/// The colour ranges the rasters share with the view names that state them.
+/// The colour ranges the rasters share with the legend that states them, and where the 3-D
+/// views' camera starts.
 struct Layout {
     speed: (f64, f64),
     rms: (f64, f64),
     cost: (f64, f64),
+    /// (eye, target), m, world frame.
+    camera: ([f32; 3], [f32; 3]),
+}
+
+/// A blueprint with the view properties the Rust blueprint API of Rerun 0.36 cannot attach to a
+/// view (`View::add_property` is crate-private there): each is logged at `<view path>/<archetype>`
+/// of the same blueprint store, where the viewer looks for it.
+struct LayoutBlueprint {
+    blueprint: Blueprint,
+    properties: Vec<(EntityPath, Vec<SerializedComponentBatch>)>,
+}
+
+/// Sends the layout: the SDK's own messages for the blueprint, captured from a scratch stream,
+/// then the view properties in the same blueprint store, then the activation.
+fn send_blueprint(rec: &RecordingStream, layout: &Layout) -> Result<()> {
+    let LayoutBlueprint { blueprint, properties } = layout.blueprint();
+    let (scratch, captured) = RecordingStreamBuilder::new(APP_ID).enabled(true).memory().context("open a scratch Rerun stream")?;
+    blueprint.send(&scratch, BlueprintActivation { make_active: false, make_default: false })?;
+    let mut messages: Vec<LogMsg> = captured
+        .take()
+        .into_iter()
+        .filter(|m| m.store_id().kind() == StoreKind::Blueprint && !matches!(m, LogMsg::BlueprintActivationCommand(_)))
+        .collect();
+    let blueprint_id = messages.first().map(|m| m.store_id().clone()).context("the Rerun SDK sent no blueprint")?;
+    let (props, props_captured) = RecordingStreamBuilder::new(APP_ID)
+        .recording_id(blueprint_id.recording_id().clone())
+        .blueprint()
+        .enabled(true)
+        .memory()
+        .context("open the blueprint's property stream")?;
+    // The timeline every blueprint row is on.
+    props.set_time_sequence("blueprint", 0);
+    for (path, batches) in properties {
+        props.log_serialized_batches(path, false, batches)?;
+    }
+    messages.extend(props_captured.take().into_iter().filter(|m| !matches!(m, LogMsg::SetStoreInfo(_))));
+    // Active as well as default: the viewer otherwise keeps a layout it stored for "wespr" earlier.
+    rec.send_blueprint(messages, BlueprintActivationCommand { blueprint_id, make_active: true, make_default: true });
+    Ok(())
+}
+
+/// `view` with a view property, recorded in `properties` under the view's blueprint path.
+fn with_property<P: Archetype + AsComponents>(
+    view: impl Into<ContainerLike>,
+    property: P,
+    properties: &mut Vec<(EntityPath, Vec<SerializedComponentBatch>)>,
+) -> ContainerLike {
+    let view = view.into();
+    if let ContainerLike::View(v) = &view {
+        properties.push((v.blueprint_path().join(&EntityPath::from_single_string(P::name().short_name())), property.as_serialized_batches()));
+    }
+    view
+}
+
+/// Where the 3-D views' camera starts for an arena of `width` × `depth` metres: above the near
+/// long side, looking at the arena's centre from 40° above the floor, far enough back that the
+/// arena spans the view's width (Rerun's default field of view is about 55° vertically).
+fn camera(width: f32, depth: f32) -> ([f32; 3], [f32; 3]) {
+    let target = [width / 2.0, depth / 2.0, 0.0];
+    let distance = 1.05 * width.max(depth);
+    let elevation = 40_f32.to_radians();
+    let eye = [target[0], target[1] - distance * elevation.cos(), distance * elevation.sin()];
+    (eye, target)
 }
 
 impl Layout {
@@ -132,6 +201,7 @@ impl Layout {
             // being stretched over the whole colour range to look like turbulence.
             rms: (0.0, speed.1.max(upto_max(free(&field.rms, &field.solid)).1)),
             cost: if lo.is_finite() { (lo, hi) } else { (0.0, 0.0) },
+            camera: camera(env.scene.arena.x as f32, env.scene.arena.y as f32),
         }
     }
 
@@ -149,7 +219,7 @@ impl Layout {
     }
 
     /// Maps in tabs (each map with the obstacles, paths and flights over it), the plots beside.
-    fn blueprint(&self) -> Blueprint {
+    fn blueprint(&self) -> LayoutBlueprint {
         let overlay = [
             "+ /world",
             "+ /world/arena",
@@ -159,27 +229,40 @@ impl Layout {
             "+ /world/paths/**",
             "+ /world/flights/**",
         ];
-        let map = |name: String, maps: &[&str]| -> ContainerLike {
+        let mut properties = Vec::new();
+        let (eye, target) = self.camera;
+        let mut map = |name: &str, maps: &[&str]| -> ContainerLike {
             let contents = overlay.iter().map(|q| q.to_string()).chain(maps.iter().map(|m| format!("+ /world/{m}")));
-            Spatial3DView::new(name).with_origin("/world").with_contents(contents).into()
+            let view = Spatial3DView::new(name).with_origin("/world").with_contents(contents);
+            let camera = EyeControls3D::new().with_kind(Eye3DKind::Orbital).with_position(eye).with_look_target(target).with_eye_up([0.0, 0.0, 1.0]);
+            with_property(view, camera, &mut properties)
         };
         // Short tab names, so every tab fits; the colour keys are in the legend.
         let tabs = Tabs::new([
-            map("Speed".into(), &["wind/speed", "wind/arrows"]),
-            map("RMS".into(), &["wind/rms", "wind/arrows"]),
-            map("Cost Base".into(), &["cost/base"]),
-            map("Cost WESPR".into(), &["cost/wespr"]),
-            map("Occupancy".into(), &["occupancy"]),
+            map("Speed", &["wind/speed", "wind/arrows"]),
+            map("RMS", &["wind/rms", "wind/arrows"]),
+            map("Cost Base", &["cost/base"]),
+            map("Cost WESPR", &["cost/wespr"]),
+            map("Occupancy", &["occupancy"]),
         ]);
+        // The legends top right: a flight has landed by then, while the first seconds are the
+        // take-off, where the deviation and the speed change most.
+        let mut plot = |name: &str, origin: &str| -> ContainerLike {
+            let legend = PlotLegend::new().with_corner(Corner2D::RightTop);
+            with_property(TimeSeriesView::new(name).with_origin(origin), legend, &mut properties)
+        };
+        let deviation = plot("Tracking deviation ‖p − setpoint‖ (m)", "/plots/deviation");
+        let speed = plot("Setpoint speed (m/s)", "/plots/setpoint_speed");
         let plots = Vertical::new([
             TextDocumentView::new("Colour keys").with_origin("/legend").into(),
-            TimeSeriesView::new("Tracking deviation ‖p − setpoint‖ (m)").with_origin("/plots/deviation").into(),
-            TimeSeriesView::new("Setpoint speed (m/s)").with_origin("/plots/setpoint_speed").into(),
+            deviation,
+            speed,
             TextLogView::new("Flight events").with_origin("/events").into(),
         ])
         .with_row_shares(vec![1.0, 1.0, 1.0, 0.8]);
-        Blueprint::new(Horizontal::new([tabs.into(), plots.into()]).with_column_shares(vec![2.0, 1.0]))
-            .with_time_panel(TimePanel::new().with_timeline(TIMELINE))
+        let blueprint = Blueprint::new(Horizontal::new([tabs.into(), plots.into()]).with_column_shares(vec![2.0, 1.0]))
+            .with_time_panel(TimePanel::new().with_timeline(TIMELINE));
+        LayoutBlueprint { blueprint, properties }
     }
 }
 
@@ -538,6 +621,52 @@ mod tests {
         assert_eq!(decode(&a), decode(&b));
         let diff = a.len().abs_diff(b.len());
         assert!(diff * 100 <= a.len(), "{} vs {} bytes: only random ids should differ", a.len(), b.len());
+    }
+
+    /// The camera and the legends the SDK cannot attach: one `EyeControls3D` per map tab and one
+    /// `PlotLegend` per time series, each under a view the blueprint lays out, all in the one
+    /// blueprint store, and its activation after them (the viewer activates what it has by then).
+    #[test]
+    fn view_properties_are_in_the_blueprint_store_before_its_activation() {
+        let bytes = recording(sample_env()).unwrap();
+        let (mut views, mut properties, mut stores, mut activated) = (Vec::new(), Vec::new(), BTreeMap::new(), None);
+        for msg in DecoderApp::decode_lazy(&bytes[..]) {
+            match msg.expect("the recording decodes") {
+                LogMsg::ArrowMsg(store, arrow) if store.kind() == rerun::StoreKind::Blueprint => {
+                    assert!(activated.is_none(), "blueprint data after its activation");
+                    *stores.entry(store.recording_id().to_string()).or_insert(0) += 1;
+                    let chunk = Chunk::from_arrow_msg(&arrow).expect("a valid chunk");
+                    let path = chunk.entity_path().to_string();
+                    match path.rsplit_once('/') {
+                        Some((view, "PlotLegend" | "EyeControls3D")) => properties.push((view.to_string(), path.clone())),
+                        Some(("/view", _)) => views.push(path),
+                        _ => {}
+                    }
+                }
+                LogMsg::BlueprintActivationCommand(cmd) => activated = Some(cmd),
+                _ => {}
+            }
+        }
+        assert_eq!(stores.len(), 1, "one blueprint store: {stores:?}");
+        let activated = activated.expect("the blueprint is activated");
+        assert!(activated.make_active && activated.make_default);
+        assert_eq!(stores.keys().next(), Some(&activated.blueprint_id.recording_id().to_string()));
+        let count = |name: &str| properties.iter().filter(|(_, p)| p.ends_with(name)).count();
+        assert_eq!((count("/EyeControls3D"), count("/PlotLegend")), (5, 2), "{properties:#?}");
+        for (view, property) in &properties {
+            assert!(views.contains(view), "{property} belongs to no view of the layout: {views:#?}");
+        }
+    }
+
+    /// The camera sees the whole arena: it looks at the centre from in front of the near long
+    /// side, at least as far back as the arena is wide.
+    #[test]
+    fn the_camera_looks_at_the_arena_from_its_near_side() {
+        let (eye, target) = camera(3.0, 1.8);
+        assert_eq!(target, [1.5, 0.9, 0.0]);
+        assert!(eye[1] < 0.0 && eye[2] > 0.0 && eye[0] == target[0]);
+        let distance = eye.iter().zip(&target).map(|(e, t)| (e - t).powi(2)).sum::<f32>().sqrt();
+        assert!(distance >= 3.0, "{distance}");
     }
 
     /// The RMS map shares the speed map's physical range, so weak fluctuations look weak.
