@@ -9,9 +9,10 @@ use anyhow::{Context, Result};
 use crate::config::Pipeline;
 use crate::grid::{GridFrame, rasterise};
 use crate::lbm::SolverChoice;
-use crate::lbm::bench::{Measurement, copy_bandwidth, solver, stepping_cpu};
+use crate::lbm::bench::{Measurement, cpu_description, last_level_cache, solver, stepping_cpu, stepping_reference};
 use crate::lbm::from_scene::wind_problem;
-use crate::lbm::kernel::{BYTES_PER_NODE, BYTES_PER_UPDATE};
+use crate::lbm::kernel::{BYTES_PER_NODE, Isa};
+use crate::lbm::reference_kernel;
 use crate::perception::cloud::{CloudFormat, read_cloud, write_ply_binary};
 use crate::perception::occupancy::{PerceptionParams, occupancy};
 use crate::perception::outline::obstacles;
@@ -272,25 +273,71 @@ fn bench_lbm(pipeline: &Pipeline, args: &BenchArgs) -> Result<()> {
     }
 }
 
+/// Each case stepped by wespr's kernel between two runs of the reference kernel on the same
+/// lattice size (the machine is shared: the pair brackets what it was doing), then solved.
 fn bench_lbm_cpu(cases: &[LbmCase]) -> Result<()> {
     let all = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let bandwidth = copy_bandwidth(all);
-    println!("machine: {all} threads, copy bandwidth {:.1} GB/s (read + write, 256 MiB buffers)", bandwidth / 1e9);
+    let cache = last_level_cache();
+    println!("cpu:       {}", cpu_description());
     println!(
-        "kernel:  {BYTES_PER_UPDATE} bytes moved per lattice update (9 f32 loads + 9 stores), {BYTES_PER_NODE} B held per node (one in-place AA lattice)"
+        "           {all} threads, kernel code path {}, last-level cache {}",
+        Isa::detect().name(),
+        cache.map_or("unknown".to_string(), |(level, bytes)| format!("L{level} {:.1} MiB", bytes as f64 / f64::from(1 << 20)))
     );
+    println!("wespr:     one in-place AA lattice, TRT with forcing, boundary passes; {BYTES_PER_NODE} B per node");
+    println!(
+        "reference: plain fused pull kernel, two lattices, BGK, no boundaries, same code path and threads; {} B per node",
+        reference_kernel::BYTES_PER_NODE
+    );
+    println!("ratio:     wespr's MLUPS / the mean of the reference run just before and just after it");
     println!();
-    println!("{:<34} {:>10} {:>7} {:>7} {:>9} {:>9} {:>10}", "case", "cells", "threads", "steps", "seconds", "MLUPS", "bandwidth");
-    let show = |m: &Measurement| {
-        let fraction = m.mlups() * 1e6 * BYTES_PER_UPDATE as f64 / bandwidth;
-        println!("{:<34} {:>10} {:>7} {:>7} {:>9.3} {:>9.0} {:>9.0}%", m.label, m.cells, m.threads, m.steps, m.seconds, m.mlups(), 100.0 * fraction);
+    println!(
+        "{:<36} {:>8} {:>7} {:>6} {:>8} {:>7} {:>15} {:>6} {:>16}",
+        "case", "cells", "threads", "steps", "seconds", "MLUPS", "reference MLUPS", "ratio", "lattice"
+    );
+    let resident = |cells: usize| {
+        let bytes = cells * BYTES_PER_NODE;
+        let place = match cache {
+            Some((_, llc)) if bytes <= llc => "cache",
+            Some(_) => "DRAM",
+            None => "?",
+        };
+        format!("{:.1} MB, {place}", bytes as f64 / 1e6)
+    };
+    let show = |m: &Measurement, reference: Option<(f64, f64)>| {
+        let (reference, ratio) = match reference {
+            Some((before, after)) => (format!("{before:.0} / {after:.0}"), format!("{:.2}", m.mlups() / (0.5 * (before + after)))),
+            None => (String::new(), String::new()),
+        };
+        println!(
+            "{:<36} {:>8} {:>7} {:>6} {:>8.3} {:>7.0} {:>15} {:>6} {:>16}",
+            m.label,
+            m.cells,
+            m.threads,
+            m.steps,
+            m.seconds,
+            m.mlups(),
+            reference,
+            ratio,
+            resident(m.cells)
+        );
     };
     for case in cases {
+        let reference = |threads| stepping_reference("reference", &case.domain, &case.params, threads, case.steps, 3).mlups();
+        let mut step_mlups = 0.0;
         for threads in [1, all] {
-            show(&stepping_cpu(&format!("{} step", case.label), &case.domain, &case.params, threads, case.steps, 3));
+            let before = reference(threads);
+            let wespr = stepping_cpu(&format!("{} step", case.label), &case.domain, &case.params, threads, case.steps, 3);
+            let after = reference(threads);
+            show(&wespr, Some((before, after)));
+            step_mlups = wespr.mlups();
         }
         if case.arena {
-            show(&solver(&format!("{} solve", case.label), &case.domain, &case.params, SolverChoice::Cpu, all, case.steps)?);
+            let before = reference(all);
+            let solve = solver(&format!("{} solve", case.label), &case.domain, &case.params, SolverChoice::Cpu, all, case.steps)?;
+            let after = reference(all);
+            show(&solve, Some((before, after)));
+            println!("{:<36} solve / step: {:.2}", "", solve.mlups() / step_mlups);
         }
     }
     Ok(())

@@ -1,9 +1,11 @@
-//! `wespr bench lbm`: lattice updates per second of the CPU kernel and the GPU backend on real
-//! scenes, against the machine's (or the card's) measured copy bandwidth in the same process.
+//! `wespr bench lbm`: lattice updates per second of the CPU kernel on real scenes against the
+//! plain reference kernel run in the same process, and of the GPU backend against the card's
+//! measured copy bandwidth.
 
 use std::time::Instant;
 
 use super::kernel::Lattice;
+use super::reference_kernel::ReferenceKernel;
 use super::{Control, Domain, LatticeParams, SolveError, SolverChoice, solve_with};
 
 /// One measured configuration.
@@ -40,6 +42,70 @@ pub fn stepping_cpu(label: &str, domain: &Domain, params: &LatticeParams, thread
             .fold(f64::INFINITY, f64::min)
     });
     Measurement { label: label.into(), cells: domain.nx * domain.ny, threads, steps, seconds }
+}
+
+/// The reference kernel on the same lattice size, relaxing at the case's even rate; best of
+/// `reps` runs of `steps`.
+pub fn stepping_reference(label: &str, domain: &Domain, params: &LatticeParams, threads: usize, steps: u64, reps: usize) -> Measurement {
+    let seconds = pool(threads).install(|| {
+        let mut kernel = ReferenceKernel::new(domain.nx, domain.ny, params.omega_plus as f32);
+        kernel.advance(20);
+        (0..reps)
+            .map(|_| {
+                let t = Instant::now();
+                kernel.advance(steps);
+                t.elapsed().as_secs_f64()
+            })
+            .fold(f64::INFINITY, f64::min)
+    });
+    Measurement { label: label.into(), cells: domain.nx * domain.ny, threads, steps, seconds }
+}
+
+/// The CPU as the bench reports it: model name (Linux `/proc/cpuinfo`) and the x86 features
+/// that decide the kernel's code path.
+pub fn cpu_description() -> String {
+    let model = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|info| info.lines().find_map(|l| l.strip_prefix("model name").map(|v| v.trim_start_matches([' ', '\t', ':']).to_string())))
+        .unwrap_or_else(|| std::env::consts::ARCH.to_string());
+    #[cfg(target_arch = "x86_64")]
+    let features = {
+        let has = [
+            ("sse2", std::arch::is_x86_feature_detected!("sse2")),
+            ("avx", std::arch::is_x86_feature_detected!("avx")),
+            ("fma", std::arch::is_x86_feature_detected!("fma")),
+            ("avx2", std::arch::is_x86_feature_detected!("avx2")),
+            ("avx512f", std::arch::is_x86_feature_detected!("avx512f")),
+        ];
+        has.iter().filter(|(_, on)| *on).map(|(name, _)| *name).collect::<Vec<_>>().join(" ")
+    };
+    #[cfg(not(target_arch = "x86_64"))]
+    let features = String::new();
+    format!("{model} [{features}]")
+}
+
+/// The last-level cache: (level, bytes), from Linux sysfs; None where it cannot be read.
+pub fn last_level_cache() -> Option<(u32, usize)> {
+    let caches = std::fs::read_dir("/sys/devices/system/cpu/cpu0/cache").ok()?;
+    caches
+        .filter_map(|entry| {
+            let dir = entry.ok()?.path();
+            let read = |name: &str| std::fs::read_to_string(dir.join(name)).ok().map(|s| s.trim().to_string());
+            if read("type")? == "Instruction" {
+                return None;
+            }
+            let level: u32 = read("level")?.parse().ok()?;
+            let size = read("size")?;
+            let bytes = match size.strip_suffix('K') {
+                Some(k) => k.parse::<usize>().ok()? << 10,
+                None => match size.strip_suffix('M') {
+                    Some(m) => m.parse::<usize>().ok()? << 20,
+                    None => size.parse().ok()?,
+                },
+            };
+            Some((level, bytes))
+        })
+        .max()
 }
 
 /// Ten windows that run to `steps` (a tolerance no window meets).
@@ -113,24 +179,4 @@ pub mod gpu {
         let measurement = Measurement { label: label.into(), cells: domain.nx * domain.ny, threads: 0, steps, seconds: best };
         Ok(Stepping { measurement, upload, submit })
     }
-}
-
-/// Sustained copy bandwidth (read + write bytes per second) over a buffer far larger than cache.
-pub fn copy_bandwidth(threads: usize) -> f64 {
-    use rayon::prelude::*;
-    const LEN: usize = 64 << 20; // 256 MiB of f32 per side
-    let src = vec![1.0f32; LEN];
-    let mut dst = vec![0.0f32; LEN];
-    let chunk = LEN / 64;
-    let seconds = pool(threads).install(|| {
-        (0..5)
-            .map(|_| {
-                let t = Instant::now();
-                dst.par_chunks_mut(chunk).zip(src.par_chunks(chunk)).for_each(|(d, s)| d.copy_from_slice(s));
-                t.elapsed().as_secs_f64()
-            })
-            .fold(f64::INFINITY, f64::min)
-    });
-    std::hint::black_box(&dst);
-    2.0 * (LEN * 4) as f64 / seconds
 }

@@ -20,15 +20,11 @@
 //! masked to zero (pure streaming, no branch); the boundary passes then set exactly the slots
 //! fluid nodes read next.
 
-use std::sync::atomic::{AtomicUsize, Ordering};
-
 use super::domain::{Domain, Node};
 use super::inlet_turbulence::{InletGusts, gusted};
 use super::lattice::{C, OPPOSITE, W, moments, shifted_equilibrium};
+use super::team::{band, lockstep};
 use super::units::{LatticeParams, Subgrid};
-
-/// Bytes moved per lattice update: nine f32 loads and nine f32 stores.
-pub const BYTES_PER_UPDATE: usize = 9 * 4 * 2;
 
 /// Bytes held per node: one lattice of nine f32 and the f32 relaxation flag.
 pub const BYTES_PER_NODE: usize = 9 * 4 + 4;
@@ -183,6 +179,13 @@ impl Lattice {
                 }
             }
         }
+        // Each list in the order of the rows it writes, so that `boundaries` can hand every
+        // thread the entries in its own band (the order within a list is free: see there).
+        let row = |slot: u32| slot as usize / (9 * width);
+        bounce.sort_by_key(|b| row(b.wall));
+        open.sort_by_key(|g| g.ghost.1);
+        copies.iter_mut().for_each(|list| list.sort_by_key(|&(to, _)| row(to)));
+        inlets.iter_mut().for_each(|list| list.sort_by_key(|i| row(i.slot)));
         let subgrid = Subgrid::of(params);
         let sponge = match subgrid {
             Some(s) => domain.sponge_tau0(s.tau0),
@@ -224,10 +227,9 @@ impl Lattice {
     }
 
     /// `n` time steps, each the sweep and then the boundary passes of its parity (open edges,
-    /// bounce-back links, periodic copies, inlets). With several threads the steps run in one
-    /// parallel region — each thread owns a band of rows and a share of every boundary list,
-    /// with a spin barrier after the sweep and after the boundaries — because a small lattice
-    /// steps in ~100 µs, and waking a thread pool twice per step would cost more than that.
+    /// bounce-back links, periodic copies, inlets). The steps run in one [`lockstep`] region:
+    /// each thread owns a band of rows and a share of every boundary list, with a barrier after
+    /// the sweep and after the boundaries.
     pub fn advance(&mut self, n: u64) {
         let threads = rayon::current_num_threads().clamp(1, self.ny);
         let first_step = self.steps;
@@ -240,32 +242,16 @@ impl Lattice {
         let gusts = |s: u64| if table.is_empty() { &[][..] } else { &table[s as usize * fans..][..fans] };
         let base = SharedSlots(self.f.as_mut_ptr(), self.f.len());
         let this = &*self;
-        if threads == 1 {
+        lockstep(threads, |t, barrier| {
+            let rows = band(this.ny, t, threads);
             for s in 0..n {
                 let odd = (first_step + s) % 2 == 1;
-                this.sweep(base, 1..this.ny + 1, odd);
-                this.boundaries(base, 0, 1, odd, gusts(s));
+                this.sweep(base, rows.start + 1..rows.end + 1, odd);
+                barrier.wait();
+                this.boundaries(base, t, threads, odd, gusts(s));
+                barrier.wait();
             }
-        } else {
-            let barrier = SpinBarrier::new(threads);
-            let band = this.ny.div_ceil(threads);
-            std::thread::scope(|scope| {
-                let worker = |t: usize| {
-                    let rows = 1 + t * band..(1 + (t + 1) * band).min(this.ny + 1);
-                    for s in 0..n {
-                        let odd = (first_step + s) % 2 == 1;
-                        this.sweep(base, rows.clone(), odd);
-                        barrier.wait();
-                        this.boundaries(base, t, threads, odd, gusts(s));
-                        barrier.wait();
-                    }
-                };
-                for t in 1..threads {
-                    scope.spawn(move || worker(t));
-                }
-                worker(0);
-            });
-        }
+        });
         self.steps += n;
         self.gust_table = table;
     }
@@ -285,17 +271,25 @@ impl Lattice {
         }
     }
 
-    /// Share `t` of `threads` of every boundary list, with this step's inlet `gusts` (empty
-    /// for steady outlets). Each entry of every list writes its own
-    /// slot, and no entry reads a slot another writes (ghost, wall and fed-fluid slots are
-    /// disjoint by node kind), so the shares and the lists need no order among themselves.
+    /// Thread `t`'s share of every boundary list, with this step's inlet `gusts` (empty for
+    /// steady outlets): the entries that write in its band of rows (the ghost rows go to the
+    /// first and the last band), so its boundary work touches the cache lines its sweep just
+    /// did, not another core's. Each entry of every list writes its own slot, and no entry
+    /// reads a slot another writes (ghost, wall and fed-fluid slots are disjoint by node kind),
+    /// so the shares and the lists need no order among themselves.
     fn boundaries(&self, f: SharedSlots, t: usize, threads: usize, odd: bool, gusts: &[[f32; 2]]) {
         let width = self.width;
         let [fx, fy] = self.force;
-        let share = |len: usize| len * t / threads..len * (t + 1) / threads;
+        let rows = band(self.ny, t, threads);
+        let (first, last) = (if t == 0 { 0 } else { rows.start + 1 }, if t + 1 == threads { usize::MAX } else { rows.end + 1 });
+        let row = |slot: u32| slot as usize / (9 * width);
+        fn share<T>(list: &[T], first: usize, last: usize, row: impl Fn(&T) -> usize) -> &[T] {
+            let (from, to) = (list.partition_point(|e| row(e) < first), list.partition_point(|e| row(e) < last));
+            &list[from..to]
+        }
         // SAFETY (all lists): slots are in bounds by construction in `new`; the disjointness
         // above means no slot is written by one thread while another touches it.
-        for g in &self.open[share(self.open.len())] {
+        for g in share(&self.open, first, last, |g| g.ghost.1) {
             let (ni, nj) = g.neighbour;
             // The neighbour's post-collision populations: swapped in its own slots after an
             // even step, streamed into the slots ahead of it after an odd one.
@@ -322,7 +316,7 @@ impl Lattice {
                 }
             }
         }
-        for b in &self.bounce[share(self.bounce.len())] {
+        for b in share(&self.bounce, first, last, |b| row(b.wall)) {
             let (wall, fluid) = (b.wall as usize, b.fluid as usize);
             unsafe {
                 if odd {
@@ -334,11 +328,11 @@ impl Lattice {
         }
         let parity = odd as usize;
         let copies = &self.copies[parity];
-        for &(to, from) in &copies[share(copies.len())] {
+        for &(to, from) in share(copies, first, last, |&(to, _)| row(to)) {
             unsafe { f.set(to as usize, f.get(from as usize)) };
         }
         let inlets = &self.inlets[parity];
-        for inlet in &inlets[share(inlets.len())] {
+        for inlet in share(inlets, first, last, |i| row(i.slot)) {
             unsafe { f.set(inlet.slot as usize, inlet.value(gusts)) };
         }
     }
@@ -445,8 +439,8 @@ struct Rates {
 
 /// Instruction-set level for the row sweep, picked once at start-up. Every level runs the same
 /// scalar code (no fused multiply-add contraction), so results are bit-identical across them.
-#[derive(Debug, Clone, Copy)]
-enum Isa {
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Isa {
     Generic,
     #[cfg(target_arch = "x86_64")]
     Avx2,
@@ -457,7 +451,7 @@ enum Isa {
 impl Isa {
     /// The widest level the CPU has, capped by `WESPR_LBM_ISA` (generic, avx2, avx512) for
     /// benchmarking one against another.
-    fn detect() -> Isa {
+    pub fn detect() -> Isa {
         let cap = std::env::var("WESPR_LBM_ISA").unwrap_or_default();
         #[cfg(target_arch = "x86_64")]
         {
@@ -472,17 +466,33 @@ impl Isa {
         Isa::Generic
     }
 
-    /// The row sweep for this level, parity and collision (with a subgrid model, each cell's
-    /// rates come from its strain), all monomorphised so the inner loop carries no branch.
+    pub fn name(self) -> &'static str {
+        match self {
+            Isa::Generic => "generic (SSE2 on x86-64)",
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx2 => "AVX2",
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx512 => "AVX-512",
+        }
+    }
+
+    /// The row sweep for this level, parity, collision (with a subgrid model, each cell's
+    /// rates come from its strain) and forcing, all monomorphised so the inner loop carries no
+    /// branch.
     fn collide(self, runs: [&mut [f32]; 9], relax: &[f32], sponge: &[f32], rates: Rates, odd: bool) {
         let les = rates.subgrid.is_some();
+        let forced = rates.force != [0.0; 2];
         macro_rules! level {
             ($row:ident) => {
-                match (odd, les) {
-                    (false, false) => $row::<false, false>(runs, relax, sponge, rates),
-                    (true, false) => $row::<true, false>(runs, relax, sponge, rates),
-                    (false, true) => $row::<false, true>(runs, relax, sponge, rates),
-                    (true, true) => $row::<true, true>(runs, relax, sponge, rates),
+                match (odd, les, forced) {
+                    (false, false, false) => $row::<false, false, false>(runs, relax, sponge, rates),
+                    (true, false, false) => $row::<true, false, false>(runs, relax, sponge, rates),
+                    (false, true, false) => $row::<false, true, false>(runs, relax, sponge, rates),
+                    (true, true, false) => $row::<true, true, false>(runs, relax, sponge, rates),
+                    (false, false, true) => $row::<false, false, true>(runs, relax, sponge, rates),
+                    (true, false, true) => $row::<true, false, true>(runs, relax, sponge, rates),
+                    (false, true, true) => $row::<false, true, true>(runs, relax, sponge, rates),
+                    (true, true, true) => $row::<true, true, true>(runs, relax, sponge, rates),
                 }
             };
         }
@@ -499,30 +509,36 @@ impl Isa {
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn collide_row_avx2<const ODD: bool, const LES: bool>(runs: [&mut [f32]; 9], relax: &[f32], sponge: &[f32], rates: Rates) {
-    collide_row::<ODD, LES>(runs, relax, sponge, rates)
+fn collide_row_avx2<const ODD: bool, const LES: bool, const FORCED: bool>(runs: [&mut [f32]; 9], relax: &[f32], sponge: &[f32], rates: Rates) {
+    collide_row::<ODD, LES, FORCED>(runs, relax, sponge, rates)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-fn collide_row_avx512<const ODD: bool, const LES: bool>(runs: [&mut [f32]; 9], relax: &[f32], sponge: &[f32], rates: Rates) {
-    collide_row::<ODD, LES>(runs, relax, sponge, rates)
+fn collide_row_avx512<const ODD: bool, const LES: bool, const FORCED: bool>(runs: [&mut [f32]; 9], relax: &[f32], sponge: &[f32], rates: Rates) {
+    collide_row::<ODD, LES, FORCED>(runs, relax, sponge, rates)
 }
 
 /// Relaxes one row in place (TRT; BGK when the two rates agree) with the body force. Even:
 /// direction q is read from run q and its result written to run opp(q). Odd: read from run
 /// opp(q), written to run q. `LES`: each cell's rates come from its strain ([`Subgrid`]) and
-/// its τ₀ from `sponge` (read only then).
+/// its τ₀ from `sponge` (read only then). `FORCED`: the body force is not zero (without it,
+/// the forcing terms are compiled out).
+///
+/// Per opposite pair (a along c, b against it, weight w, c·u = cu), TRT is
+/// a' = a − e − o, b' = b − e + o with the even part e = ω⁺(½(a + b) − f⁺_eq) and the odd part
+/// o = ω⁻(½(a − b) − f⁻_eq) − (1 − ω⁻/2)·3w c·F, f⁺_eq = w(δρ + ρ(4.5 cu² − 1.5 u²)) and
+/// f⁻_eq = 3wρ cu. The products of ω, w and ρ are formed once per cell and weight class, so a
+/// pair costs about as many operations as two BGK directions.
 #[inline(always)]
-fn collide_row<const ODD: bool, const LES: bool>(runs: [&mut [f32]; 9], relax: &[f32], sponge: &[f32], rates: Rates) {
+fn collide_row<const ODD: bool, const LES: bool, const FORCED: bool>(runs: [&mut [f32]; 9], relax: &[f32], sponge: &[f32], rates: Rates) {
     let n = relax.len();
     let sponge = &sponge[..if LES { n } else { 0 }];
-    let [r0, r1, r2, r3, r4, r5, r6, r7, r8] = runs;
     // Re-sliced to exactly n, so the loop carries no bounds checks and vectorises at whatever
     // width the enclosing target feature allows.
-    let (r0, r1, r2, r3, r4, r5, r6, r7, r8) =
-        (&mut r0[..n], &mut r1[..n], &mut r2[..n], &mut r3[..n], &mut r4[..n], &mut r5[..n], &mut r6[..n], &mut r7[..n], &mut r8[..n]);
-    let Rates { omega_plus, omega_minus, force: [fx, fy], subgrid } = rates;
+    let [r0, r1, r2, r3, r4, r5, r6, r7, r8] = runs.map(|r| &mut r[..n]);
+    let Rates { omega_plus, omega_minus, force, subgrid } = rates;
+    let [fx, fy] = if FORCED { force } else { [0.0; 2] };
     // Set whenever `LES` is (`Isa::collide` picks the sweep by it); the default is never read.
     let subgrid = subgrid.unwrap_or_default();
     const W0: f32 = 4.0 / 9.0;
@@ -538,29 +554,50 @@ fn collide_row<const ODD: bool, const LES: bool>(runs: [&mut [f32]; 9], relax: &
         let drho = f0 + f1 + f2 + f3 + f4 + f5 + f6 + f7 + f8;
         let rho = 1.0 + drho;
         let inv = 1.0 / rho;
+        let (jx, jy) = (f1 - f3 + f5 - f6 - f7 + f8, f2 - f4 + f5 + f6 - f7 - f8);
         // Velocity shifted by half the force (second-order forcing).
-        let ux = (f1 - f3 + f5 - f6 - f7 + f8 + 0.5 * fx) * inv;
-        let uy = (f2 - f4 + f5 + f6 - f7 - f8 + 0.5 * fy) * inv;
+        let (ux, uy) = if FORCED { ((jx + 0.5 * fx) * inv, (jy + 0.5 * fy) * inv) } else { (jx * inv, jy * inv) };
         let usq = 1.5 * (ux * ux + uy * uy);
         let (wp, wm) = if LES {
             // Non-equilibrium momentum flux Π = Σ c c (f − f_eq) + ½(F u + u F) (the forcing's
             // share of the stress, Krüger et al. 2017, The Lattice Boltzmann Method, ch. 6); Σ c_x² w = ⅓ cancels the shift.
             let third = drho * (1.0 / 3.0);
-            let pxx = f1 + f3 + f5 + f6 + f7 + f8 - third - rho * ux * ux + fx * ux;
-            let pyy = f2 + f4 + f5 + f6 + f7 + f8 - third - rho * uy * uy + fy * uy;
-            let pxy = f5 - f6 + f7 - f8 - rho * ux * uy + 0.5 * (fx * uy + fy * ux);
+            let mut pxx = f1 + f3 + f5 + f6 + f7 + f8 - third - rho * ux * ux;
+            let mut pyy = f2 + f4 + f5 + f6 + f7 + f8 - third - rho * uy * uy;
+            let mut pxy = f5 - f6 + f7 - f8 - rho * ux * uy;
+            if FORCED {
+                pxx += fx * ux;
+                pyy += fy * uy;
+                pxy += 0.5 * (fx * uy + fy * ux);
+            }
             let flux = (pxx * pxx + pyy * pyy + 2.0 * pxy * pxy).sqrt();
             let omega = subgrid.rate(flux * inv, sponge[k]) * relax[k];
             (omega, omega)
         } else {
             (omega_plus * relax[k], omega_minus * relax[k])
         };
-        let p = PairState { drho, rho, usq, wp, wm, source_scale: (1.0 - 0.5 * wm) * 3.0 * relax[k] };
-        let g0 = f0 - wp * (f0 - W0 * (drho - rho * usq));
-        let (g1, g3) = relax_pair(&p, f1, f3, W1, ux, fx);
-        let (g2, g4) = relax_pair(&p, f2, f4, W1, uy, fy);
-        let (g5, g7) = relax_pair(&p, f5, f7, W2, ux + uy, fx + fy);
-        let (g6, g8) = relax_pair(&p, f6, f8, W2, uy - ux, fy - fx);
+        let (hp, hm) = (0.5 * wp, 0.5 * wm);
+        let base = drho - rho * usq;
+        let (e1, e2) = (wp * W1 * base, wp * W2 * base);
+        let quadratic = wp * 4.5 * rho;
+        let (q1, q2) = (W1 * quadratic, W2 * quadratic);
+        let linear = wm * 3.0 * rho;
+        let (l1, l2) = (W1 * linear, W2 * linear);
+        // (1 − ω⁻/2)·3 for fluid, 0 elsewhere.
+        let source = (1.0 - 0.5 * wm) * 3.0 * relax[k];
+        let pair = |a: f32, b: f32, e: f32, q: f32, l: f32, w: f32, cu: f32, fc: f32| {
+            let even = hp * (a + b) - (e + q * cu * cu);
+            let mut odd = hm * (a - b) - l * cu;
+            if FORCED {
+                odd -= source * w * fc;
+            }
+            (a - even - odd, b - even + odd)
+        };
+        let g0 = f0 - wp * (f0 - W0 * base);
+        let (g1, g3) = pair(f1, f3, e1, q1, l1, W1, ux, fx);
+        let (g2, g4) = pair(f2, f4, e1, q1, l1, W1, uy, fy);
+        let (g5, g7) = pair(f5, f7, e2, q2, l2, W2, ux + uy, fx + fy);
+        let (g6, g8) = pair(f6, f8, e2, q2, l2, W2, uy - ux, fy - fx);
         r0[k] = g0;
         if ODD {
             (r1[k], r2[k], r3[k], r4[k], r5[k], r6[k], r7[k], r8[k]) = (g1, g2, g3, g4, g5, g6, g7, g8);
@@ -570,74 +607,70 @@ fn collide_row<const ODD: bool, const LES: bool>(runs: [&mut [f32]; 9], relax: &
     }
 }
 
-/// What relaxing one opposite pair needs from its node.
-struct PairState {
-    drho: f32,
-    rho: f32,
-    usq: f32,
-    wp: f32,
-    wm: f32,
-    /// (1 − ω⁻/2)·3 for fluid, 0 elsewhere.
-    source_scale: f32,
-}
+#[cfg(test)]
+mod tests {
+    use super::super::domain::Edge;
+    use super::super::units::Collision;
+    use super::*;
 
-/// One opposite pair (`a` along c, `b` against it), weight `w`, with `cu` = c·u and `fc` = c·F:
-/// the even part relaxes at ω⁺, the odd at ω⁻, and the odd part takes the force (weighted so
-/// the forcing is second order).
-#[inline(always)]
-fn relax_pair(p: &PairState, a: f32, b: f32, w: f32, cu: f32, fc: f32) -> (f32, f32) {
-    let even_eq = w * (p.drho + p.rho * (4.5 * cu * cu - p.usq));
-    let odd_eq = w * p.rho * 3.0 * cu;
-    let even = p.wp * (0.5 * (a + b) - even_eq);
-    let odd = p.wm * (0.5 * (a - b) - odd_eq);
-    let source = p.source_scale * w * fc;
-    (a - even - odd + source, b - even + odd - source)
-}
-
-/// A barrier that spins first: a balanced wait here lasts microseconds, far below a futex
-/// wake-up. A waiter still waiting after a few thousand spins (more threads than free cores,
-/// say under a parallel test run) sleeps on a condition variable instead of burning the core
-/// the late thread needs.
-struct SpinBarrier {
-    threads: usize,
-    arrived: AtomicUsize,
-    generation: AtomicUsize,
-    sleep: std::sync::Mutex<()>,
-    wake: std::sync::Condvar,
-}
-
-impl SpinBarrier {
-    const SPINS: u32 = 4096;
-
-    fn new(threads: usize) -> SpinBarrier {
-        SpinBarrier {
-            threads,
-            arrived: AtomicUsize::new(0),
-            generation: AtomicUsize::new(0),
-            sleep: std::sync::Mutex::new(()),
-            wake: std::sync::Condvar::new(),
+    /// Every level the CPU has, the generic one first.
+    fn levels() -> Vec<Isa> {
+        let mut levels = vec![Isa::Generic];
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                levels.push(Isa::Avx2);
+            }
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                levels.push(Isa::Avx512);
+            }
         }
+        levels
     }
 
-    fn wait(&self) {
-        let generation = self.generation.load(Ordering::Acquire);
-        if self.arrived.fetch_add(1, Ordering::AcqRel) + 1 == self.threads {
-            self.arrived.store(0, Ordering::Relaxed);
-            // Under the lock, so a waiter between its check and its sleep cannot miss it.
-            let _guard = self.sleep.lock().unwrap_or_else(|e| e.into_inner());
-            self.generation.fetch_add(1, Ordering::Release);
-            self.wake.notify_all();
-            return;
+    /// A channel with every node kind: an open east edge, a moving-wall west inlet, periodic
+    /// south and north edges, a solid block, a fan inlet; optionally a body force and the
+    /// subgrid model.
+    fn lattice(force: [f32; 2], smagorinsky: Option<f64>) -> Lattice {
+        let (nx, ny) = (37, 23);
+        let mut domain = Domain::new(nx, ny, [Edge::Wall { ux: 0.05, uy: 0.0 }, Edge::Open, Edge::Periodic, Edge::Periodic]);
+        for (i, j) in (12..17).flat_map(|i| (8..13).map(move |j| (i, j))) {
+            domain.set_interior(i, j, Node::Solid { ux: 0.0, uy: 0.0 });
         }
-        for _ in 0..Self::SPINS {
-            if self.generation.load(Ordering::Acquire) != generation {
-                return;
+        domain.set_interior(25, 3, Node::Inlet { ux: 0.0, uy: 0.04, fan: 0 });
+        domain.force = force;
+        let collision = if smagorinsky.is_some() { Collision::Bgk } else { Collision::Trt };
+        let params = LatticeParams::new(collision, 0.05, 80.0, 10.0, 3.0 / 16.0, smagorinsky).unwrap();
+        Lattice::new(&domain, &params)
+    }
+
+    /// Bits of the populations after `steps`, on `isa` with `threads` threads.
+    fn run(isa: Isa, threads: usize, force: [f32; 2], smagorinsky: Option<f64>, steps: u64) -> Vec<u32> {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| {
+            let mut lattice = lattice(force, smagorinsky);
+            lattice.isa = isa;
+            lattice.advance(steps);
+            lattice.f.iter().map(|v| v.to_bits()).collect()
+        })
+    }
+
+    /// Same bits on every instruction-set level and thread count, for each monomorphised sweep
+    /// (forced or not, with the subgrid model or not), over an odd number of steps so both
+    /// parities and an unfinished pair are in.
+    #[test]
+    fn every_level_and_thread_count_gives_the_same_bits() {
+        for (force, smagorinsky) in [([0.0, 0.0], None), ([1e-6, -2e-6], None), ([0.0, 0.0], Some(0.17)), ([1e-6, 0.0], Some(0.17))] {
+            let reference = run(Isa::Generic, 1, force, smagorinsky, 41);
+            assert!(reference.iter().any(|&b| b != 0), "the flow moved");
+            for isa in levels() {
+                for threads in [1, 2, 5] {
+                    assert!(
+                        run(isa, threads, force, smagorinsky, 41) == reference,
+                        "{isa:?}, {threads} threads, force {force:?}, LES {smagorinsky:?}"
+                    );
+                }
             }
-            std::hint::spin_loop();
-        }
-        let mut guard = self.sleep.lock().unwrap_or_else(|e| e.into_inner());
-        while self.generation.load(Ordering::Acquire) == generation {
-            guard = self.wake.wait(guard).unwrap_or_else(|e| e.into_inner());
         }
     }
 }

@@ -13,7 +13,9 @@ pub mod gpu;
 pub mod inlet_turbulence;
 pub mod kernel;
 pub mod lattice;
+pub mod reference_kernel;
 pub mod solver;
+pub mod team;
 pub mod units;
 pub mod validation;
 

@@ -1,0 +1,107 @@
+//! Threads in lockstep for the CPU kernels: one parallel region for a whole run of steps, with a
+//! spinning barrier between phases. A small lattice steps in ~100 µs, and waking a thread pool
+//! twice per step would cost more than that.
+
+use std::ops::Range;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+/// Runs `work(t, barrier)` for t in 0..threads, thread 0 on the caller's, and returns when all
+/// have. Every thread must pass the barrier equally often.
+pub fn lockstep(threads: usize, work: impl Fn(usize, &SpinBarrier) + Sync) {
+    let barrier = SpinBarrier::new(threads);
+    if threads <= 1 {
+        return work(0, &barrier);
+    }
+    let (work, barrier) = (&work, &barrier);
+    std::thread::scope(|scope| {
+        for t in 1..threads {
+            scope.spawn(move || work(t, barrier));
+        }
+        work(0, barrier);
+    });
+}
+
+/// Thread `t`'s share of `0..len` when `threads` split it into bands of (nearly) equal size.
+pub fn band(len: usize, t: usize, threads: usize) -> Range<usize> {
+    let size = len.div_ceil(threads.max(1));
+    (t * size).min(len)..((t + 1) * size).min(len)
+}
+
+/// A barrier that spins first: a balanced wait here lasts microseconds, far below a futex
+/// wake-up. A waiter still waiting after a few thousand spins (more threads than free cores,
+/// say under a parallel test run) sleeps on a condition variable instead of burning the core
+/// the late thread needs.
+pub struct SpinBarrier {
+    threads: usize,
+    arrived: AtomicUsize,
+    generation: AtomicUsize,
+    sleep: std::sync::Mutex<()>,
+    wake: std::sync::Condvar,
+}
+
+impl SpinBarrier {
+    const SPINS: u32 = 4096;
+
+    fn new(threads: usize) -> SpinBarrier {
+        SpinBarrier {
+            threads,
+            arrived: AtomicUsize::new(0),
+            generation: AtomicUsize::new(0),
+            sleep: std::sync::Mutex::new(()),
+            wake: std::sync::Condvar::new(),
+        }
+    }
+
+    pub fn wait(&self) {
+        let generation = self.generation.load(Ordering::Acquire);
+        if self.arrived.fetch_add(1, Ordering::AcqRel) + 1 == self.threads {
+            self.arrived.store(0, Ordering::Relaxed);
+            // Under the lock, so a waiter between its check and its sleep cannot miss it.
+            let _guard = self.sleep.lock().unwrap_or_else(|e| e.into_inner());
+            self.generation.fetch_add(1, Ordering::Release);
+            self.wake.notify_all();
+            return;
+        }
+        for _ in 0..Self::SPINS {
+            if self.generation.load(Ordering::Acquire) != generation {
+                return;
+            }
+            std::hint::spin_loop();
+        }
+        let mut guard = self.sleep.lock().unwrap_or_else(|e| e.into_inner());
+        while self.generation.load(Ordering::Acquire) == generation {
+            guard = self.wake.wait(guard).unwrap_or_else(|e| e.into_inner());
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::sync::atomic::{AtomicUsize, Ordering};
+
+    use super::*;
+
+    #[test]
+    fn bands_cover_the_range_once() {
+        for (len, threads) in [(10, 3), (3, 8), (180, 2), (0, 4)] {
+            let mut covered: Vec<usize> = (0..threads).flat_map(|t| band(len, t, threads)).collect();
+            covered.sort();
+            assert_eq!(covered, (0..len).collect::<Vec<_>>(), "len {len}, threads {threads}");
+        }
+    }
+
+    /// No thread starts phase k + 1 before every thread has finished phase k.
+    #[test]
+    fn the_barrier_separates_phases() {
+        let threads = 4;
+        let done = AtomicUsize::new(0);
+        lockstep(threads, |_, barrier| {
+            for phase in 0..200 {
+                assert!(done.load(Ordering::SeqCst) >= phase * threads, "a thread ran ahead into phase {phase}");
+                done.fetch_add(1, Ordering::SeqCst);
+                barrier.wait();
+            }
+        });
+        assert_eq!(done.into_inner(), 200 * threads);
+    }
+}
