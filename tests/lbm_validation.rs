@@ -4,7 +4,7 @@
 use wespr::lbm::inlet_turbulence::InletTurbulence;
 use wespr::lbm::validation::PLANE_JET_U;
 use wespr::lbm::validation::{CaseResult, cavity, cylinder, plane_jet_setup, poiseuille, square_cylinder};
-use wespr::lbm::{Collision, Control, Domain, SolveError, SolverChoice, solve, solve_with};
+use wespr::lbm::{Collision, Control, Domain, Solution, SolveError, SolverChoice, solve, solve_with};
 
 fn measured(result: &CaseResult, quantity: &str) -> f64 {
     result.checks.iter().find(|c| c.quantity == quantity).unwrap_or_else(|| panic!("{} has no {quantity}", result.name)).measured
@@ -131,8 +131,15 @@ fn a_fluctuating_inlet_puts_its_intensity_into_the_jet_deterministically() {
         pool.install(|| solve(domain, &setup.params, &setup.control, &|_| ()).unwrap())
     };
     let gusty = run(&setup.domain, 1);
-    let axis = setup.domain.ny / 2 * setup.domain.nx;
-    let (base, rms) = (steady.rms[axis] as f64, gusty.rms[axis] as f64);
+    let (nx, ny) = (setup.domain.nx, setup.domain.ny);
+    let axis = ny / 2 * nx;
+    // The fluctuation energy over the 4 cells beside the slot, which are symmetric about its
+    // centre: f32 rounding decides to which side the jet's own oscillation first swings, and
+    // that alone moved one cell's steady RMS from 0.011 to 0.018 when the kernel's arithmetic
+    // was reordered, while the mean over the slot stayed at 0.00982 to five digits.
+    let slot: Vec<usize> = (ny / 2 - 2..ny / 2 + 2).map(|j| j * nx).collect();
+    let energy = |s: &Solution| slot.iter().map(|&k| (s.rms[k] as f64).powi(2)).sum::<f64>() / slot.len() as f64;
+    let (base, rms) = (energy(&steady).sqrt(), energy(&gusty).sqrt());
     let passed = (rms * rms - base * base) / (2.0 * (intensity * PLANE_JET_U).powi(2));
     eprintln!("RMS beside the slot: {base:.5} steady, {rms:.5} with gusts (lattice): {passed:.2} of the gusts' energy");
     // An equilibrium inlet sets the populations it sends, not the velocity of the node beside

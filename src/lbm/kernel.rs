@@ -20,6 +20,8 @@
 //! masked to zero (pure streaming, no branch); the boundary passes then set exactly the slots
 //! fluid nodes read next.
 
+use std::ops::Range;
+
 use super::domain::{Domain, Node};
 use super::inlet_turbulence::{InletGusts, gusted};
 use super::lattice::{C, OPPOSITE, W, moments, shifted_equilibrium};
@@ -227,10 +229,25 @@ impl Lattice {
     }
 
     /// `n` time steps, each the sweep and then the boundary passes of its parity (open edges,
-    /// bounce-back links, periodic copies, inlets). The steps run in one [`lockstep`] region:
-    /// each thread owns a band of rows and a share of every boundary list, with a barrier after
-    /// the sweep and after the boundaries.
+    /// bounce-back links, periodic copies, inlets).
     pub fn advance(&mut self, n: u64) {
+        self.stepped(n, |_, _| ());
+    }
+
+    /// [`Lattice::advance`], then `read(rows, lattice)` on each thread for its band of interior
+    /// rows (0-based), in the same parallel region: a sampler reads the new state on the
+    /// threads that just wrote it, instead of waking a pool (on a two-core machine a pool's
+    /// spinning workers would take turns with the sweep). Returns each band's result in row
+    /// order. The state after the steps must be canonical (an even step count).
+    ///
+    /// The steps run in one [`lockstep`] region: each thread owns a band of rows and its share of
+    /// every boundary list, with a barrier after the sweep and after the boundaries.
+    pub fn advance_then<R: Send>(&mut self, n: u64, read: impl Fn(Range<usize>, &Lattice) -> R + Sync) -> Vec<R> {
+        assert!((self.steps + n).is_multiple_of(2), "the state is read after an even step count");
+        self.stepped(n, read)
+    }
+
+    fn stepped<R: Send>(&mut self, n: u64, read: impl Fn(Range<usize>, &Lattice) -> R + Sync) -> Vec<R> {
         let threads = rayon::current_num_threads().clamp(1, self.ny);
         let first_step = self.steps;
         let mut table = std::mem::take(&mut self.gust_table);
@@ -242,7 +259,7 @@ impl Lattice {
         let gusts = |s: u64| if table.is_empty() { &[][..] } else { &table[s as usize * fans..][..fans] };
         let base = SharedSlots(self.f.as_mut_ptr(), self.f.len());
         let this = &*self;
-        lockstep(threads, |t, barrier| {
+        let read = lockstep(threads, |t, barrier| {
             let rows = band(this.ny, t, threads);
             for s in 0..n {
                 let odd = (first_step + s) % 2 == 1;
@@ -251,9 +268,11 @@ impl Lattice {
                 this.boundaries(base, t, threads, odd, gusts(s));
                 barrier.wait();
             }
+            read(rows, this)
         });
         self.steps += n;
         self.gust_table = table;
+        read
     }
 
     /// Collides and streams padded rows `rows`.
@@ -340,6 +359,12 @@ impl Lattice {
     /// Density and velocity of interior row `j` (0-based), into `rho`, `ux`, `uy` (length nx).
     pub fn row_moments(&self, j: usize, rho: &mut [f32], ux: &mut [f32], uy: &mut [f32]) {
         assert!(self.steps.is_multiple_of(2), "moments are read in the canonical state (an even step count)");
+        self.canonical_row_moments(j, rho, ux, uy);
+    }
+
+    /// [`Lattice::row_moments`] for a caller that knows the state is canonical (inside
+    /// [`Lattice::advance_then`], where the step count is not yet updated).
+    pub fn canonical_row_moments(&self, j: usize, rho: &mut [f32], ux: &mut [f32], uy: &mut [f32]) {
         let (width, nx) = (self.width, self.nx);
         let base = (j + 1) * 9 * width + 1;
         let run = |q: usize| &self.f[base + q * width..][..nx];

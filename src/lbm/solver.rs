@@ -2,7 +2,6 @@
 //! fluctuation about them, the convergence test between consecutive windows, and divergence
 //! detection.
 
-use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::domain::{Domain, Node};
@@ -285,50 +284,89 @@ struct CpuStepper<'a> {
 
 impl Stepper for CpuStepper<'_> {
     fn window(&mut self, control: &Control, start: u64, fluid: &[bool], sums: &mut Sums, on_step: &(dyn Fn(u64) + Sync)) -> Result<(), SolveError> {
+        let nx = self.lattice.nx();
         let mut step = start;
         while step < start + control.window_steps {
-            self.lattice.advance(control.sample_every);
+            let shared = SharedSums::of(sums);
+            // SAFETY: `advance_then` hands each thread a band of rows of its own.
+            let bad = self
+                .lattice
+                .advance_then(control.sample_every, |rows, lattice| add_rows(lattice, rows.clone(), fluid, unsafe { shared.rows(rows, nx) }));
             step += control.sample_every;
             (self.observe)(&self.lattice, step);
-            sample(&self.lattice, fluid, sums, step)?;
+            // Rare path: name the first bad cell, in row order whatever the thread count.
+            if let Some(j) = bad.into_iter().flatten().next() {
+                return Err(diverged(&self.lattice, fluid, j, step));
+            }
             on_step(control.sample_every);
         }
         Ok(())
     }
 }
 
-/// Adds the current state to the window sums; fails on NaN or a lattice speed above the limit.
-fn sample(lattice: &Lattice, fluid: &[bool], sums: &mut Sums, step: u64) -> Result<(), SolveError> {
+/// The window sums, shared by the threads of one sample, each of which adds its own rows.
+#[derive(Clone, Copy)]
+struct SharedSums([*mut f64; 4], usize);
+
+// SAFETY: used only in `CpuStepper::window`, whose threads touch disjoint rows.
+unsafe impl Send for SharedSums {}
+unsafe impl Sync for SharedSums {}
+
+impl SharedSums {
+    fn of(sums: &mut Sums) -> SharedSums {
+        let len = sums.ux.len();
+        SharedSums([sums.ux.as_mut_ptr(), sums.uy.as_mut_ptr(), sums.u2.as_mut_ptr(), sums.rho.as_mut_ptr()], len)
+    }
+
+    /// ux, uy, |u|², ρ of rows `rows` (rows of `nx` cells).
+    ///
+    /// # Safety
+    /// No other live reference touches these rows.
+    unsafe fn rows<'a>(self, rows: std::ops::Range<usize>, nx: usize) -> [&'a mut [f64]; 4] {
+        let (start, len) = (rows.start * nx, rows.len() * nx);
+        assert!(start + len <= self.1);
+        // SAFETY: in bounds (asserted); exclusive under the caller's contract.
+        self.0.map(|p| unsafe { std::slice::from_raw_parts_mut(p.add(start), len) })
+    }
+}
+
+/// Adds interior rows `rows` of the current state to their window sums (`sums`, the same rows);
+/// returns the first row with a fluid cell that is NaN or faster than the limit.
+fn add_rows(lattice: &Lattice, rows: std::ops::Range<usize>, fluid: &[bool], sums: [&mut [f64]; 4]) -> Option<usize> {
     let nx = lattice.nx();
     let limit2 = DIVERGENCE_SPEED * DIVERGENCE_SPEED;
-    let rows = sums.ux.par_chunks_mut(nx).zip(sums.uy.par_chunks_mut(nx)).zip(sums.u2.par_chunks_mut(nx)).zip(sums.rho.par_chunks_mut(nx));
-    // Non-fluid cells are summed too (branch-free) and masked when the window closes.
-    let bad_rows: Vec<bool> = rows
-        .enumerate()
-        .map_init(
-            || (vec![0.0f32; nx], vec![0.0f32; nx], vec![0.0f32; nx]),
-            |(rho, ux, uy), (j, (((sx, sy), s2), sr))| {
-                lattice.row_moments(j, rho, ux, uy);
-                let fluid_row = &fluid[j * nx..][..nx];
-                let mut bad = false;
-                for i in 0..nx {
-                    let (x, y) = (ux[i] as f64, uy[i] as f64);
-                    sx[i] += x;
-                    sy[i] += y;
-                    s2[i] += x * x + y * y;
-                    sr[i] += rho[i] as f64;
-                    bad |= fluid_row[i] & beyond(ux[i], uy[i], limit2);
-                }
-                bad
-            },
-        )
-        .collect();
-    // Rare path: name the first bad cell, in row order whatever the thread count.
-    let Some(j) = bad_rows.iter().position(|&b| b) else { return Ok(()) };
+    let (mut rho, mut ux, mut uy) = (vec![0.0f32; nx], vec![0.0f32; nx], vec![0.0f32; nx]);
+    let [sx, sy, s2, sr] = sums;
+    let mut first_bad = None;
+    for (r, j) in rows.enumerate() {
+        lattice.canonical_row_moments(j, &mut rho, &mut ux, &mut uy);
+        let fluid_row = &fluid[j * nx..][..nx];
+        let (sx, sy, s2, sr) = (&mut sx[r * nx..][..nx], &mut sy[r * nx..][..nx], &mut s2[r * nx..][..nx], &mut sr[r * nx..][..nx]);
+        // Non-fluid cells are summed too (branch-free) and masked when the window closes.
+        let mut bad = false;
+        for i in 0..nx {
+            let (x, y) = (ux[i] as f64, uy[i] as f64);
+            sx[i] += x;
+            sy[i] += y;
+            s2[i] += x * x + y * y;
+            sr[i] += rho[i] as f64;
+            bad |= fluid_row[i] & beyond(ux[i], uy[i], limit2);
+        }
+        if bad && first_bad.is_none() {
+            first_bad = Some(j);
+        }
+    }
+    first_bad
+}
+
+/// The divergence error for the first bad cell of row `j`.
+fn diverged(lattice: &Lattice, fluid: &[bool], j: usize, step: u64) -> SolveError {
+    let nx = lattice.nx();
+    let limit2 = DIVERGENCE_SPEED * DIVERGENCE_SPEED;
     let (mut rho, mut ux, mut uy) = (vec![0.0f32; nx], vec![0.0f32; nx], vec![0.0f32; nx]);
     lattice.row_moments(j, &mut rho, &mut ux, &mut uy);
     let i = (0..nx).find(|&i| fluid[j * nx + i] && beyond(ux[i], uy[i], limit2)).expect("the row has a bad cell");
-    Err(SolveError::Diverged { step, i, j, speed: ux[i].hypot(uy[i]) })
+    SolveError::Diverged { step, i, j, speed: ux[i].hypot(uy[i]) }
 }
 
 /// |u|² above the limit, or NaN (which no comparison admits).

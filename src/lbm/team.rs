@@ -5,20 +5,20 @@
 use std::ops::Range;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-/// Runs `work(t, barrier)` for t in 0..threads, thread 0 on the caller's, and returns when all
-/// have. Every thread must pass the barrier equally often.
-pub fn lockstep(threads: usize, work: impl Fn(usize, &SpinBarrier) + Sync) {
+/// Runs `work(t, barrier)` for t in 0..threads, thread 0 on the caller's, and returns what each
+/// returned, in order of t. Every thread must pass the barrier equally often.
+pub fn lockstep<R: Send>(threads: usize, work: impl Fn(usize, &SpinBarrier) -> R + Sync) -> Vec<R> {
     let barrier = SpinBarrier::new(threads);
     if threads <= 1 {
-        return work(0, &barrier);
+        return vec![work(0, &barrier)];
     }
     let (work, barrier) = (&work, &barrier);
     std::thread::scope(|scope| {
-        for t in 1..threads {
-            scope.spawn(move || work(t, barrier));
-        }
-        work(0, barrier);
-    });
+        let others: Vec<_> = (1..threads).map(|t| scope.spawn(move || work(t, barrier))).collect();
+        let first = work(0, barrier);
+        let others = others.into_iter().map(|h| h.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic)));
+        std::iter::once(first).chain(others).collect()
+    })
 }
 
 /// Thread `t`'s share of `0..len` when `threads` split it into bands of (nearly) equal size.
@@ -95,13 +95,15 @@ mod tests {
     fn the_barrier_separates_phases() {
         let threads = 4;
         let done = AtomicUsize::new(0);
-        lockstep(threads, |_, barrier| {
+        let ids = lockstep(threads, |t, barrier| {
             for phase in 0..200 {
                 assert!(done.load(Ordering::SeqCst) >= phase * threads, "a thread ran ahead into phase {phase}");
                 done.fetch_add(1, Ordering::SeqCst);
                 barrier.wait();
             }
+            t
         });
+        assert_eq!(ids, (0..threads).collect::<Vec<_>>(), "results in thread order");
         assert_eq!(done.into_inner(), 200 * threads);
     }
 }
