@@ -4,7 +4,7 @@
 use wespr::lbm::inlet_turbulence::InletTurbulence;
 use wespr::lbm::validation::PLANE_JET_U;
 use wespr::lbm::validation::{CaseResult, cavity, cylinder, plane_jet_setup, poiseuille, square_cylinder};
-use wespr::lbm::{Collision, Control, Domain, Solution, SolveError, SolverChoice, solve, solve_with};
+use wespr::lbm::{Collision, Control, Domain, SolveError, SolverChoice, solve, solve_with};
 
 fn measured(result: &CaseResult, quantity: &str) -> f64 {
     result.checks.iter().find(|c| c.quantity == quantity).unwrap_or_else(|| panic!("{} has no {quantity}", result.name)).measured
@@ -119,9 +119,12 @@ fn a_turbulent_jet_is_the_same_on_one_thread_and_on_several() {
 #[test]
 fn a_fluctuating_inlet_puts_its_intensity_into_the_jet_deterministically() {
     // Outlet gusts of intensity I per component add 2(I·U)² to the fluctuation energy beside
-    // the slot, on top of what the jet's own shear layers do; the run is bit for bit the same
-    // on any thread count.
-    let mut setup = plane_jet_setup(3e4, 4, 6_000, Some(CS)).unwrap();
+    // the slot; the run is bit for bit the same on any thread count. Measured on a laminar jet
+    // (Re 40 over the slot), whose own fluctuation there is nil: on the turbulent one (Re 3·10⁴
+    // with the subgrid model) the jet's own oscillation at the slot is as large as the gusts'
+    // share, and which realisation a run gets depends on f32 rounding — one reordering of the
+    // kernel's arithmetic moved the estimate from 0.76 to 0.32 of the gusts' energy.
+    let mut setup = plane_jet_setup(40.0, 4, 6_000, None).unwrap();
     setup.control = Control { window_steps: 500, spin_up_steps: Some(500), tolerance: 1e-9, ..setup.control };
     let steady = solve(&setup.domain, &setup.params, &setup.control, &|_| ()).unwrap();
     let intensity = 0.1;
@@ -132,21 +135,20 @@ fn a_fluctuating_inlet_puts_its_intensity_into_the_jet_deterministically() {
     };
     let gusty = run(&setup.domain, 1);
     let (nx, ny) = (setup.domain.nx, setup.domain.ny);
-    let axis = ny / 2 * nx;
-    // The fluctuation energy over the 4 cells beside the slot, which are symmetric about its
-    // centre: f32 rounding decides to which side the jet's own oscillation first swings, and
-    // that alone moved one cell's steady RMS from 0.011 to 0.018 when the kernel's arithmetic
-    // was reordered, while the mean over the slot stayed at 0.00982 to five digits.
+    // The 4 cells beside the slot.
     let slot: Vec<usize> = (ny / 2 - 2..ny / 2 + 2).map(|j| j * nx).collect();
-    let energy = |s: &Solution| slot.iter().map(|&k| (s.rms[k] as f64).powi(2)).sum::<f64>() / slot.len() as f64;
-    let (base, rms) = (energy(&steady).sqrt(), energy(&gusty).sqrt());
+    let over_slot = |values: &[f32], f: fn(f64) -> f64| slot.iter().map(|&k| f(values[k] as f64)).sum::<f64>() / slot.len() as f64;
+    let (base, rms) = (over_slot(&steady.rms, |r| r * r).sqrt(), over_slot(&gusty.rms, |r| r * r).sqrt());
     let passed = (rms * rms - base * base) / (2.0 * (intensity * PLANE_JET_U).powi(2));
-    eprintln!("RMS beside the slot: {base:.5} steady, {rms:.5} with gusts (lattice): {passed:.2} of the gusts' energy");
+    let (steady_mean, gusty_mean) = (over_slot(&steady.mean_ux, |u| u), over_slot(&gusty.mean_ux, |u| u));
+    eprintln!(
+        "beside the slot: RMS {base:.5} steady, {rms:.5} with gusts (lattice): {passed:.2} of the gusts' energy; mean {steady_mean:.5} → {gusty_mean:.5}"
+    );
     // An equilibrium inlet sets the populations it sends, not the velocity of the node beside
     // it, which lags it by some steps: it passes the mean whole (checked) and slow gusts
     // nearly whole, faster ones in part (0.76 of the energy at T = 100 steps, 0.52 at 20, when
     // measured). 5500 steps hold 55 time scales, so the sample energy is known to ~20 %.
-    assert!((gusty.mean_ux[axis] as f64 / PLANE_JET_U - 1.0).abs() < 0.01, "mean {}", gusty.mean_ux[axis]);
+    assert!((gusty_mean / steady_mean - 1.0).abs() < 0.01, "mean {steady_mean} without gusts, {gusty_mean} with");
     assert!(passed > 0.5 && passed < 1.2, "{passed} of the gusts' energy reached the jet");
     assert_eq!(gusty, run(&setup.domain, 3));
     // Another seed, other gusts.
