@@ -879,6 +879,24 @@ fn the_shipped_captures_are_reproduced_by_wespr_capture_render() {
     }
 }
 
+/// `wespr bench lbm` states wespr's kernel against the reference kernel run beside it, and
+/// where each case's lattice lives.
+#[test]
+fn bench_lbm_prints_the_ratio_to_the_reference_kernel_and_the_lattices_residence() {
+    let s = Sandbox::new();
+    let out = s.ok(&["-q", "bench", "lbm", "--pipeline", s.pipeline().to_str().unwrap(), "--steps", "40", "--no-large"]);
+    assert!(out.contains("reference: plain fused pull kernel") && out.contains("kernel code path"), "{out}");
+    let rows: Vec<&str> = out.lines().filter(|l| l.contains(") step") || l.contains(") solve")).collect();
+    assert_eq!(rows.len(), 6, "1 and all threads stepping, then solving, with and without the turbulence model:\n{out}");
+    for row in rows {
+        let cells: Vec<&str> = row.split_whitespace().collect();
+        // …, MLUPS, "before", "/", "after", ratio, size, "MB,", residence
+        let ratio: f64 = cells[cells.len() - 4].parse().unwrap_or_else(|_| panic!("no ratio in {row:?}"));
+        assert!(ratio > 0.0 && ratio.is_finite(), "{row}");
+        assert!(matches!(cells[cells.len() - 1], "cache" | "DRAM" | "?"), "{row}");
+    }
+}
+
 /// The planner over a few generated scenes of every family, each run whole (`wespr bench
 /// families`): with the drag-offset model WESPR's path halves the mean wind it flies through on
 /// every jet_across scene, and where the wind is weak it is Base's path, within 5 % of its length.

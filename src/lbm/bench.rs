@@ -28,32 +28,35 @@ fn pool(threads: usize) -> rayon::ThreadPool {
     rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("a thread pool")
 }
 
-/// Steps `steps` times after a short warm-up; best of `reps` runs.
+/// wespr's kernel: `steps` steps after a short warm-up; best of `reps` runs.
 pub fn stepping_cpu(label: &str, domain: &Domain, params: &LatticeParams, threads: usize, steps: u64, reps: usize) -> Measurement {
-    let seconds = pool(threads).install(|| {
-        let mut lattice = Lattice::new(domain, params);
-        lattice.advance(20);
-        (0..reps)
-            .map(|_| {
-                let t = Instant::now();
-                lattice.advance(steps);
-                t.elapsed().as_secs_f64()
-            })
-            .fold(f64::INFINITY, f64::min)
-    });
-    Measurement { label: label.into(), cells: domain.nx * domain.ny, threads, steps, seconds }
+    best_run(label, domain, threads, steps, reps, || Lattice::new(domain, params), Lattice::advance)
 }
 
-/// The reference kernel on the same lattice size, relaxing at the case's even rate; best of
-/// `reps` runs of `steps`.
+/// The reference kernel on the same lattice size, relaxing at the case's even rate, timed as
+/// [`stepping_cpu`] is.
 pub fn stepping_reference(label: &str, domain: &Domain, params: &LatticeParams, threads: usize, steps: u64, reps: usize) -> Measurement {
+    best_run(label, domain, threads, steps, reps, || ReferenceKernel::new(domain.nx, domain.ny, params.omega_plus as f32), ReferenceKernel::advance)
+}
+
+/// A kernel made by `make` and stepped by `advance` on `threads` threads: 20 warm-up steps,
+/// then the best of `reps` runs of `steps`.
+fn best_run<K>(
+    label: &str,
+    domain: &Domain,
+    threads: usize,
+    steps: u64,
+    reps: usize,
+    make: impl FnOnce() -> K + Send,
+    advance: impl Fn(&mut K, u64) + Sync,
+) -> Measurement {
     let seconds = pool(threads).install(|| {
-        let mut kernel = ReferenceKernel::new(domain.nx, domain.ny, params.omega_plus as f32);
-        kernel.advance(20);
+        let mut kernel = make();
+        advance(&mut kernel, 20);
         (0..reps)
             .map(|_| {
                 let t = Instant::now();
-                kernel.advance(steps);
+                advance(&mut kernel, steps);
                 t.elapsed().as_secs_f64()
             })
             .fold(f64::INFINITY, f64::min)
