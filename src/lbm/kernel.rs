@@ -236,8 +236,7 @@ impl Lattice {
 
     /// [`Lattice::advance`], then `read(rows, lattice)` on each thread for its band of interior
     /// rows (0-based), in the same parallel region: a sampler reads the new state on the
-    /// threads that just wrote it, instead of waking a pool (on a two-core machine a pool's
-    /// spinning workers would take turns with the sweep). Returns each band's result in row
+    /// threads that just wrote it, with no other pool to wake. Returns each band's result in row
     /// order. The state after the steps must be canonical (an even step count).
     ///
     /// The steps run in one [`lockstep`] region: each thread owns a band of rows and its share of
@@ -364,7 +363,7 @@ impl Lattice {
 
     /// [`Lattice::row_moments`] for a caller that knows the state is canonical (inside
     /// [`Lattice::advance_then`], where the step count is not yet updated).
-    pub fn canonical_row_moments(&self, j: usize, rho: &mut [f32], ux: &mut [f32], uy: &mut [f32]) {
+    pub(super) fn canonical_row_moments(&self, j: usize, rho: &mut [f32], ux: &mut [f32], uy: &mut [f32]) {
         let (width, nx) = (self.width, self.nx);
         let base = (j + 1) * 9 * width + 1;
         let run = |q: usize| &self.f[base + q * width..][..nx];
@@ -464,7 +463,7 @@ struct Rates {
 
 /// Instruction-set level for the row sweep, picked once at start-up. Every level runs the same
 /// scalar code (no fused multiply-add contraction), so results are bit-identical across them.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy)]
 pub enum Isa {
     Generic,
     #[cfg(target_arch = "x86_64")]
@@ -491,6 +490,7 @@ impl Isa {
         Isa::Generic
     }
 
+    /// The level as `wespr bench lbm` prints it.
     pub fn name(self) -> &'static str {
         match self {
             Isa::Generic => "generic (SSE2 on x86-64)",

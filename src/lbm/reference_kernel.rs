@@ -32,7 +32,8 @@ impl ReferenceKernel {
     }
 
     /// Sets every interior node to the equilibrium at (`rho`, `ux`, `uy`) plus `offset[q]`.
-    pub fn fill(&mut self, rho: f32, ux: f32, uy: f32, offset: [f32; 9]) {
+    #[cfg(test)]
+    fn fill(&mut self, rho: f32, ux: f32, uy: f32, offset: [f32; 9]) {
         let current = (self.steps % 2) as usize;
         let width = self.width;
         for pj in 1..=self.ny {
@@ -44,7 +45,8 @@ impl ReferenceKernel {
     }
 
     /// The populations of interior node (i, j), 0-based.
-    pub fn populations(&self, i: usize, j: usize) -> [f32; 9] {
+    #[cfg(test)]
+    fn populations(&self, i: usize, j: usize) -> [f32; 9] {
         let current = &self.lattices[(self.steps % 2) as usize];
         std::array::from_fn(|q| current[((j + 1) * 9 + q) * self.width + i + 1])
     }
@@ -74,7 +76,7 @@ impl ReferenceKernel {
 }
 
 /// Second-order equilibrium of direction `q` (full populations, not shifted).
-#[inline(always)]
+#[cfg(test)]
 fn equilibrium(q: usize, rho: f32, ux: f32, uy: f32) -> f32 {
     let cu = C[q].0 as f32 * ux + C[q].1 as f32 * uy;
     W[q] * rho * (1.0 + 3.0 * cu + 4.5 * cu * cu - 1.5 * (ux * ux + uy * uy))

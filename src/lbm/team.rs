@@ -53,6 +53,10 @@ impl SpinBarrier {
     }
 
     pub fn wait(&self) {
+        // Alone, there is no one to wait for: no lock, no wake-up call.
+        if self.threads == 1 {
+            return;
+        }
         let generation = self.generation.load(Ordering::Acquire);
         if self.arrived.fetch_add(1, Ordering::AcqRel) + 1 == self.threads {
             self.arrived.store(0, Ordering::Relaxed);

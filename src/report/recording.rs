@@ -174,8 +174,9 @@ fn with_property<P: Archetype + AsComponents>(
 }
 
 /// Where the 3-D views' camera starts for an arena of `width` × `depth` metres: above the near
-/// long side, looking at the arena's centre from 40° above the floor, far enough back that the
-/// arena spans the view's width (Rerun's default field of view is about 55° vertically).
+/// long side, looking at the arena's centre from 40° above the floor, 1.05 × the longer side
+/// back. Both were chosen by rendering env2's recording (scripts/render-recording): at 0.85 the
+/// start and goal touched the view's edges; at 1.05 the arena spans the view with a margin.
 fn camera(width: f32, depth: f32) -> ([f32; 3], [f32; 3]) {
     let target = [width / 2.0, depth / 2.0, 0.0];
     let distance = 1.05 * width.max(depth);
