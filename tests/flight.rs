@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::{field, scene};
+use common::{field, grid, scene};
 use nalgebra::Vector2;
 use wespr::artifact::{Artifact, Lineage};
 use wespr::flight::crazyflie::{GRAVITY, MASS, aero_force};
@@ -15,7 +15,7 @@ use wespr::scene::Scene;
 use wespr::wind::{Precision, WindField, WindFrames};
 
 fn planned(s: &Scene, f: &WindField, planner: Planner) -> PlannedPath {
-    let costmap = build_cost_map(s, f, &CostParams::default());
+    let costmap = build_cost_map(s, &grid(s), f, &CostParams::default());
     plan(&World { scene: s, field: f, costmap: &costmap }, planner, &PlanParams::default()).unwrap()
 }
 

@@ -882,6 +882,34 @@ fn the_shipped_captures_are_reproduced_by_wespr_capture_render() {
 /// `wespr bench lbm` states wespr's kernel against the reference kernel run beside it, and
 /// where each case's lattice lives.
 #[test]
+fn a_grid_convergence_study_compares_each_field_with_the_finest_and_reuses_the_store() {
+    let s = Sandbox::new();
+    let pipeline = s.pipeline();
+    let study = || s.ok(&["-q", "convergence", pipeline.to_str().unwrap(), "--resolutions", "0.025", "0.02"]);
+    let out = study();
+    let rows: Vec<Vec<&str>> =
+        out.lines().filter(|l| l.starts_with("| 0.0")).map(|l| l.split('|').map(str::trim).filter(|c| !c.is_empty()).collect()).collect();
+    assert_eq!(rows.len(), 2, "{out}");
+    // Finest first, as the reference; its own differences are nil.
+    assert_eq!((rows[0][0], rows[0][1]), ("0.02", "150 × 90"), "{out}");
+    assert_eq!((rows[1][0], rows[1][1]), ("0.025", "120 × 72"), "{out}");
+    let max_du = |row: &[&str]| row[4].parse::<f64>().unwrap();
+    assert_eq!(max_du(&rows[0]), 0.0);
+    assert!(max_du(&rows[1]) > 0.0, "a 2.5 cm lattice solves another field: {out}");
+    // Over the same flow time: 200 steps at the grid's 1 cm are 100 at 2 cm and 80 at 2.5 cm.
+    assert!(rows[0][2].starts_with("100") && rows[1][2].starts_with("80"), "{out}");
+    // A second study reads every variant from the store: no new entries, the same table.
+    let entries = s.open_store().keys().unwrap().len();
+    assert_eq!(study(), out);
+    assert_eq!(s.open_store().keys().unwrap().len(), entries);
+    // Bad input is refused with what to change.
+    let err = String::from_utf8(s.wespr(&["convergence", pipeline.to_str().unwrap(), "--resolutions", "0.02"]).stderr).unwrap();
+    assert!(err.contains("at least two different cell edges"), "{err}");
+    let err = String::from_utf8(s.wespr(&["convergence", pipeline.to_str().unwrap(), "--resolutions", "0.02", "0.007"]).stderr).unwrap();
+    assert!(err.contains("resolution_m = 0.007 does not divide the arena width"), "{err}");
+}
+
+#[test]
 fn bench_lbm_prints_the_ratio_to_the_reference_kernel_and_the_lattices_residence() {
     let s = Sandbox::new();
     let out = s.ok(&["-q", "bench", "lbm", "--pipeline", s.pipeline().to_str().unwrap(), "--steps", "40", "--no-large"]);

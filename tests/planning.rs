@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::{RES, field, scene};
+use common::{RES, field, grid, scene};
 use nalgebra::{Point2, Vector2};
 use wespr::plan::costmap::CostModel;
 use wespr::plan::{CostParams, PlanParams, PlannedPath, Planner, Variant, World, build_cost_map, plan};
@@ -16,7 +16,7 @@ fn plan_both(scene: &Scene, field: &WindField) -> (PlannedPath, PlannedPath, Var
 }
 
 fn plan_both_with(scene: &Scene, field: &WindField, model: CostModel) -> (PlannedPath, PlannedPath, Variant) {
-    let costmap = build_cost_map(scene, field, &CostParams { model, ..CostParams::default() });
+    let costmap = build_cost_map(scene, &grid(scene), field, &CostParams { model, ..CostParams::default() });
     let world = World { scene, field, costmap: &costmap };
     let params = PlanParams::default();
     let base = plan(&world, Planner::Base, &params).unwrap();
@@ -155,7 +155,7 @@ fn the_drag_offset_cost_is_the_mean_square_offset_over_the_margin() {
             let a = angle_deg.to_radians();
             let mut f = field(&s, |_, _| Vector2::new(a.cos(), a.sin()) * speed);
             f.rms.iter_mut().for_each(|r| *r = rms as f32);
-            let costmap = build_cost_map(&s, &f, &params);
+            let costmap = build_cost_map(&s, &grid(&s), &f, &params);
             costs.push(costmap.wespr[k] as f64);
             assert_eq!(costmap.info.variant, Variant::Normal, "no against-flow variant in this model");
         }
@@ -166,7 +166,7 @@ fn the_drag_offset_cost_is_the_mean_square_offset_over_the_margin() {
     }
     // Calm air right beside the dilated box costs what calm air costs anywhere.
     let f = field(&s, |_, _| Vector2::zeros());
-    let costmap = build_cost_map(&s, &f, &params);
+    let costmap = build_cost_map(&s, &grid(&s), &f, &params);
     let (nx, ny) = (costmap.frame.nx, costmap.frame.ny);
     let near_box = |c: usize| (costmap.frame.centre(c % nx, c / nx) - Point2::new(1.5, 0.9)).abs() < Vector2::new(0.4, 0.55);
     let beside: Vec<usize> = (1..ny - 1)
@@ -205,7 +205,7 @@ fn against_flow_variant_triggers_exactly_below_minus_0_3() {
     for (alignment, expected) in [(-0.29, Variant::Normal), (-0.31, Variant::AgainstFlow), (0.5, Variant::Normal), (-0.9, Variant::AgainstFlow)] {
         let angle: f64 = f64::acos(alignment);
         let f = field(&s, |_, _| Vector2::new(angle.cos(), angle.sin()) * 2.0);
-        let costmap = build_cost_map(&s, &f, &CostParams { model: CostModel::Original, ..CostParams::default() });
+        let costmap = build_cost_map(&s, &grid(&s), &f, &CostParams { model: CostModel::Original, ..CostParams::default() });
         assert!((costmap.info.alignment - alignment).abs() < 1e-6, "{} vs {alignment}", costmap.info.alignment);
         assert_eq!(costmap.info.variant, expected, "alignment {alignment}");
     }
@@ -218,7 +218,7 @@ fn wespr_cost_follows_the_spec_formula_and_dilation_matches_exact_clearance() {
     for angle_deg in [0.0f64, 60.0, 120.0, 180.0] {
         let a = angle_deg.to_radians();
         let f = field(&s, |_, _| Vector2::new(a.cos(), a.sin()) * 2.0);
-        let costmap = build_cost_map(&s, &f, &params);
+        let costmap = build_cost_map(&s, &grid(&s), &f, &params);
         let alpha = a.cos();
         let w_s = if alpha < params.against_flow_threshold { params.w_speed * params.against_flow_factor } else { params.w_speed };
         let expected = (w_s + params.w_headwind * (1.0 - (alpha + 1.0) / 2.0) + params.w_crosswind * (1.0 - alpha.abs())).clamp(0.1, 20.0);
@@ -228,7 +228,7 @@ fn wespr_cost_follows_the_spec_formula_and_dilation_matches_exact_clearance() {
         assert_eq!(costmap.base[k], 0.5);
     }
     let f = field(&s, |_, _| Vector2::zeros());
-    let costmap = build_cost_map(&s, &f, &params);
+    let costmap = build_cost_map(&s, &grid(&s), &f, &params);
     let dilation = params.buffer_m + s.drone_radius;
     let frame = costmap.frame;
     let mut disagreements = 0;
@@ -251,7 +251,7 @@ fn a_start_inside_the_dilated_obstacles_is_refused_with_the_shortfall() {
     // 0.07 m east of the box: clear of it, but inside the 0.10 m dilation.
     let s = scene([1.77, 0.9], [2.7, 0.9], &[([1.5, 0.9], [0.4, 0.6])]);
     let f = field(&s, |_, _| Vector2::zeros());
-    let costmap = build_cost_map(&s, &f, &CostParams::default());
+    let costmap = build_cost_map(&s, &grid(&s), &f, &CostParams::default());
     let world = World { scene: &s, field: &f, costmap: &costmap };
     let err = plan(&world, Planner::Base, &PlanParams::default()).unwrap_err().to_string();
     assert!(err.contains("start (1.770, 0.900) is 0.070 m from box0") && err.contains("0.100 m") && err.contains("0.030 m further"), "{err}");
@@ -262,7 +262,7 @@ fn a_walled_off_goal_is_reported_as_unreachable() {
     // A box spanning the arena's depth: no way round.
     let s = scene([0.3, 0.9], [2.7, 0.9], &[([1.5, 0.9], [0.2, 1.8])]);
     let f = field(&s, |_, _| Vector2::zeros());
-    let costmap = build_cost_map(&s, &f, &CostParams::default());
+    let costmap = build_cost_map(&s, &grid(&s), &f, &CostParams::default());
     let world = World { scene: &s, field: &f, costmap: &costmap };
     let err = plan(&world, Planner::Wespr, &PlanParams::default()).unwrap_err().to_string();
     assert!(err.contains("unreachable") && err.contains("buffer_m"), "{err}");
@@ -276,7 +276,7 @@ fn a_walled_off_goal_is_reported_as_unreachable() {
 fn loose_settings_are_repaired_by_splitting_never_emitted_colliding() {
     let s = scene([0.3, 0.4], [2.7, 1.4], &[([1.1, 0.6], [0.4, 1.0]), ([1.9, 1.1], [0.4, 1.0])]);
     let f = field(&s, |_, _| Vector2::zeros());
-    let costmap = build_cost_map(&s, &f, &CostParams { buffer_m: 0.0, ..CostParams::default() });
+    let costmap = build_cost_map(&s, &grid(&s), &f, &CostParams { buffer_m: 0.0, ..CostParams::default() });
     let world = World { scene: &s, field: &f, costmap: &costmap };
     let (mut splits, mut repaired) = (0, 0);
     for (spacing, lambda_path, box_half) in [(0.6, 1.0, 0.3), (0.45, 10.0, 0.2), (0.3, 1.0, 0.3), (0.25, 1000.0, 0.1)] {
@@ -310,7 +310,7 @@ fn artifacts_round_trip_exactly() {
     let s = scene([0.3, 0.4], [2.7, 1.4], &[([1.5, 0.9], [0.4, 0.6])]);
     let f = field(&s, |x, y| Vector2::new(1.0 + 0.2 * y, -0.3 * x));
     let (base, wespr, _) = plan_both(&s, &f);
-    let costmap = build_cost_map(&s, &f, &CostParams::default());
+    let costmap = build_cost_map(&s, &grid(&s), &f, &CostParams::default());
     let dir = tempfile::tempdir().unwrap();
     let lineage = Lineage::standalone("test");
     costmap.write(&dir.path().join(CostMap::FILE_NAME), &lineage).unwrap();

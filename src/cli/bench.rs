@@ -148,10 +148,11 @@ fn bench_pipeline(path: &std::path::Path, repeats: usize) -> Result<()> {
     for _ in 0..repeats {
         let tmp = tempfile::tempdir().context("cannot create a temporary store")?;
         let started = Instant::now();
-        let record = super::run::run_for_bench(&tmp.path().join("store"), path, &tmp.path().join("reports"))?;
+        let (store, reports) = (tmp.path().join("store"), tmp.path().join("reports"));
+        let record = super::run::run_quietly(&store, &super::load_pipeline(path, None)?, None, &reports)?;
         cold.push(started.elapsed().as_secs_f64());
         let started = Instant::now();
-        super::run::run_for_bench(&tmp.path().join("store"), path, &tmp.path().join("reports"))?;
+        super::run::run_quietly(&store, &super::load_pipeline(path, None)?, None, &reports)?;
         warm.push(started.elapsed().as_secs_f64());
         if cold.last() == cold.iter().min_by(|a, b| a.total_cmp(b)) {
             stages = record.stages.iter().map(|s| (s.stage.clone(), s.seconds)).collect();
@@ -183,7 +184,7 @@ fn bench_plan(pipeline: &Pipeline, repeats: usize) -> Result<()> {
     for model in CostModel::ALL {
         let params = CostParams { model, ..pipeline.costmap.clone() };
         let mut costmap = None;
-        let t_costmap = best(&mut || costmap = Some(build_cost_map(scene, &field, &params)));
+        let t_costmap = best(&mut || costmap = Some(build_cost_map(scene, &grid, &field, &params)));
         let costmap = costmap.expect("measured at least once");
         let world = World { scene, field: &field, costmap: &costmap };
         println!(

@@ -54,7 +54,8 @@ pub fn bench_families(families: &[Family], count: usize, seed: u64, csv: Option<
                 let name = format!("{}-{}", g.name, model.name());
                 let pipeline = work.path().join(format!("{name}.toml"));
                 write_atomic(&pipeline, pipeline_toml(&name, &g, &scene_file, model).as_bytes())?;
-                let record = super::run::run_for_bench(&store, &pipeline, &work.path().join("reports"))
+                let record = super::load_pipeline(&pipeline, None)
+                    .and_then(|p| super::run::run_quietly(&store, &p, None, &work.path().join("reports")))
                     .with_context(|| format!("{}: the generated pipeline failed", g.name))?;
                 let key = |stage: &str| record.stage(stage).map(|s| s.key.clone()).with_context(|| format!("{name}: no {stage} stage"));
                 let plans = PlanSet::read(&opened.file(&key("plan")?, PlanSet::FILE_NAME))?.0;

@@ -3,6 +3,7 @@
 mod bench;
 mod calibrate;
 mod capture;
+mod convergence;
 mod export;
 mod families;
 mod gc;
@@ -96,6 +97,13 @@ enum Command {
     Scenes(scenes::ScenesArgs),
     /// Check the wind solver against analytic solutions and published benchmarks.
     Validate(validate::ValidateArgs),
+    /// Grid-convergence study: solve each pipeline's field at several cell edges (over the same
+    /// flow time) and show what a coarser one changes in what the planner sees: the wind and cost
+    /// at the cost map's cells, the planned paths (Fréchet distance) and the flight metrics.
+    ///
+    /// Each cell edge runs as a variant of the pipeline, <name>-field-<mm>mm, through the store up
+    /// to its metrics (no report), so a second study reuses every field.
+    Convergence(convergence::ConvergenceArgs),
     /// Measure performance (MLUPS of the wind solver).
     Bench(bench::BenchArgs),
     /// Fit a fan's inlet speed to anemometer readings along its jet and report the RMS error.
@@ -172,6 +180,7 @@ fn dispatch(cli: Cli) -> Result<()> {
         Command::Import(args) => import::import(&args, cli.quiet),
         Command::Gc { dry_run } => gc::gc(&cli.store, dry_run),
         Command::Bench(args) => bench::bench(&args),
+        Command::Convergence(args) => convergence::convergence(&cli.store, &args),
         Command::CalibrateFan(args) => calibrate::calibrate_fan(&args),
         Command::Validate(args) => validate::validate(&args),
         Command::Capture(args) => capture::capture(&args),

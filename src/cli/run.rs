@@ -106,14 +106,16 @@ pub fn report(store_path: &Path, args: &ReportArgs, quiet: bool) -> Result<()> {
     with_job(store_path, &args.common, None, false, quiet, |job| run_suite(job, &Suite::load(&args.suite)?))
 }
 
-/// One quiet run of the pipeline at `path` into `store` and `reports`, for `wespr bench pipeline`.
-pub(super) fn run_for_bench(store: &Path, path: &Path, reports: &Path) -> Result<RunRecord> {
+/// One run of `pipeline` into `store` that prints no summary: up to stage `only` when given,
+/// and publishing its report under `reports` when it runs the report stage. For `wespr bench
+/// pipeline`, `wespr scenes` and `wespr convergence`.
+pub(super) fn run_quietly(store: &Path, pipeline: &Pipeline, only: Option<&str>, reports: &Path) -> Result<RunRecord> {
     let common =
         CommonArgs { force: false, jobs: None, reports: Some(reports.to_owned()), reports_into_existing: false, overwrite: false, solver: None };
+    let dag = Dag::new(crate::stages::for_pipeline(pipeline))?;
     let mut record = None;
-    with_job(store, &common, None, false, true, |job| {
-        let (pipeline, dag) = load(path, job.solver)?;
-        record = job.run(&pipeline, dag, path)?;
+    with_job(store, &common, only.map(str::to_owned), false, true, |job| {
+        record = job.run(pipeline, dag, &pipeline.path)?;
         Ok(())
     })?;
     record.context("the run wrote no record")

@@ -8,6 +8,7 @@ pub mod displacement;
 pub mod energy;
 pub mod experiment;
 pub mod frechet;
+pub mod grid_convergence;
 pub mod jerk;
 pub mod path;
 pub mod penalty;

@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 use super::distance::{distance_transform, gaussian_smooth};
 use crate::flight::controller::LeeGains;
 use crate::flight::crazyflie;
-use crate::grid::{GridFrame, cells_along};
+use crate::grid::{GridFrame, OccupancyGrid, cells_along};
 use crate::scene::Scene;
 use crate::wind::WindField;
 
@@ -189,8 +189,9 @@ impl CostMap {
     }
 }
 
-/// Builds both cost maps for `scene` from `field` (which must cover the arena).
-pub fn build_cost_map(scene: &Scene, field: &WindField, params: &CostParams) -> CostMap {
+/// Builds both cost maps for `scene` from `field` (which must cover the arena); the obstacles'
+/// clearance comes from `occupancy`, which may be finer than the field.
+pub fn build_cost_map(scene: &Scene, occupancy: &OccupancyGrid, field: &WindField, params: &CostParams) -> CostMap {
     let res = params.resolution_m;
     let frame = GridFrame {
         nx: cells_along(scene.arena.x, res).expect("validated resolution"),
@@ -199,10 +200,13 @@ pub fn build_cost_map(scene: &Scene, field: &WindField, params: &CostParams) -> 
         origin: Point2::origin(),
     };
     let field_frame = field.frame();
-    // Distance to solid field cells: centre-to-centre minus half a cell, the solid cell's extent.
-    let half = field.resolution / 2.0;
-    let wall_distance: Vec<f32> =
-        distance_transform(field.nx, field.ny, &field.solid).iter().map(|&d| (d as f64 * field.resolution - half).max(0.0) as f32).collect();
+    let occupancy_frame = occupancy.frame();
+    // Distance to solid cells: centre-to-centre minus half a cell, the solid cell's extent.
+    let half = occupancy.resolution / 2.0;
+    let wall_distance: Vec<f32> = distance_transform(occupancy.nx, occupancy.ny, &occupancy.solid)
+        .iter()
+        .map(|&d| (d as f64 * occupancy.resolution - half).max(0.0) as f32)
+        .collect();
 
     let cells = frame.cells();
     let centres: Vec<Point2<f64>> = (0..cells).map(|k| frame.centre(k % frame.nx, k / frame.nx)).collect();
@@ -212,7 +216,7 @@ pub fn build_cost_map(scene: &Scene, field: &WindField, params: &CostParams) -> 
         .iter()
         .map(|&p| {
             let edge = p.x.min(scene.arena.x - p.x).min(p.y).min(scene.arena.y - p.y);
-            (field_frame.bilinear(&wall_distance, p)).min(edge) as f32
+            (occupancy_frame.bilinear(&wall_distance, p)).min(edge) as f32
         })
         .collect();
     let dilation = params.buffer_m + scene.drone_radius;

@@ -83,7 +83,7 @@ pub(crate) fn sample_env() -> &'static EnvData {
         for k in 0..frame.cells() {
             field.rms[k] = 0.1 * field.speed[k];
         }
-        let costmap = build_cost_map(&scene, &field, &pipeline.costmap);
+        let costmap = build_cost_map(&scene, &grid, &field, &pipeline.costmap);
         let world = World { scene: &scene, field: &field, costmap: &costmap };
         let plans = PlanSet { paths: Planner::PLANNED.iter().map(|&p| plan(&world, p, &pipeline.plan).expect("env2 plans")).collect() };
         let fly_params = FlyParams { trials: 2, ..pipeline.fly };

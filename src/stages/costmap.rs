@@ -4,6 +4,7 @@ use anyhow::Result;
 use serde_json::Value;
 
 use crate::dag::{Stage, StageContext};
+use crate::grid::OccupancyGrid;
 use crate::plan::{CostParams, build_cost_map};
 use crate::scene::Scene;
 use crate::wind::WindField;
@@ -18,11 +19,12 @@ impl Stage for CostmapStage {
     }
 
     fn version(&self) -> &'static str {
-        "1.0.0"
+        // 1.1: the obstacles' clearance from the occupancy grid, not the field's cells.
+        "1.1.0"
     }
 
     fn inputs(&self) -> &'static [&'static str] {
-        &["scene", "field"]
+        &["scene", "grid", "field"]
     }
 
     fn params(&self) -> Value {
@@ -31,8 +33,9 @@ impl Stage for CostmapStage {
 
     fn run(&self, ctx: &StageContext) -> Result<()> {
         let scene: Scene = ctx.input("scene")?;
+        let grid: OccupancyGrid = ctx.input("grid")?;
         let field: WindField = ctx.input("field")?;
-        let costmap = build_cost_map(&scene, &field, &self.params);
+        let costmap = build_cost_map(&scene, &grid, &field, &self.params);
         tracing::info!(
             "costmap: goal alignment of the flow {:.2} → {:?} variant; {} of {} cells blocked after dilating by {:.3} m",
             costmap.info.alignment,

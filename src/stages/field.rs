@@ -1,5 +1,6 @@
 //! `field`: the wind field from the lattice-Boltzmann solver (SPEC §3).
 
+use std::borrow::Cow;
 use std::time::Instant;
 
 use anyhow::{Result, anyhow};
@@ -14,6 +15,7 @@ use crate::lbm::inlet_turbulence::InletTurbulence;
 use crate::lbm::solver::DIVERGENCE_SPEED;
 use crate::lbm::{Collision, Control, Domain, LatticeParams, Solved, SolverChoice, solve_recorded};
 use crate::scene::Scene;
+use crate::stages::grid::GridParams;
 use crate::wind::{FieldInfo, Precision, WindField, WindFrames};
 
 /// Kinematic viscosity of air at 20 °C and 1 atm, m²/s (1.516e-5: Kadoya, Matsunaga &
@@ -82,6 +84,10 @@ pub struct FramesParams {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct FieldParams {
+    /// Cell edge of the lattice, metres (default: the occupancy grid's); must divide the arena.
+    /// The obstacles are rasterised again at this edge; the cost map keeps the grid's.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub resolution_m: Option<f64>,
     /// Reynolds number U·L/ν of the fastest fan on the reference length. Default: 15.625
     /// without a turbulence model; with one, the physical value, ν = air's 1.5e-5 m²/s.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -122,6 +128,7 @@ impl Default for FieldParams {
     fn default() -> Self {
         let control = Control::default();
         FieldParams {
+            resolution_m: None,
             re: None,
             turbulence: Turbulence::None,
             smagorinsky_cs: None,
@@ -264,8 +271,28 @@ impl FieldParams {
         Ok(())
     }
 
-    /// Everything checkable before a run, for a scene gridded at `resolution`.
-    pub fn validate(&self, resolution: f64, scene: &Scene) -> Result<(), String> {
+    /// The lattice's cell edge, for a pipeline whose occupancy grid has `grid_resolution`.
+    pub fn resolution(&self, grid_resolution: f64) -> f64 {
+        self.resolution_m.unwrap_or(grid_resolution)
+    }
+
+    /// The obstacles at the lattice's cell edge: `grid` itself, or `scene` rasterised again.
+    pub fn lattice_grid<'a>(&self, scene: &Scene, grid: &'a OccupancyGrid) -> Result<Cow<'a, OccupancyGrid>, String> {
+        match self.resolution_m {
+            Some(r) if r != grid.resolution => {
+                let shape = GridParams { resolution_m: r }.shape(scene)?;
+                Ok(Cow::Owned(crate::grid::rasterise(scene, r, shape, &|| {})))
+            }
+            _ => Ok(Cow::Borrowed(grid)),
+        }
+    }
+
+    /// Everything checkable before a run, for a pipeline whose occupancy grid has `grid_resolution`.
+    pub fn validate(&self, grid_resolution: f64, scene: &Scene) -> Result<(), String> {
+        if let Some(r) = self.resolution_m {
+            GridParams { resolution_m: r }.shape(scene)?;
+        }
+        let resolution = self.resolution(grid_resolution);
         self.lattice(resolution, scene.fastest_fan_mps())?;
         self.inlet_turbulence(resolution, scene.fastest_fan_mps())?;
         if self.turbulence == Turbulence::None && self.spin_up_steps.is_some() {
@@ -342,6 +369,8 @@ pub fn compute_field(
     progress: &dyn Fn(u64, &str) -> indicatif::ProgressBar,
 ) -> Result<ComputedField> {
     let started = Instant::now();
+    let grid = params.lattice_grid(scene, grid).map_err(|m| anyhow!("[field] {m}"))?;
+    let grid: &OccupancyGrid = &grid;
     let lattice = params.lattice(grid.resolution, scene.fastest_fan_mps()).map_err(|m| anyhow!("[field] {m}"))?;
     let (control, schedule) = params.run_control(scene, grid.resolution).map_err(|m| anyhow!("[field] {m}"))?;
     let mut recording = schedule.map(|s| Frames::new(s, grid.nx, grid.ny));
@@ -536,6 +565,23 @@ mod tests {
 
     fn frames_params(dt: f64) -> FramesParams {
         FramesParams { interval_s: 20.0 * dt, duration_s: 800.0 * dt, precision: Precision::F16 }
+    }
+
+    #[test]
+    fn the_field_is_solved_at_its_own_cell_edge_when_one_is_set() {
+        let (scene, grid) = jet_room();
+        let params = FieldParams { resolution_m: Some(0.04), max_steps: 200, window_steps: 100, solver: SolverChoice::Cpu, ..FieldParams::default() };
+        let hidden = |_: u64, _: &str| indicatif::ProgressBar::hidden();
+        let field = compute_field(&scene, &grid, &params, &hidden).unwrap().field;
+        assert_eq!((field.nx, field.ny, field.resolution), (25, 15, 0.04));
+        // The obstacles are the scene's, rasterised again (the room's grid box is not in its scene).
+        assert!(field.solid.iter().all(|&s| !s));
+        assert!(field.speed.iter().any(|&s| s > 1.0), "the fan blows");
+        // The default is the grid's edge.
+        let own = FieldParams { max_steps: 200, window_steps: 100, solver: SolverChoice::Cpu, ..FieldParams::default() };
+        assert_eq!(compute_field(&scene, &grid, &own, &hidden).unwrap().field.resolution, 0.02);
+        let err = FieldParams { resolution_m: Some(0.03), ..FieldParams::default() }.validate(0.02, &scene).unwrap_err();
+        assert!(err.contains("resolution_m = 0.03 does not divide the arena width"), "{err}");
     }
 
     #[test]

@@ -3,7 +3,7 @@
 
 use nalgebra::{Point2, Vector2};
 use wespr::geometry::Polygon;
-use wespr::grid::rasterise;
+use wespr::grid::{OccupancyGrid, rasterise};
 use wespr::scene::{Obstacle, Scene};
 use wespr::wind::WindField;
 
@@ -31,8 +31,13 @@ pub fn scene(start: [f64; 2], goal: [f64; 2], boxes: &[([f64; 2], [f64; 2])]) ->
     }
 }
 
+/// The scene's occupancy on its 1 cm grid.
+pub fn grid(scene: &Scene) -> OccupancyGrid {
+    let (nx, ny) = ((scene.arena.x / RES).round() as usize, (scene.arena.y / RES).round() as usize);
+    rasterise(scene, RES, (nx, ny), &|| {})
+}
+
 /// A field on the scene's 1 cm grid with velocity `wind(x, y)` in free cells.
 pub fn field(scene: &Scene, wind: impl Fn(f64, f64) -> Vector2<f64>) -> WindField {
-    let (nx, ny) = ((scene.arena.x / RES).round() as usize, (scene.arena.y / RES).round() as usize);
-    WindField::constructed(&rasterise(scene, RES, (nx, ny), &|| {}), |p| wind(p.x, p.y))
+    WindField::constructed(&grid(scene), |p| wind(p.x, p.y))
 }
