@@ -115,8 +115,9 @@ impl FanSetting {
     }
 
     /// The inlet speed at which the field stage's free jet best reproduces this setting's
-    /// measured profile (least squares over the four probes of [`MEASURED_FAN_SPEEDS`]), with the
-    /// lattice of the committed pipelines: 1 cm cells, u_lb 0.1, TRT, Re 15.625 on L = 0.4 m.
+    /// measured profile (least squares over the four probes of [`MEASURED_FAN_SPEEDS`]), on 1 cm
+    /// cells, u_lb 0.1, TRT, Re 15.625 on L = 0.4 m. The committed pipelines solve at 2 cm, where
+    /// the fit is 1.4 % higher at the same RMS error (docs/grid-convergence.md).
     /// From `wespr calibrate-fan --setting high --fit-re` (best Re of 3.9–250 an octave apart:
     /// RMS error 0.14 m/s; at the original's Re 250 the best inlet leaves 1.28 m/s, because a
     /// laminar 2D jet barely decays) and `wespr calibrate-fan --setting low --re 15.625`
