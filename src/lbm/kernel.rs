@@ -20,12 +20,14 @@
 //! masked to zero (pure streaming, no branch); the boundary passes then set exactly the slots
 //! fluid nodes read next.
 
-use std::ops::Range;
+use std::ops::{ControlFlow, Range};
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 use super::domain::{Domain, Node};
 use super::inlet_turbulence::{InletGusts, gusted};
 use super::lattice::{C, OPPOSITE, W, moments, shifted_equilibrium};
-use super::team::{band, lockstep};
+use super::team::{SpinBarrier, band, led};
 use super::units::{LatticeParams, Subgrid};
 
 /// Bytes held per node: one lattice of nine f32 and the f32 relaxation flag.
@@ -231,47 +233,85 @@ impl Lattice {
     /// `n` time steps, each the sweep and then the boundary passes of its parity (open edges,
     /// bounce-back links, periodic copies, inlets).
     pub fn advance(&mut self, n: u64) {
-        self.stepped(n, |_, _| ());
+        self.sampled(n, 1, |_, _| (), |_, _, _| ControlFlow::Continue(()));
     }
 
-    /// [`Lattice::advance`], then `read(rows, lattice)` on each thread for its band of interior
-    /// rows (0-based), in the same parallel region: a sampler reads the new state on the
-    /// threads that just wrote it, with no other pool to wake. Returns each band's result in row
-    /// order. The state after the steps must be canonical (an even step count).
+    /// `samples` times: `every` steps, then `read(rows, lattice)` on each thread for its band of
+    /// interior rows (0-based), then `after(lattice, step, reads)` on the caller's thread, with
+    /// the step count reached and each band's result in row order, while the other threads
+    /// wait. `after` returning `Break` ends the run after that sample. Returns the samples run.
     ///
-    /// The steps run in one [`lockstep`] region: each thread owns a band of rows and its share of
-    /// every boundary list, with a barrier after the sweep and after the boundaries.
-    pub fn advance_then<R: Send>(&mut self, n: u64, read: impl Fn(Range<usize>, &Lattice) -> R + Sync) -> Vec<R> {
-        assert!((self.steps + n).is_multiple_of(2), "the state is read after an even step count");
-        self.stepped(n, read)
-    }
-
-    fn stepped<R: Send>(&mut self, n: u64, read: impl Fn(Range<usize>, &Lattice) -> R + Sync) -> Vec<R> {
+    /// Everything runs in one [`led`] region: each thread owns a band of rows and its share of
+    /// every boundary list, with a barrier after the sweep, after the boundaries and around each
+    /// sample. A sampler so reads the new state on the threads that just wrote it, and a window
+    /// of samples starts threads once, not once per sample. With `every` even from an even step
+    /// count, each sample sees the canonical state (the step count the lattice reports is
+    /// brought up to date only at the end, but its parity is already right). After a `Break` the
+    /// inlets' gusts have been drawn for every step asked for, so the run is not resumable: a
+    /// caller stops at `Break` for good (divergence).
+    pub fn sampled<R: Send>(
+        &mut self,
+        every: u64,
+        samples: u64,
+        read: impl Fn(Range<usize>, &Lattice) -> R + Sync,
+        mut after: impl FnMut(&Lattice, u64, Vec<R>) -> ControlFlow<()>,
+    ) -> u64 {
         let threads = rayon::current_num_threads().clamp(1, self.ny);
         let first_step = self.steps;
         let mut table = std::mem::take(&mut self.gust_table);
         table.clear();
         if let Some(gusts) = &mut self.gusts {
-            (0..n).for_each(|_| gusts.next_step(&mut table));
+            (0..every * samples).for_each(|_| gusts.next_step(&mut table));
         }
         let fans = self.gusts.as_ref().map_or(0, InletGusts::fans);
         let gusts = |s: u64| if table.is_empty() { &[][..] } else { &table[s as usize * fans..][..fans] };
         let base = SharedSlots(self.f.as_mut_ptr(), self.f.len());
         let this = &*self;
-        let read = lockstep(threads, |t, barrier| {
+        let reads: Vec<Mutex<Option<R>>> = (0..threads).map(|_| Mutex::new(None)).collect();
+        let stop = AtomicBool::new(false);
+        // Sample k of thread t's band: its steps, then its read, then a barrier so that the
+        // leader finds every band's read.
+        let sample = |t: usize, k: u64, barrier: &SpinBarrier| {
             let rows = band(this.ny, t, threads);
-            for s in 0..n {
+            for s in k * every..(k + 1) * every {
                 let odd = (first_step + s) % 2 == 1;
                 this.sweep(base, rows.start + 1..rows.end + 1, odd);
                 barrier.wait();
                 this.boundaries(base, t, threads, odd, gusts(s));
                 barrier.wait();
             }
-            read(rows, this)
-        });
-        self.steps += n;
+            *reads[t].lock().unwrap_or_else(|e| e.into_inner()) = Some(read(rows, this));
+            barrier.wait();
+        };
+        let (run, _) = led(
+            threads,
+            |barrier| {
+                for k in 0..samples {
+                    sample(0, k, barrier);
+                    let bands = reads.iter().map(|r| r.lock().unwrap_or_else(|e| e.into_inner()).take().expect("every band was read")).collect();
+                    let flow = after(this, first_step + (k + 1) * every, bands);
+                    stop.store(flow.is_break(), Ordering::Relaxed);
+                    // The others step on only once `after` is done with the state.
+                    barrier.wait();
+                    if flow.is_break() {
+                        return k + 1;
+                    }
+                }
+                samples
+            },
+            |t, barrier| {
+                for k in 0..samples {
+                    sample(t, k, barrier);
+                    barrier.wait();
+                    if stop.load(Ordering::Relaxed) {
+                        break;
+                    }
+                }
+            },
+        );
+        self.steps += run * every;
         self.gust_table = table;
-        read
+        run
     }
 
     /// Collides and streams padded rows `rows`.
@@ -362,7 +402,7 @@ impl Lattice {
     }
 
     /// [`Lattice::row_moments`] for a caller that knows the state is canonical (inside
-    /// [`Lattice::advance_then`], where the step count is not yet updated).
+    /// [`Lattice::sampled`], where the step count is not yet updated).
     pub(super) fn canonical_row_moments(&self, j: usize, rho: &mut [f32], ux: &mut [f32], uy: &mut [f32]) {
         let (width, nx) = (self.width, self.nx);
         let base = (j + 1) * 9 * width + 1;
@@ -678,6 +718,44 @@ mod tests {
             lattice.advance(steps);
             lattice.f.iter().map(|v| v.to_bits()).collect()
         })
+    }
+
+    /// Samples in one region are the same steps as plain advancing; each sample sees every band's
+    /// read in row order at its own step, and `Break` ends the run after that sample.
+    #[test]
+    fn sampling_steps_like_advancing_and_stops_where_asked() {
+        let bits = |l: &Lattice| l.f.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+        for threads in [1, 3] {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            pool.install(|| {
+                let mut plain = lattice([0.0, 0.0], None);
+                plain.advance(20);
+                let mut sampled = lattice([0.0, 0.0], None);
+                let mut seen = Vec::new();
+                let run = sampled.sampled(
+                    4,
+                    5,
+                    |rows, _| rows,
+                    |_, step, bands| {
+                        seen.push((step, bands));
+                        ControlFlow::Continue(())
+                    },
+                );
+                assert_eq!((run, sampled.steps), (5, 20));
+                assert!(bits(&sampled) == bits(&plain), "{threads} threads");
+                let steps: Vec<u64> = seen.iter().map(|(s, _)| *s).collect();
+                assert_eq!(steps, [4, 8, 12, 16, 20]);
+                // The bands tile the 23 interior rows in order.
+                let rows: Vec<usize> = seen[0].1.iter().flat_map(|r| r.clone()).collect();
+                assert_eq!(rows, (0..23).collect::<Vec<_>>());
+                let mut stopped = lattice([0.0, 0.0], None);
+                let run = stopped.sampled(4, 5, |_, _| (), |_, step, _| if step == 8 { ControlFlow::Break(()) } else { ControlFlow::Continue(()) });
+                let mut eight = lattice([0.0, 0.0], None);
+                eight.advance(8);
+                assert_eq!((run, stopped.steps), (2, 8));
+                assert!(bits(&stopped) == bits(&eight));
+            });
+        }
     }
 
     /// Same bits on every instruction-set level and thread count, for each monomorphised sweep

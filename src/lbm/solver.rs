@@ -2,6 +2,8 @@
 //! fluctuation about them, the convergence test between consecutive windows, and divergence
 //! detection.
 
+use std::ops::ControlFlow;
+
 use serde::{Deserialize, Serialize};
 
 use super::domain::{Domain, Node};
@@ -283,28 +285,29 @@ struct CpuStepper<'a> {
 }
 
 impl Stepper for CpuStepper<'_> {
-    fn window(&mut self, control: &Control, start: u64, fluid: &[bool], sums: &mut Sums, on_step: &(dyn Fn(u64) + Sync)) -> Result<(), SolveError> {
+    // The lattice counts its own steps.
+    fn window(&mut self, control: &Control, _start: u64, fluid: &[bool], sums: &mut Sums, on_step: &(dyn Fn(u64) + Sync)) -> Result<(), SolveError> {
         let nx = self.lattice.nx();
-        let mut step = start;
-        while step < start + control.window_steps {
-            let shared = SharedSums::of(sums);
-            // SAFETY: `advance_then` hands each thread a band of rows of its own.
-            let bad = self
-                .lattice
-                .advance_then(control.sample_every, |rows, lattice| add_rows(lattice, rows.clone(), fluid, unsafe { shared.rows(rows, nx) }));
-            step += control.sample_every;
-            (self.observe)(&self.lattice, step);
+        let shared = SharedSums::of(sums);
+        let observe = &mut self.observe;
+        let mut failed = None;
+        // SAFETY: `sampled` hands each thread a band of rows of its own.
+        let read = |rows: std::ops::Range<usize>, lattice: &Lattice| add_rows(lattice, rows.clone(), fluid, unsafe { shared.rows(rows, nx) });
+        self.lattice.sampled(control.sample_every, control.window_steps / control.sample_every, read, |lattice, step, bad| {
+            observe(lattice, step);
             // Rare path: name the first bad cell, in row order whatever the thread count.
             if let Some(j) = bad.into_iter().flatten().next() {
-                return Err(diverged(&self.lattice, fluid, j, step));
+                failed = Some(diverged(lattice, fluid, j, step));
+                return ControlFlow::Break(());
             }
             on_step(control.sample_every);
-        }
-        Ok(())
+            ControlFlow::Continue(())
+        });
+        failed.map_or(Ok(()), Err)
     }
 }
 
-/// The window sums, shared by the threads of one sample, each of which adds its own rows.
+/// The window sums, shared by the threads of one window, each of which adds its own rows.
 #[derive(Clone, Copy)]
 struct SharedSums([*mut f64; 4], usize);
 

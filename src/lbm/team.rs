@@ -8,16 +8,25 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 /// Runs `work(t, barrier)` for t in 0..threads, thread 0 on the caller's, and returns what each
 /// returned, in order of t. Every thread must pass the barrier equally often.
 pub fn lockstep<R: Send>(threads: usize, work: impl Fn(usize, &SpinBarrier) -> R + Sync) -> Vec<R> {
+    let (first, others) = led(threads, |barrier| work(0, barrier), |t, barrier| work(t, barrier));
+    std::iter::once(first).chain(others).collect()
+}
+
+/// [`lockstep`] with a leader: thread 0 runs `lead(barrier)` on the caller's thread, so it may
+/// hold what cannot cross threads (a caller's callback), while threads 1.. run `work(t,
+/// barrier)`. Returns the leader's result and the others', in order of t. Every thread must
+/// pass the barrier equally often.
+pub fn led<L, R: Send>(threads: usize, lead: impl FnOnce(&SpinBarrier) -> L, work: impl Fn(usize, &SpinBarrier) -> R + Sync) -> (L, Vec<R>) {
     let barrier = SpinBarrier::new(threads);
     if threads <= 1 {
-        return vec![work(0, &barrier)];
+        return (lead(&barrier), Vec::new());
     }
     let (work, barrier) = (&work, &barrier);
     std::thread::scope(|scope| {
         let others: Vec<_> = (1..threads).map(|t| scope.spawn(move || work(t, barrier))).collect();
-        let first = work(0, barrier);
-        let others = others.into_iter().map(|h| h.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic)));
-        std::iter::once(first).chain(others).collect()
+        let first = lead(barrier);
+        let others = others.into_iter().map(|h| h.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic))).collect();
+        (first, others)
     })
 }
 
