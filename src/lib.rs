@@ -1,6 +1,7 @@
 //! wespr: wind-aware quadrotor planning and experiment replay. See ARCHITECTURE.md for the map.
 
 pub mod artifact;
+pub mod checks;
 pub mod cli;
 pub mod config;
 pub mod dag;
@@ -8,6 +9,8 @@ pub mod export;
 pub mod flight;
 pub mod geometry;
 pub mod grid;
+#[cfg(test)]
+mod layering;
 pub mod lbm;
 pub mod logging;
 pub mod logs;

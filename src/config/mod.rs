@@ -1,7 +1,6 @@
 //! Pipeline and scene TOML: serde shapes, semantic checks, errors with file:line:column.
 
 pub mod capture;
-pub mod checks;
 pub mod pipeline;
 pub mod scene;
 pub mod source;

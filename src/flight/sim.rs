@@ -15,7 +15,7 @@ use super::controller::{Estimate, LeeGains, Setpoint, lee};
 use super::crazyflie::{ARM_LENGTH, GRAVITY, INERTIA, MASS, MAX_MOTOR_THRUST, MOTOR_TIME_CONSTANT, TORQUE_PER_THRUST, aero_force};
 use super::gust::DrydenGust;
 use super::log::{Condition, Event, EventKind, FlightLog, FlightMeta, MotorSample, PoseSample, SetpointSample, Source, VelocitySample};
-use crate::config::checks::{non_negative, positive};
+use crate::checks::{non_negative, positive};
 use crate::plan::{PlannedPath, Sample};
 use crate::scene::Scene;
 use crate::wind::{WindField, WindFrames};

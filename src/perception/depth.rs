@@ -8,7 +8,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::PointCloud;
-use crate::config::checks;
+use crate::checks;
 
 /// Pinhole intrinsics (OpenCV convention: camera x right, y down, z forward; pixel centres at
 /// integer coordinates), with Brown–Conrady distortion.

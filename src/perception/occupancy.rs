@@ -57,7 +57,7 @@ impl Default for PerceptionParams {
 
 impl PerceptionParams {
     pub fn validate(&self, h_min: f64) -> Result<(), String> {
-        crate::config::checks::non_negative(&[
+        crate::checks::non_negative(&[
             ("margin_m", self.margin_m),
             ("open_radius_m", self.open_radius_m),
             ("close_radius_m", self.close_radius_m),

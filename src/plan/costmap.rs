@@ -101,7 +101,7 @@ const DIRECTION_FLOOR: f64 = 0.05;
 
 impl CostParams {
     pub fn validate(&self, scene: &Scene) -> Result<(), String> {
-        crate::config::checks::non_negative(&[
+        crate::checks::non_negative(&[
             ("resolution_m", self.resolution_m),
             ("buffer_m", self.buffer_m),
             ("w_speed", self.w_speed),

@@ -96,7 +96,7 @@ impl Default for PlanParams {
 
 impl PlanParams {
     pub fn validate(&self) -> Result<(), String> {
-        crate::config::checks::non_negative(&[
+        crate::checks::non_negative(&[
             ("lambda_path", self.lambda_path),
             ("lambda_snap", self.lambda_snap),
             ("lambda_thrust", self.lambda_thrust),
@@ -106,7 +106,7 @@ impl PlanParams {
             ("body_drag_per_mass", self.body_drag_per_mass),
             ("tolerance", self.tolerance),
         ])?;
-        crate::config::checks::positive(&[
+        crate::checks::positive(&[
             ("control_spacing_m", self.control_spacing_m),
             ("box_half_m", self.box_half_m),
             ("v_max", self.v_max),

@@ -1,4 +1,5 @@
-//! The range checks stage parameter tables share, with the message naming the key.
+//! The range checks parameter tables share, with the message naming the key: on the ground
+//! floor, so numerics and configuration alike can use them.
 
 /// Every value finite and ≥ 0.
 pub fn non_negative(values: &[(&str, f64)]) -> Result<(), String> {
