@@ -18,12 +18,6 @@ const RULES: &[(&str, &[&str], &[&str])] = &[
 /// The modules that may print to the terminal; everything else logs through `tracing`.
 const PRINTERS: &[&str] = &["cli", "main"];
 
-/// Imports that climb today, (file under src/, module it imports): the parameter tables that
-/// still live in `stages/` (issue 20, item 1). The test fails when one of these goes away, so
-/// that this list only shrinks.
-const KNOWN_CLIMBS: &[(&str, &str)] =
-    &[("config/capture.rs", "stages"), ("config/pipeline.rs", "stages"), ("config/suite.rs", "stages"), ("lbm/calibration.rs", "stages")];
-
 /// The source with comments removed, string and character literals blanked, and every
 /// `#[cfg(test)]` item cut out.
 fn code(source: &str) -> String {
@@ -220,10 +214,6 @@ fn no_module_imports_above_its_floor_and_only_the_cli_prints() {
             printers.push(relative.clone());
         }
     }
-    let known: BTreeSet<(String, String)> = KNOWN_CLIMBS.iter().map(|&(f, m)| (f.to_owned(), m.to_owned())).collect();
-    let new: Vec<_> = climbs.difference(&known).collect();
-    let gone: Vec<_> = known.difference(&climbs).collect();
-    assert!(new.is_empty(), "imports that climb a floor (see RULES in src/layering.rs): {new:?}");
-    assert!(gone.is_empty(), "these climbs are gone: remove them from KNOWN_CLIMBS in src/layering.rs: {gone:?}");
+    assert!(climbs.is_empty(), "imports that climb a floor (see RULES in src/layering.rs): {climbs:?}");
     assert!(printers.is_empty(), "only {PRINTERS:?} print; log through tracing instead: {printers:?}");
 }

@@ -7,9 +7,11 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 
 use crate::config::Pipeline;
+use crate::grid::GridParams;
 use crate::grid::{GridFrame, rasterise};
 use crate::lbm::SolverChoice;
 use crate::lbm::bench::{Measurement, cpu_description, last_level_cache, solver, stepping_cpu, stepping_reference};
+use crate::lbm::field::{FieldParams, Turbulence, compute_field};
 use crate::lbm::from_scene::wind_problem;
 use crate::lbm::kernel::{BYTES_PER_NODE, Isa};
 use crate::lbm::reference_kernel;
@@ -20,8 +22,6 @@ use crate::perception::synth::{CaptureNoise, render_cloud};
 use crate::plan::costmap::CostModel;
 use crate::plan::{CostParams, Planner, World, build_cost_map, finish, refine, search};
 use crate::scene_family::Family;
-use crate::stages::field::{FieldParams, Turbulence, compute_field};
-use crate::stages::grid::GridParams;
 
 #[derive(Debug, clap::Args)]
 pub struct BenchArgs {

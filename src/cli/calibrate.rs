@@ -7,8 +7,8 @@ use anyhow::{Context, Result, anyhow};
 use clap::builder::{PossibleValuesParser, TypedValueParser};
 
 use crate::lbm::calibration::{CalibrationSetup, DOMAIN_WIDTH_M, MARGIN_M, calibrate, default_field_params, measured_probes, parse_probes};
+use crate::lbm::field::{FieldParams, Turbulence};
 use crate::scene::FanSetting;
-use crate::stages::field::{FieldParams, Turbulence};
 
 #[derive(Debug, clap::Args)]
 pub struct CalibrateArgs {

@@ -87,14 +87,14 @@ pub fn validate(args: &ValidateArgs) -> Result<()> {
     }
     if wants(Case::SquareCylinder) {
         let d = args.square_cells;
-        let cs = les.unwrap_or(crate::stages::field::DEFAULT_SMAGORINSKY_CS);
+        let cs = les.unwrap_or(crate::lbm::field::DEFAULT_SMAGORINSKY_CS);
         for re in res(&[150.0, 1000.0]) {
             let label = format!("square cylinder Re {re} (D = {d}), LES C_s {cs}");
             runs.push((label, Box::new(move || Ok((square_cylinder(re, d, 30_000, Some(cs))?, 1.0 / d as f64)))));
         }
     }
     if wants(Case::PlaneJet) {
-        let (b, cs) = (args.slot_cells, les.unwrap_or(crate::stages::field::DEFAULT_SMAGORINSKY_CS));
+        let (b, cs) = (args.slot_cells, les.unwrap_or(crate::lbm::field::DEFAULT_SMAGORINSKY_CS));
         runs.push((
             format!("plane jet Re 30000 (slot {b}), LES C_s {cs}"),
             Box::new(move || Ok((plane_jet(3e4, b, 5_000 * b as u64, Some(cs))?, 1.0 / b as f64))),

@@ -12,12 +12,12 @@ use toml::Spanned;
 use super::scene::{ArenaDoc, FanSpeedDoc, check_endpoint, check_fan_direction, check_fan_position, direction_of, positive};
 use super::source::{ConfigError, SourceFile};
 use crate::grid::GridFrame;
+use crate::grid::GridParams;
 use crate::perception::cloud::{CloudFormat, read_cloud};
 use crate::perception::depth::{CameraPose, Intrinsics, back_project, drop_depth_edges, read_depth_png};
 use crate::perception::occupancy::{PerceptionParams, occupancy};
 use crate::perception::outline::obstacles;
 use crate::scene::{Fan, Scene};
-use crate::stages::grid::GridParams;
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]

@@ -11,12 +11,12 @@ use super::scene::SceneDoc;
 use super::source::{ConfigError, SourceFile};
 use crate::export::trajectory::Format;
 use crate::flight::sim::FlyParams;
+use crate::grid::GridParams;
+use crate::lbm::field::FieldParams;
+use crate::logs::replay::{ReplayDoc, ReplaySource};
 use crate::perception::occupancy::PerceptionParams;
 use crate::plan::{CostParams, PlanParams};
 use crate::scene::Scene;
-use crate::stages::field::FieldParams;
-use crate::stages::grid::GridParams;
-use crate::stages::replay::{ReplayDoc, ReplaySource};
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]

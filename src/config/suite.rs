@@ -8,7 +8,7 @@ use serde::Deserialize;
 use toml::Spanned;
 
 use super::source::{ConfigError, SourceFile};
-use crate::stages::replay::ReplayDoc;
+use crate::logs::replay::ReplayDoc;
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]

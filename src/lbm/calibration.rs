@@ -14,8 +14,8 @@ use nalgebra::{Point2, Vector2};
 use super::from_scene::wind_problem;
 use super::solve;
 use crate::grid::OccupancyGrid;
+use crate::lbm::field::FieldParams;
 use crate::scene::{Fan, FanSetting, MEASURED_FAN_SPEEDS, Scene, Side};
-use crate::stages::field::FieldParams;
 
 /// Free air beyond the farthest probe, so the open east edge does not distort the last reading
 /// (the default room; [`CalibrationSetup::margin_m`]).

@@ -6,6 +6,7 @@ pub mod backend;
 pub mod bench;
 pub mod calibration;
 pub mod domain;
+pub mod field;
 pub mod frames;
 pub mod from_scene;
 #[cfg(feature = "gpu")]

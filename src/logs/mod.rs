@@ -6,6 +6,7 @@
 
 pub mod csv;
 pub mod mocap;
+pub mod replay;
 pub mod rosbag2;
 pub mod usd;
 pub mod variables;
