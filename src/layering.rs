@@ -9,7 +9,7 @@ use std::path::Path;
 const RULES: &[(&str, &[&str], &[&str])] = &[
     (
         "numerics",
-        &["lbm", "plan", "flight", "metrics", "perception", "grid", "wind", "geometry", "checks"],
+        &["lbm", "plan", "flight", "metrics", "perception", "checks", "distance", "geometry", "grid", "wind"],
         &["stages", "config", "cli", "store", "report", "dag"],
     ),
     ("configuration", &["config"], &["stages", "cli", "store", "report", "dag"]),

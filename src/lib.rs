@@ -5,6 +5,7 @@ pub mod checks;
 pub mod cli;
 pub mod config;
 pub mod dag;
+pub mod distance;
 pub mod export;
 pub mod flight;
 pub mod geometry;

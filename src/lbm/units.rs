@@ -54,7 +54,7 @@ pub struct LatticeParams {
 /// for isotropic turbulence; shear flows want ~0.1, Deardorff 1970). The lower end is measured:
 /// below 0.08 the plane jet of `validation::plane_jet_setup` at Re 10⁵ (τ₀ − ½ = 2.4e-5, u_lb
 /// 0.1, 8-cell slot) diverges at the slot's corners within 2000 steps (0.065: step 1810, 0.05:
-/// 1240), while 0.08 runs (tests/lbm_validation.rs). The upper end is a judgement, five times
+/// 1240), while 0.08 runs (tests/it/lbm_validation.rs). The upper end is a judgement, five times
 /// the shear-flow value, that keeps a slip such as C_s = 1 out.
 pub const SMAGORINSKY_CS_RANGE: (f64, f64) = (0.08, 0.5);
 

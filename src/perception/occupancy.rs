@@ -5,8 +5,8 @@
 use serde::{Deserialize, Serialize};
 
 use super::PointCloud;
+use crate::distance::distance_transform;
 use crate::grid::GridFrame;
-use crate::plan::distance::distance_transform;
 
 /// How a capture becomes an occupancy grid. Lengths in metres, areas in m².
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -4,7 +4,7 @@
 use nalgebra::{Point2, Vector2};
 use serde::{Deserialize, Serialize};
 
-use super::distance::{distance_transform, gaussian_smooth};
+use crate::distance::{distance_transform, gaussian_smooth};
 use crate::flight::controller::LeeGains;
 use crate::flight::crazyflie;
 use crate::grid::{GridFrame, OccupancyGrid, cells_along};

@@ -4,7 +4,6 @@ pub mod astar;
 pub mod boxqp;
 pub mod bspline;
 pub mod costmap;
-pub mod distance;
 pub mod planner;
 pub mod refine;
 

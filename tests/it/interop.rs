@@ -27,9 +27,7 @@ use wespr::plan::{CostMap, PlanSet};
 use wespr::scene::Scene;
 use wespr::wind::WindField;
 
-#[path = "common/python.rs"]
-mod python;
-use python::python_or_skip;
+use crate::common::python::python_or_skip;
 
 const MODULES: &str = "pyarrow, polars, duckdb, mcap, mcap_protobuf, meshio, numpy";
 

@@ -2,9 +2,7 @@
 //! from the planner itself: geometric shortest paths, the wind the test put there, the raw A*
 //! path's own jerk, the alignment threshold of SPEC §4.
 
-mod common;
-
-use common::{RES, field, grid, scene};
+use crate::common::{RES, field, grid, scene};
 use nalgebra::{Point2, Vector2};
 use wespr::plan::costmap::CostModel;
 use wespr::plan::{CostParams, PlanParams, PlannedPath, Planner, Variant, World, build_cost_map, plan};

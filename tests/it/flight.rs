@@ -2,9 +2,7 @@
 //! tilt and offset a wind forces, paired or independent noise, determinism, collisions, and the
 //! flight artifact round trip.
 
-mod common;
-
-use common::{field, grid, scene};
+use crate::common::{field, grid, scene};
 use nalgebra::Vector2;
 use wespr::artifact::{Artifact, Lineage};
 use wespr::flight::crazyflie::{GRAVITY, MASS, aero_force};

@@ -8,9 +8,9 @@ use std::path::{Path, PathBuf};
 use nalgebra::Vector3;
 use wespr::config::Pipeline;
 use wespr::grid::{OccupancyGrid, rasterise};
+use wespr::lbm::field::compute_field;
 use wespr::metrics::frechet::discrete_frechet;
 use wespr::plan::{Planner, World, build_cost_map, plan};
-use wespr::stages::field::compute_field;
 
 const ENVS: [&str; 3] = ["env1", "env2", "env3"];
 const CAPTURES: [&str; 2] = ["cloud", "depth"];

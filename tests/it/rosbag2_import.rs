@@ -562,8 +562,7 @@ fn crazyswarm2_bags_survive_byte_flips() {
     }
 }
 
-#[path = "common/python.rs"]
-mod python;
+use crate::common::python;
 
 /// XCDR2 as another implementation writes it: pycdr2 (Cyclone DDS's Python CDR serializer)
 /// encodes the messages, final and appendable, both endians (tests/interop/xcdr2_messages.py);

@@ -1,6 +1,8 @@
 //! Constructed scenes and fields shared by the planning and flight tests.
 #![allow(dead_code)]
 
+pub mod python;
+
 use nalgebra::{Point2, Vector2};
 use wespr::geometry::Polygon;
 use wespr::grid::{OccupancyGrid, rasterise};

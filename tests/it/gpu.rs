@@ -6,7 +6,6 @@
 //! CI installs Debian's lavapipe (a software Vulkan driver), so these tests run the shaders
 //! on every CI run. Where wgpu finds no adapter at all they skip with a message, except under
 //! `CI=true`, where they fail.
-#![cfg(feature = "gpu")]
 
 use std::io::Write;
 use std::path::Path;
@@ -14,11 +13,11 @@ use std::sync::Arc;
 
 use wespr::config::Pipeline;
 use wespr::grid::rasterise;
+use wespr::lbm::field::compute_field;
 use wespr::lbm::gpu::{Adapters, GpuContext};
 use wespr::lbm::solver::fluid_mask;
 use wespr::lbm::validation::{Setup, cavity_setup, cylinder_setup, plane_jet_setup, poiseuille_setup};
 use wespr::lbm::{Collision, Control, Domain, Edge, LatticeParams, Node, Solution, SolveError, SolverChoice, solve_with};
-use wespr::stages::field::compute_field;
 
 fn gpu_or_skip() -> Option<Arc<GpuContext>> {
     match GpuContext::shared(Adapters::Any) {

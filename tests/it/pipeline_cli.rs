@@ -673,7 +673,7 @@ fn commands_writing_into_a_named_directory_replace_only_their_own_files() {
     // Its own files it replaces freely: the same export again succeeds.
     assert!(export(&[]).status.success());
     // A replay glob over the directory does not pick up its manifest.
-    let doc = wespr::stages::replay::ReplayDoc { logs: "logs/*".into(), ..Default::default() };
+    let doc = wespr::logs::replay::ReplayDoc { logs: "logs/*".into(), ..Default::default() };
     let source = doc.resolve(s.dir.path()).unwrap();
     assert!(source.files.iter().all(|(p, _)| !p.ends_with(MANIFEST)) && source.files.len() == count, "{:?}", source.files);
 

@@ -1,4 +1,5 @@
-//! Obstacle clearance and smoothing on the 2D planning grid.
+//! Exact Euclidean distance transform and Gaussian smoothing of row-major grids, on the ground
+//! floor: the cost map's obstacle clearance and perception's morphology both use them.
 //!
 //! The cost map penalises flying close to obstacles, so it needs the exact Euclidean clearance of every
 //! cell. A brute-force search is O(cells × obstacles); the separable lower-envelope-of-parabolas transform
