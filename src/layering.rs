@@ -9,10 +9,13 @@ use std::path::Path;
 const RULES: &[(&str, &[&str], &[&str])] = &[
     (
         "numerics",
-        &["lbm", "plan", "flight", "metrics", "perception", "checks", "distance", "geometry", "grid", "wind"],
+        &["lbm", "plan", "flight", "metrics", "perception", "checks", "crazyflie", "distance", "geometry", "grid", "wind"],
         &["stages", "config", "cli", "store", "report", "dag"],
     ),
     ("configuration", &["config"], &["stages", "cli", "store", "report", "dag"]),
+    ("reports", &["report"], &["stages", "config", "cli", "dag", "run"]),
+    ("stages", &["stages", "dag", "store", "artifact"], &["cli", "run"]),
+    ("runs", &["run"], &["cli"]),
 ];
 
 /// The modules that may print to the terminal; everything else logs through `tracing`.
@@ -148,6 +151,20 @@ fn imported_modules(code: &str) -> BTreeSet<String> {
     found
 }
 
+/// What `code` names through `crate::<module>::`: `crate::stages::fly::X` → fly.
+fn imported_from(code: &str, module: &str) -> BTreeSet<String> {
+    let prefix = format!("crate::{module}::");
+    let statements: String = code
+        .match_indices(&prefix)
+        .filter(|(at, _)| !is_ident(code[..*at].chars().next_back()))
+        .map(|(at, _)| {
+            let rest = &code[at + prefix.len()..];
+            format!("crate::{};\n", &rest[..rest.find(';').unwrap_or(rest.len())])
+        })
+        .collect();
+    imported_modules(&statements)
+}
+
 /// Whether `code` prints to the terminal.
 fn prints(code: &str) -> bool {
     ["println!", "print!", "eprintln!", "eprint!"].iter().any(|m| code.match_indices(m).any(|(at, _)| !is_ident(code[..at].chars().next_back())))
@@ -189,6 +206,8 @@ fn a_climbing_import_is_found_in_every_form_and_not_in_comments_strings_or_tests
     "##;
     let modules: Vec<String> = imported_modules(&code(source)).into_iter().collect();
     assert_eq!(modules, ["config", "grid", "stages", "store", "wind"]);
+    let registry = "use crate::stages::{for_pipeline, fly::FlyStage};\nlet d = crate::stages::report::render(x);\nuse crate::stagesx::y;";
+    assert_eq!(imported_from(&code(registry), "stages").into_iter().collect::<Vec<_>>(), ["fly", "for_pipeline", "report"]);
     assert!(!prints(&code(source)));
     assert!(prints(&code("fn f() { eprintln!(\"x\"); }")));
     assert!(!prints(&code("fn f() { my_println!(); }")));
@@ -200,11 +219,20 @@ fn no_module_imports_above_its_floor_and_only_the_cli_prints() {
     let mut files = Vec::new();
     sources(&src, &src, &mut files);
     assert!(files.len() > 50, "src/ was found: {} files", files.len());
+    let stage_files: BTreeSet<&str> =
+        files.iter().filter_map(|(f, _)| f.strip_prefix("stages/")?.strip_suffix(".rs")).filter(|f| *f != "mod").collect();
     let mut climbs = BTreeSet::new();
     let mut printers = Vec::new();
     for (relative, text) in &files {
         let code = code(text);
         let module = module_of(relative);
+        // Outside stages/, stages are reached through the registry (stages/mod.rs), never a
+        // stage's own file.
+        if module != "stages" {
+            for file in imported_from(&code, "stages").into_iter().filter(|f| stage_files.contains(f.as_str())) {
+                climbs.insert((relative.clone(), format!("stages::{file}")));
+            }
+        }
         for (_, _, forbidden) in RULES.iter().filter(|(_, members, _)| members.contains(&module)) {
             for imported in imported_modules(&code).into_iter().filter(|m| forbidden.contains(&m.as_str())) {
                 climbs.insert((relative.clone(), imported));

@@ -5,7 +5,6 @@ use nalgebra::Point2;
 use serde::{Deserialize, Serialize};
 
 use crate::grid::{GridFrame, OccupancyGrid};
-use crate::lbm::LatticeParams;
 
 /// Row-major from the south row, like [`crate::grid::OccupancyGrid`].
 #[derive(Debug, Clone, PartialEq)]
@@ -62,7 +61,7 @@ impl WindField {
             density: vec![1.0; n],
             info: FieldInfo {
                 solver: "constructed".into(),
-                lattice: LatticeParams::new(crate::lbm::Collision::Trt, 0.1, 100.0, 40.0, 3.0 / 16.0, None).expect("valid lattice"),
+                solver_params: serde_json::Value::Null,
                 metres_per_second_per_lattice: 1.0,
                 steps: 0,
                 residual: 0.0,
@@ -134,12 +133,14 @@ impl WindFrames {
     }
 }
 
-/// How the field was computed.
+/// How the field was computed, as plain data: the field does not know its solver's types.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct FieldInfo {
     /// Backend that ran the solver: "cpu", or "gpu: " and the adapter.
     pub solver: String,
-    pub lattice: LatticeParams,
+    /// The solver's parameters: `lbm::LatticeParams` as JSON (null for a constructed field).
+    #[serde(rename = "lattice")]
+    pub solver_params: serde_json::Value,
     /// Physical speed of one lattice velocity unit.
     pub metres_per_second_per_lattice: f64,
     pub steps: u64,

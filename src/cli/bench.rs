@@ -149,10 +149,10 @@ fn bench_pipeline(path: &std::path::Path, repeats: usize) -> Result<()> {
         let tmp = tempfile::tempdir().context("cannot create a temporary store")?;
         let started = Instant::now();
         let (store, reports) = (tmp.path().join("store"), tmp.path().join("reports"));
-        let record = super::run::run_quietly(&store, &super::load_pipeline(path, None)?, None, &reports)?;
+        let record = super::run::quiet_session(&store, None, &reports)?.pipeline(&Pipeline::load(path)?)?.record;
         cold.push(started.elapsed().as_secs_f64());
         let started = Instant::now();
-        super::run::run_quietly(&store, &super::load_pipeline(path, None)?, None, &reports)?;
+        super::run::quiet_session(&store, None, &reports)?.pipeline(&Pipeline::load(path)?)?;
         warm.push(started.elapsed().as_secs_f64());
         if cold.last() == cold.iter().min_by(|a, b| a.total_cmp(b)) {
             stages = record.stages.iter().map(|s| (s.stage.clone(), s.seconds)).collect();
@@ -178,7 +178,7 @@ fn bench_plan(pipeline: &Pipeline, repeats: usize) -> Result<()> {
     let shape = arena_shape(&pipeline.scene, pipeline.grid.resolution_m)?;
     let grid = rasterise(&pipeline.scene, pipeline.grid.resolution_m, shape, &|| ());
     println!("solving the {} field once ({} × {} cells) …", pipeline.name, shape.0, shape.1);
-    let field = compute_field(&pipeline.scene, &grid, &pipeline.field, &|_, _| indicatif::ProgressBar::hidden())?.field;
+    let field = compute_field(&pipeline.scene, &grid, &pipeline.field, &pipeline.field.backend()?, &|_, _| indicatif::ProgressBar::hidden())?.field;
     let best = |f: &mut dyn FnMut()| best_of(repeats, f);
     let scene = &pipeline.scene;
     for model in CostModel::ALL {

@@ -8,6 +8,7 @@ use anyhow::{Context, Result, bail};
 
 use crate::artifact::Artifact;
 use crate::artifact::metrics::MetricsSummary;
+use crate::config::Pipeline;
 use crate::flight::Condition;
 use crate::lbm::field::FieldParams;
 use crate::metrics::experiment::SummaryRow;
@@ -49,7 +50,7 @@ pub fn convergence(store_path: &Path, args: &ConvergenceArgs) -> Result<()> {
     let scratch = tempfile::tempdir().context("cannot create a directory for the variants' reports")?;
     let mut out = String::new();
     for path in &args.pipelines {
-        let pipeline = super::load_pipeline(path, None)?;
+        let pipeline = Pipeline::load(path)?;
         let own = pipeline.field.resolution(pipeline.grid.resolution_m);
         let mut solved = Vec::new();
         for &r in &resolutions {
@@ -59,8 +60,9 @@ pub fn convergence(store_path: &Path, args: &ConvergenceArgs) -> Result<()> {
                 .map_err(anyhow::Error::msg)
                 .with_context(|| format!("{}: the field at {r} m", path.display()))?;
             tracing::info!("{}: solving the field at {r} m", pipeline.name);
-            let record = super::run::run_quietly(store_path, &variant, Some("metrics"), scratch.path())?;
-            solved.push(read_solved(&Store::open(store_path)?, &record, r)?);
+            let session = super::run::quiet_session(store_path, Some("metrics"), scratch.path())?;
+            let record = session.pipeline(&variant)?.record;
+            solved.push(read_solved(session.store(), &record, r)?);
         }
         table(&mut out, &pipeline.name, &solved)?;
     }

@@ -9,11 +9,12 @@ use anyhow::{Context, Result};
 
 use crate::artifact::Artifact;
 use crate::artifact::metrics::MetricsSummary;
+use crate::config::Pipeline;
 use crate::metrics::stats::{bootstrap_mean_ci95, mean};
 use crate::plan::costmap::CostModel;
 use crate::plan::{PlanSet, Planner};
 use crate::scene_family::{Family, generate, pipeline_toml};
-use crate::store::{Store, write_atomic};
+use crate::store::write_atomic;
 
 /// What one scene's run says about the planners.
 #[derive(Debug, Clone)]
@@ -42,7 +43,8 @@ impl SceneResult {
 pub fn bench_families(families: &[Family], count: usize, seed: u64, csv: Option<&Path>) -> Result<()> {
     let work = tempfile::tempdir().context("cannot create a temporary directory")?;
     let store = work.path().join("store");
-    let opened = Store::open(&store)?;
+    let session = super::run::quiet_session(&store, None, &work.path().join("reports"))?;
+    let opened = session.store();
     let bar = crate::logging::progress_bar((families.len() * count * CostModel::ALL.len()) as u64, "scenes");
     let mut results = Vec::new();
     for &family in families {
@@ -54,8 +56,9 @@ pub fn bench_families(families: &[Family], count: usize, seed: u64, csv: Option<
                 let name = format!("{}-{}", g.name, model.name());
                 let pipeline = work.path().join(format!("{name}.toml"));
                 write_atomic(&pipeline, pipeline_toml(&name, &g, &scene_file, model).as_bytes())?;
-                let record = super::load_pipeline(&pipeline, None)
-                    .and_then(|p| super::run::run_quietly(&store, &p, None, &work.path().join("reports")))
+                let record = Pipeline::load(&pipeline)
+                    .map_err(anyhow::Error::from)
+                    .and_then(|p| session.pipeline(&p).map(|run| run.record))
                     .with_context(|| format!("{}: the generated pipeline failed", g.name))?;
                 let key = |stage: &str| record.stage(stage).map(|s| s.key.clone()).with_context(|| format!("{name}: no {stage} stage"));
                 let plans = PlanSet::read(&opened.file(&key("plan")?, PlanSet::FILE_NAME))?.0;

@@ -65,9 +65,6 @@ enum Command {
     Status {
         /// Pipeline file (TOML).
         pipeline: PathBuf,
-        /// The wind-field backend the runs were given (`run --solver`), so their field counts as fresh.
-        #[arg(long, value_enum, env = "WESPR_SOLVER")]
-        solver: Option<crate::lbm::SolverChoice>,
     },
     /// Print the stage graph.
     Dag {
@@ -164,9 +161,9 @@ fn dispatch(cli: Cli) -> Result<()> {
         Command::Run(args) => run::run(&cli.store, &args, cli.quiet),
         Command::Report(args) => run::report(&cli.store, &args, cli.quiet),
         Command::Replay(args) => run::replay(&cli.store, &args, cli.quiet),
-        Command::Status { pipeline, solver } => run::status(&cli.store, &pipeline, solver),
+        Command::Status { pipeline } => run::status(&cli.store, &pipeline),
         Command::Dag { pipeline, format } => {
-            let (pipeline, dag) = load(&pipeline, None)?;
+            let (pipeline, dag) = load(&pipeline)?;
             let text = match format {
                 DagFormat::Text => dag.to_text(),
                 DagFormat::Dot => dag.to_dot(&pipeline.name),
@@ -189,19 +186,11 @@ fn dispatch(cli: Cli) -> Result<()> {
     }
 }
 
-/// The validated pipeline at `path`; `solver` (from `--solver`) replaces its `[field] solver`.
-fn load_pipeline(path: &std::path::Path, solver: Option<crate::lbm::SolverChoice>) -> Result<Pipeline> {
-    let mut pipeline = Pipeline::load(path)?;
-    if let Some(solver) = solver {
-        pipeline.field.solver = solver;
-    }
-    Ok(pipeline)
-}
-
-/// [`load_pipeline`] and the pipeline's stage graph (DAG).
-fn load(path: &std::path::Path, solver: Option<crate::lbm::SolverChoice>) -> Result<(Pipeline, Dag)> {
-    let pipeline = load_pipeline(path, solver)?;
-    let dag = Dag::new(stages::for_pipeline(&pipeline)).with_context(|| format!("{}: bad stage graph", path.display()))?;
+/// The validated pipeline at `path` and its stage graph (DAG).
+fn load(path: &std::path::Path) -> Result<(Pipeline, Dag)> {
+    let pipeline = Pipeline::load(path)?;
+    let stages = stages::for_pipeline(&pipeline).map_err(|e| anyhow::anyhow!("{}: [field] solver: {e}", path.display()))?;
+    let dag = Dag::new(stages).with_context(|| format!("{}: bad stage graph", path.display()))?;
     Ok((pipeline, dag))
 }
 

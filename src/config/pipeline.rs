@@ -170,17 +170,11 @@ impl Pipeline {
 }
 
 impl Pipeline {
-    /// This pipeline named `name`, with `set` applied to its stage tables: each key is
+    /// This pipeline with `set` applied to its stage tables and checked again: each key is
     /// `table.key` (e.g. `"costmap.model"`) over `grid`, `field`, `costmap`, `plan` or `fly`,
-    /// checked as the file's own tables are, or `report.trajectory`. Its report goes beside this
-    /// one's, under `name`. A variant is a comparison, so it writes no Crazyflie trajectories
-    /// unless `set` asks for them: the pipeline's own report has those.
-    pub fn variant(&self, name: &str, set: &BTreeMap<String, toml::Value>) -> Result<Pipeline, String> {
-        if !super::is_valid_name(name) {
-            return Err(format!("variant name {name:?} must be non-empty letters, digits, '-' or '_'"));
-        }
+    /// checked as the file's own tables are, or `report.trajectory`. A sweep's point.
+    pub fn with(&self, set: &BTreeMap<String, toml::Value>) -> Result<Pipeline, String> {
         let mut p = self.clone();
-        p.trajectory = None;
         for (path, value) in set {
             let (table, key) = path.split_once('.').ok_or_else(|| format!("set key {path:?} must be TABLE.KEY, e.g. \"costmap.model\""))?;
             let done = match table {
@@ -198,9 +192,35 @@ impl Pipeline {
             done.map_err(|e| format!("set {path:?}: {e}"))?;
         }
         check_tables(&p.scene, &p.grid, &p.field, &p.costmap, &p.plan, &p.fly).map_err(|(table, m)| format!("[{table}] {m}"))?;
-        p.report_dir = self.report_dir.with_file_name(name);
-        p.name = name.to_owned();
         Ok(p)
+    }
+
+    /// [`Pipeline::with`], named `name`, its report beside this one's under `name`. A variant is
+    /// a comparison, so it writes no Crazyflie trajectories unless `set` asks for them: the
+    /// pipeline's own report has those.
+    pub fn variant(&self, name: &str, set: &BTreeMap<String, toml::Value>) -> Result<Pipeline, String> {
+        let mut p = Pipeline { trajectory: None, ..self.clone() }.with(set)?;
+        p.rename(name)?;
+        Ok(p)
+    }
+
+    /// This pipeline with its flights from `source` instead of the simulator, named `name`
+    /// (default `<name>-replay`) so the simulated run's records and report stay as they are.
+    pub fn replayed(&self, source: ReplaySource, name: Option<&str>) -> Result<Pipeline, String> {
+        // The replay recomputes the pipeline's own plan: its trajectories are in the pipeline's report.
+        let mut p = Pipeline { replay: Some(source), trajectory: None, ..self.clone() };
+        p.rename(name.unwrap_or(&format!("{}-replay", self.name)))?;
+        Ok(p)
+    }
+
+    /// Names the pipeline `name`, its report beside the old one's.
+    fn rename(&mut self, name: &str) -> Result<(), String> {
+        if !super::is_valid_name(name) {
+            return Err(format!("name {name:?} must be non-empty letters, digits, '-' or '_'"));
+        }
+        self.report_dir = self.report_dir.with_file_name(name);
+        self.name = name.to_owned();
+        Ok(())
     }
 }
 

@@ -8,4 +8,4 @@ pub mod stage;
 pub use freshness::{Plan, PlannedStage, Reason};
 pub use graph::Dag;
 pub use runner::{RunOptions, run};
-pub use stage::{Stage, StageContext};
+pub use stage::{Slot, Stage, StageContext};

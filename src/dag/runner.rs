@@ -305,7 +305,7 @@ mod tests {
                 json!({})
             }
             fn run(&self, ctx: &StageContext) -> Result<()> {
-                let frames: Option<WindFrames> = ctx.input_if_written("a")?;
+                let frames: Option<WindFrames> = ctx.input_if_written(crate::dag::Slot::new("a"))?;
                 Ok(std::fs::write(ctx.out_dir.join("out.txt"), frames.map_or("none".into(), |f| f.count().to_string()))?)
             }
         }

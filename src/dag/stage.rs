@@ -24,6 +24,27 @@ pub trait Stage: Send + Sync {
     fn run(&self, ctx: &StageContext) -> Result<()>;
 }
 
+/// An artifact a stage reads from upstream: the stage that writes it and its type, tied together
+/// so that a name cannot be read as another stage's kind of artifact.
+pub struct Slot<A> {
+    pub stage: &'static str,
+    artifact: std::marker::PhantomData<fn() -> A>,
+}
+
+impl<A> Slot<A> {
+    pub const fn new(stage: &'static str) -> Slot<A> {
+        Slot { stage, artifact: std::marker::PhantomData }
+    }
+}
+
+impl<A> Clone for Slot<A> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+
+impl<A> Copy for Slot<A> {}
+
 /// What a running stage may touch: its inputs, its output directory, progress.
 pub struct StageContext<'a> {
     pub(crate) store: &'a Store,
@@ -33,9 +54,9 @@ pub struct StageContext<'a> {
 }
 
 impl StageContext<'_> {
-    /// Reads the artifact of upstream stage `stage`.
-    pub fn input<A: Artifact>(&self, stage: &str) -> Result<A> {
-        let (artifact, _) = A::read(&self.store.file(self.key_of(stage)?, A::FILE_NAME))?;
+    /// Reads the artifact in `slot`.
+    pub fn input<A: Artifact>(&self, slot: Slot<A>) -> Result<A> {
+        let (artifact, _) = A::read(&self.store.file(self.key_of(slot.stage)?, A::FILE_NAME))?;
         Ok(artifact)
     }
 
@@ -45,10 +66,10 @@ impl StageContext<'_> {
         Ok(&input.key)
     }
 
-    /// Reads upstream stage `stage`'s artifact of kind `A` when it wrote one, None when it did not
-    /// (a field stage writes its frames only when `[field] frames` asks).
-    pub fn input_if_written<A: Artifact>(&self, stage: &str) -> Result<Option<A>> {
-        let file = self.store.file(self.key_of(stage)?, A::FILE_NAME);
+    /// Reads the artifact in `slot` when its stage wrote one, None when it did not (a field stage
+    /// writes its frames only when `[field] frames` asks).
+    pub fn input_if_written<A: Artifact>(&self, slot: Slot<A>) -> Result<Option<A>> {
+        let file = self.store.file(self.key_of(slot.stage)?, A::FILE_NAME);
         if !file.exists() {
             return Ok(None);
         }
@@ -90,10 +111,10 @@ impl StageContext<'_> {
         std::fs::write(self.out_dir.join(name), bytes).with_context(|| format!("cannot write {name}"))
     }
 
-    /// Every artifact of kind `A` that upstream stage `stage` wrote with [`Self::write_named`],
-    /// by name, in name order.
-    pub fn inputs_named<A: Artifact>(&self, stage: &str) -> Result<Vec<(String, A)>> {
-        let dir = self.store.entry_dir(self.key_of(stage)?);
+    /// Every artifact of `slot`'s kind that its stage wrote with [`Self::write_named`], by
+    /// name, in name order.
+    pub fn inputs_named<A: Artifact>(&self, slot: Slot<A>) -> Result<Vec<(String, A)>> {
+        let dir = self.store.entry_dir(self.key_of(slot.stage)?);
         let suffix = format!(".{}", A::FILE_NAME);
         let mut names: Vec<String> = std::fs::read_dir(&dir)
             .with_context(|| format!("cannot list {}", dir.display()))?

@@ -119,7 +119,7 @@ pub(crate) mod tests {
             density: k(0.001, 1.0),
             info: FieldInfo {
                 solver: "cpu".into(),
-                lattice: LatticeParams::new(Collision::Trt, 0.1, 250.0, 40.0, 3.0 / 16.0, None).unwrap(),
+                solver_params: serde_json::to_value(LatticeParams::new(Collision::Trt, 0.1, 250.0, 40.0, 3.0 / 16.0, None).unwrap()).unwrap(),
                 metres_per_second_per_lattice: 55.0,
                 steps: 2000,
                 residual: 5e-4,

@@ -4,7 +4,7 @@
 
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 
-use super::crazyflie::{GRAVITY, INERTIA};
+use crate::crazyflie::{GRAVITY, INERTIA};
 
 /// Gains, with the mass folded into the position gains as the firmware does
 /// (F = m·(a_d + K_p e_p + K_d e_v + g)).
@@ -81,7 +81,7 @@ pub fn lee(estimate: &Estimate, setpoint: &Setpoint, gains: &LeeGains, mass: f64
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::flight::crazyflie::MASS;
+    use crate::crazyflie::MASS;
 
     fn hover_at(p: Vector3<f64>) -> Estimate {
         Estimate { position: p, velocity: Vector3::zeros(), attitude: UnitQuaternion::identity(), rate: Vector3::zeros() }

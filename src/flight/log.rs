@@ -29,6 +29,36 @@ impl Condition {
     }
 }
 
+/// Which flight of the experiment a log is. Its text, `<planner>-<condition>-<trial>` (e.g.
+/// `base-wind-03`), names the simulator's flight files and is what the importers read from a
+/// log's file name.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub struct FlightId {
+    pub planner: Planner,
+    pub condition: Condition,
+    pub trial: u32,
+}
+
+impl std::fmt::Display for FlightId {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}-{}-{:02}", self.planner.name(), self.condition.name(), self.trial)
+    }
+}
+
+impl std::str::FromStr for FlightId {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<FlightId, String> {
+        let mut parts = s.splitn(3, '-');
+        let mut next = || parts.next().unwrap_or_default();
+        let (planner, condition, trial) = (next(), next(), next());
+        let planner = Planner::parse(planner).ok_or_else(|| format!("{s:?}: {planner:?} is not a planner"))?;
+        let condition = Condition::parse(condition).ok_or_else(|| format!("{s:?}: {condition:?} is not a condition (no_wind, wind)"))?;
+        let trial = trial.parse().map_err(|_| format!("{s:?}: {trial:?} is not a trial number"))?;
+        Ok(FlightId { planner, condition, trial })
+    }
+}
+
 /// Where a flight came from.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case")]
@@ -143,5 +173,29 @@ impl FlightLog {
 
     pub fn collided(&self) -> bool {
         self.events.iter().any(|e| e.kind == EventKind::Collision)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every flight's name reads back as the flight, and a name that is not one says which part
+    /// is wrong.
+    #[test]
+    fn flight_ids_round_trip_through_their_names() {
+        for planner in Planner::ALL {
+            for condition in Condition::ALL {
+                for trial in [0, 7, 123] {
+                    let id = FlightId { planner, condition, trial };
+                    assert_eq!(id.to_string().parse::<FlightId>(), Ok(id));
+                }
+            }
+        }
+        assert_eq!(FlightId { planner: Planner::Base, condition: Condition::Wind, trial: 3 }.to_string(), "base-wind-03");
+        assert!("base-wind-x".parse::<FlightId>().unwrap_err().contains("trial"));
+        assert!("base-gale-01".parse::<FlightId>().unwrap_err().contains("condition"));
+        assert!("nobody-wind-01".parse::<FlightId>().unwrap_err().contains("planner"));
+        assert!("base-wind".parse::<FlightId>().is_err());
     }
 }

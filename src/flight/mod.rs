@@ -2,9 +2,8 @@
 //! the Crazyflie simulator that flies planned paths through the wind field.
 
 pub mod controller;
-pub mod crazyflie;
 pub mod gust;
 pub mod log;
 pub mod sim;
 
-pub use log::{Condition, Event, EventKind, FlightLog, FlightMeta, MotorSample, PoseSample, SetpointSample, Source, VelocitySample};
+pub use log::{Condition, Event, EventKind, FlightId, FlightLog, FlightMeta, MotorSample, PoseSample, SetpointSample, Source, VelocitySample};

@@ -12,10 +12,10 @@ use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
 
 use super::controller::{Estimate, LeeGains, Setpoint, lee};
-use super::crazyflie::{ARM_LENGTH, GRAVITY, INERTIA, MASS, MAX_MOTOR_THRUST, MOTOR_TIME_CONSTANT, TORQUE_PER_THRUST, aero_force};
 use super::gust::DrydenGust;
 use super::log::{Condition, Event, EventKind, FlightLog, FlightMeta, MotorSample, PoseSample, SetpointSample, Source, VelocitySample};
 use crate::checks::{non_negative, positive};
+use crate::crazyflie::{ARM_LENGTH, GRAVITY, INERTIA, MASS, MAX_MOTOR_THRUST, MOTOR_TIME_CONSTANT, TORQUE_PER_THRUST, aero_force};
 use crate::plan::{PlannedPath, Sample};
 use crate::scene::Scene;
 use crate::wind::{WindField, WindFrames};
@@ -432,7 +432,7 @@ fn fly_in(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::flight::crazyflie::DRAG_PER_MASS;
+    use crate::crazyflie::DRAG_PER_MASS;
 
     /// The allocation's inverse splits a pure collective thrust equally and a pure yaw moment
     /// into ± equal motor pairs.

@@ -22,15 +22,80 @@ pub enum SolverChoice {
     Gpu,
 }
 
+/// The backend a run uses, resolved from a [`SolverChoice`] on this machine before any cache key
+/// is computed: what `auto` picks depends on the machine, and a GPU's f32 rounding differs from
+/// the CPU's, so a key must name the backend that computes the bytes, not the choice.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Backend {
+    /// None for the CPU; else the adapter (name, kind, API, driver).
+    gpu: Option<String>,
+    choice: SolverChoice,
+}
+
+impl Backend {
+    pub const CPU: Backend = Backend { gpu: None, choice: SolverChoice::Cpu };
+
+    /// What `choice` runs on here. `cpu_only` names what the run asks that only the CPU
+    /// backend does ([`cpu_only`]): `auto` then takes the CPU, `gpu` is an error.
+    pub fn resolve(choice: SolverChoice, cpu_only: Option<&str>) -> Result<Backend, SolveError> {
+        let on_gpu = |adapter| Backend { gpu: Some(adapter), choice };
+        match (choice, cpu_only) {
+            (SolverChoice::Cpu, _) => Ok(Backend::CPU),
+            (SolverChoice::Gpu, Some(what)) => {
+                Err(SolveError::NoGpu(format!("{what} run on the CPU backend only; use solver = \"cpu\" or \"auto\"")))
+            }
+            (SolverChoice::Gpu, None) => gpu_adapter(false).map(on_gpu),
+            (SolverChoice::Auto, Some(what)) => {
+                tracing::info!("field: solving on the CPU: {what} run there only");
+                Ok(Backend { gpu: None, choice })
+            }
+            (SolverChoice::Auto, None) => match gpu_adapter(true) {
+                Ok(adapter) => Ok(on_gpu(adapter)),
+                Err(SolveError::NoGpu(why)) => {
+                    tracing::info!("field: solving on the CPU: {why}");
+                    Ok(Backend { gpu: None, choice })
+                }
+                Err(why) => {
+                    tracing::warn!("field: the GPU cannot be used, solving on the CPU instead: {why}");
+                    Ok(Backend { gpu: None, choice })
+                }
+            },
+        }
+    }
+
+    /// The name a cache key and the field's metadata give it: "cpu", or "gpu: " and the adapter.
+    pub fn name(&self) -> String {
+        match &self.gpu {
+            None => "cpu".into(),
+            Some(adapter) => format!("gpu: {adapter}"),
+        }
+    }
+
+    pub fn is_cpu(&self) -> bool {
+        self.gpu.is_none()
+    }
+}
+
+/// What only the CPU backend does, if a run asks for any of it.
+pub fn cpu_only(inlet_turbulence: bool, frames: bool) -> Option<&'static str> {
+    if inlet_turbulence {
+        Some("fluctuating fan inlets ([field] inlet_turbulence)")
+    } else if frames {
+        Some("recording frames ([field] frames)")
+    } else {
+        None
+    }
+}
+
 /// A solution and the backend that computed it.
 #[derive(Debug, Clone)]
 pub struct Solved {
     pub solution: Solution,
-    /// "cpu", or "gpu: " and the adapter (name, kind, API, driver).
+    /// [`Backend::name`] of the backend that computed it.
     pub backend: String,
 }
 
-/// Solves on the backend `choice` names.
+/// Solves on the backend `choice` resolves to here.
 pub fn solve_with(
     choice: SolverChoice,
     domain: &Domain,
@@ -38,49 +103,50 @@ pub fn solve_with(
     control: &Control,
     on_step: &(dyn Fn(u64) + Sync),
 ) -> Result<Solved, SolveError> {
-    solve_recorded(choice, domain, params, control, on_step, None)
+    let backend = Backend::resolve(choice, cpu_only(domain.inlet_turbulence.is_some(), false))?;
+    solve_recorded(&backend, domain, params, control, on_step, None)
 }
 
-/// [`solve_with`], keeping the snapshots `frames` schedules (the CPU backend records them).
+/// Solves on `backend`, keeping the snapshots `frames` schedules (the CPU backend records
+/// them). A GPU that `auto` chose and that fails mid-run hands the solve to the CPU.
 pub fn solve_recorded(
-    choice: SolverChoice,
+    backend: &Backend,
     domain: &Domain,
     params: &LatticeParams,
     control: &Control,
     on_step: &(dyn Fn(u64) + Sync),
     mut frames: Option<&mut Frames>,
 ) -> Result<Solved, SolveError> {
-    // What only the CPU backend does, if this run asks for any of it.
-    let cpu_only = if domain.inlet_turbulence.is_some() {
-        Some("fluctuating fan inlets ([field] inlet_turbulence)")
-    } else if frames.is_some() {
-        Some("recording frames ([field] frames)")
-    } else {
-        None
-    };
+    let cpu_only = cpu_only(domain.inlet_turbulence.is_some(), frames.is_some());
     let mut cpu = || {
         let observe = &mut |lattice: &Lattice, step| frames.as_mut().map_or((), |f| f.observe(lattice, step));
-        solve_observed(domain, params, control, on_step, observe).map(|solution| Solved { solution, backend: "cpu".into() })
+        solve_observed(domain, params, control, on_step, observe).map(|solution| Solved { solution, backend: Backend::CPU.name() })
     };
-    let gpu = || match cpu_only {
-        Some(what) => Err(SolveError::NoGpu(format!("{what} run on the CPU backend only; use solver = \"cpu\" or \"auto\""))),
-        None => solve_gpu(choice == SolverChoice::Auto, domain, params, control, on_step),
-    };
-    match choice {
-        SolverChoice::Cpu => cpu(),
-        SolverChoice::Gpu => gpu(),
-        SolverChoice::Auto => match gpu() {
-            Err(SolveError::NoGpu(why)) => {
-                tracing::info!("field: solving on the CPU: {why}");
-                cpu()
-            }
-            Err(SolveError::Gpu(why)) => {
-                tracing::warn!("field: the GPU failed, solving on the CPU instead: {why}");
-                cpu()
-            }
-            other => other,
-        },
+    if backend.is_cpu() {
+        return cpu();
     }
+    if let Some(what) = cpu_only {
+        return Err(SolveError::NoGpu(format!("{what} run on the CPU backend only; use solver = \"cpu\" or \"auto\"")));
+    }
+    match solve_gpu(backend.choice == SolverChoice::Auto, domain, params, control, on_step) {
+        Err(SolveError::Gpu(why)) if backend.choice == SolverChoice::Auto => {
+            tracing::warn!("field: the GPU failed, solving on the CPU instead: {why}");
+            cpu()
+        }
+        other => other,
+    }
+}
+
+/// The adapter the GPU backend would run on (hardware ones only, or any), set up once per process.
+#[cfg(feature = "gpu")]
+fn gpu_adapter(hardware_only: bool) -> Result<String, SolveError> {
+    use super::gpu::{Adapters, GpuContext};
+    GpuContext::shared(if hardware_only { Adapters::Hardware } else { Adapters::Any }).map(|c| c.description())
+}
+
+#[cfg(not(feature = "gpu"))]
+fn gpu_adapter(_: bool) -> Result<String, SolveError> {
+    Err(SolveError::NoGpu(NO_GPU_FEATURE.into()))
 }
 
 #[cfg(feature = "gpu")]
@@ -104,6 +170,9 @@ fn solve_gpu(
 }
 
 #[cfg(not(feature = "gpu"))]
+const NO_GPU_FEATURE: &str = "this wespr was built without the `gpu` feature; rebuild with default features, or use solver = \"cpu\"";
+
+#[cfg(not(feature = "gpu"))]
 fn solve_gpu(_: bool, _: &Domain, _: &LatticeParams, _: &Control, _: &(dyn Fn(u64) + Sync)) -> Result<Solved, SolveError> {
-    Err(SolveError::NoGpu("this wespr was built without the `gpu` feature; rebuild with default features, or use solver = \"cpu\"".into()))
+    Err(SolveError::NoGpu(NO_GPU_FEATURE.into()))
 }

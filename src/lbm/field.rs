@@ -7,11 +7,12 @@ use std::time::Instant;
 use anyhow::{Result, anyhow};
 use serde::{Deserialize, Serialize};
 
+use super::backend::cpu_only;
 use super::frames::{FrameSchedule, Frames};
 use super::from_scene::wind_problem;
 use super::inlet_turbulence::InletTurbulence;
 use super::solver::DIVERGENCE_SPEED;
-use super::{Collision, Control, Domain, LatticeParams, Solved, SolverChoice, solve_recorded};
+use super::{Backend, Collision, Control, Domain, LatticeParams, SolveError, Solved, SolverChoice, solve_recorded};
 use crate::grid::GridParams;
 use crate::grid::OccupancyGrid;
 use crate::scene::Scene;
@@ -148,6 +149,11 @@ impl Default for FieldParams {
 }
 
 impl FieldParams {
+    /// The backend `solver` resolves to on this machine; the field stage keys on it.
+    pub fn backend(&self) -> Result<Backend, SolveError> {
+        Backend::resolve(self.solver, cpu_only(self.inlet_turbulence.is_some(), self.frames.is_some()))
+    }
+
     /// The Reynolds number the lattice runs at, for a scene whose fastest fan blows at
     /// `fastest_fan_mps`.
     pub fn reynolds(&self, fastest_fan_mps: f64) -> f64 {
@@ -312,11 +318,13 @@ pub struct ComputedField {
     pub frames: Option<WindFrames>,
 }
 
-/// Solves the scene's wind field. `progress(len, label)` makes a progress bar.
+/// Solves the scene's wind field on `backend` ([`FieldParams::backend`]). `progress(len,
+/// label)` makes a progress bar.
 pub fn compute_field(
     scene: &Scene,
     grid: &OccupancyGrid,
     params: &FieldParams,
+    backend: &Backend,
     progress: &dyn Fn(u64, &str) -> indicatif::ProgressBar,
 ) -> Result<ComputedField> {
     let started = Instant::now();
@@ -333,8 +341,8 @@ pub fn compute_field(
         None
     } else {
         let bar = progress(params.max_steps, "lattice steps");
-        let solved = solve_recorded(params.solver, &problem.domain, &lattice, &control, &|n| bar.inc(n), recording.as_mut())
-            .map_err(|e| anyhow!("field: {e}"))?;
+        let solved =
+            solve_recorded(backend, &problem.domain, &lattice, &control, &|n| bar.inc(n), recording.as_mut()).map_err(|e| anyhow!("field: {e}"))?;
         bar.finish_and_clear();
         let solution = &solved.solution;
         if !solution.converged {
@@ -390,7 +398,7 @@ pub fn compute_field(
         density,
         info: FieldInfo {
             solver: backend,
-            lattice,
+            solver_params: serde_json::to_value(&lattice).expect("lattice parameters serialise"),
             metres_per_second_per_lattice: scale,
             steps,
             residual,
@@ -490,7 +498,7 @@ mod tests {
             ..les()
         };
         let hidden = |_: u64, _: &str| indicatif::ProgressBar::hidden();
-        let ComputedField { field, frames } = compute_field(&scene, &grid, &params, &hidden).unwrap();
+        let ComputedField { field, frames } = compute_field(&scene, &grid, &params, &Backend::CPU, &hidden).unwrap();
         let frames = frames.expect("frames were asked for");
         assert_eq!(frames.count(), 41);
         assert!((frames.start_s - 400.0 * dt).abs() < 1e-12 && (frames.interval_s - 20.0 * dt).abs() < 1e-12);
@@ -523,14 +531,14 @@ mod tests {
         let (scene, grid) = jet_room();
         let params = FieldParams { resolution_m: Some(0.04), max_steps: 200, window_steps: 100, solver: SolverChoice::Cpu, ..FieldParams::default() };
         let hidden = |_: u64, _: &str| indicatif::ProgressBar::hidden();
-        let field = compute_field(&scene, &grid, &params, &hidden).unwrap().field;
+        let field = compute_field(&scene, &grid, &params, &Backend::CPU, &hidden).unwrap().field;
         assert_eq!((field.nx, field.ny, field.resolution), (25, 15, 0.04));
         // The obstacles are the scene's, rasterised again (the room's grid box is not in its scene).
         assert!(field.solid.iter().all(|&s| !s));
         assert!(field.speed.iter().any(|&s| s > 1.0), "the fan blows");
         // The default is the grid's edge.
         let own = FieldParams { max_steps: 200, window_steps: 100, solver: SolverChoice::Cpu, ..FieldParams::default() };
-        assert_eq!(compute_field(&scene, &grid, &own, &hidden).unwrap().field.resolution, 0.02);
+        assert_eq!(compute_field(&scene, &grid, &own, &Backend::CPU, &hidden).unwrap().field.resolution, 0.02);
         let err = FieldParams { resolution_m: Some(0.03), ..FieldParams::default() }.validate(0.02, &scene).unwrap_err();
         assert!(err.contains("resolution_m = 0.03 does not divide the arena width"), "{err}");
     }

@@ -15,7 +15,7 @@ use std::fmt;
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
 
-use crate::flight::{Condition, FlightLog};
+use crate::flight::{Condition, FlightId, FlightLog};
 use crate::plan::Planner;
 
 pub use csv::{CsvError, MocapPoses, import_cfclient, import_mocap, parse_cfclient, parse_mocap};
@@ -234,15 +234,6 @@ fn is_wespr_flight(path: &Path) -> bool {
     path.to_string_lossy().ends_with(FlightLog::FILE_NAME) && crate::artifact::read_meta(path).is_ok_and(|m| m.schema == FlightLog::SCHEMA)
 }
 
-/// (planner, condition, trial) from a file stem like `base-wind-03`.
-pub fn labels_from_stem(stem: &str) -> Option<(Planner, Condition, u32)> {
-    let mut parts = stem.splitn(3, '-');
-    let planner = Planner::parse(parts.next()?)?;
-    let condition = Condition::parse(parts.next()?)?;
-    let trial = parts.next()?.parse().ok()?;
-    Some((planner, condition, trial))
-}
-
 /// Log files grouped into flights by [`file_stem`], in the order the stems first appear: the
 /// files of one flight share a stem (`base-wind-00.pose.csv`, `base-wind-00.setpoint.csv`).
 pub fn group_by_stem<T>(items: &[T], path: impl Fn(&T) -> &Path) -> Vec<Vec<&T>> {
@@ -313,11 +304,11 @@ pub fn import_labelled(
 ) -> anyhow::Result<(FlightLog, Vec<String>)> {
     let imported = import_flight(files, format, options)?;
     let mut flight = imported.flight;
-    let from_stem = labels_from_stem(files.first().map_or("", |f| file_stem(f.0)));
+    let from_stem = files.first().and_then(|f| file_stem(f.0).parse::<FlightId>().ok());
     let meta = &mut flight.meta;
-    meta.planner = planner.or(from_stem.map(|l| l.0)).or(meta.planner);
-    meta.condition = condition.or(from_stem.map(|l| l.1)).or(meta.condition);
-    meta.trial = trial.or(from_stem.map(|l| l.2)).or(meta.trial);
+    meta.planner = planner.or(from_stem.map(|id| id.planner)).or(meta.planner);
+    meta.condition = condition.or(from_stem.map(|id| id.condition)).or(meta.condition);
+    meta.trial = trial.or(from_stem.map(|id| id.trial)).or(meta.trial);
     Ok((flight, imported.notes))
 }
 

@@ -754,7 +754,7 @@ pub fn from_flight(flight: &FlightLog) -> UsdLogSpec {
         variables.extend(f32_vars(&SETPOINT));
     }
     // Motors go out as the PWM the firmware logs: simulated thrusts through the inverse thrust map.
-    let to_pwm = |f: f64| if flight.motor_unit == "N" { crate::flight::crazyflie::pwm_from_thrust(f) } else { f };
+    let to_pwm = |f: f64| if flight.motor_unit == "N" { crate::crazyflie::pwm_from_thrust(f) } else { f };
     if !mot_t.is_empty() {
         let ty = if flight.motor_unit == MOTOR_UNIT || flight.motor_unit == "N" { VarType::U16 } else { VarType::F32 };
         variables.extend(MOTORS.iter().map(|n| Variable::new(*n, ty)));

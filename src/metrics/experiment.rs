@@ -51,7 +51,7 @@ pub struct FlightRow {
     /// fixes would put their own steps into it), else of the logged pose.
     pub mean_jerk: f64,
     /// ∫ Σ motor thrust dt (N·s) and momentum-theory induced rotor energy (J), when the log
-    /// has motor thrusts (newtons, or PWM through [`crate::flight::crazyflie::thrust_from_pwm`]).
+    /// has motor thrusts (newtons, or PWM through [`crate::crazyflie::thrust_from_pwm`]).
     pub thrust_impulse_ns: Option<f64>,
     pub rotor_energy_j: Option<f64>,
     /// Largest and 95th-percentile distance to the goal setpoint during the hover after the path
@@ -103,7 +103,7 @@ pub fn measure(name: &str, flight: &FlightLog, reference: &Track, path_end: Opti
     let moving = true_track(flight).and_then(|t| t.window(f64::NEG_INFINITY, end)).unwrap_or_else(|| flown.clone());
     let thrust: Vec<(f64, [f64; 4])> = match flight.motor_unit.as_str() {
         "N" => flight.motors.iter().map(|m| (m.t, m.motors)).collect(),
-        "pwm" => flight.motors.iter().map(|m| (m.t, m.motors.map(crate::flight::crazyflie::thrust_from_pwm))).collect(),
+        "pwm" => flight.motors.iter().map(|m| (m.t, m.motors.map(crate::crazyflie::thrust_from_pwm))).collect(),
         _ => vec![],
     };
     let newtons = thrust.len() >= 2;
@@ -294,7 +294,7 @@ pub fn summarise(flights: &[Flown]) -> Vec<SummaryRow> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::flight::crazyflie::thrust_from_pwm;
+    use crate::crazyflie::thrust_from_pwm;
     use crate::flight::{FlightMeta, PoseSample, SetpointSample, Source};
     use nalgebra::UnitQuaternion;
 

@@ -83,8 +83,7 @@ pub fn summary_row<'a>(
 mod tests {
     use super::*;
     use crate::grid::GridFrame;
-    use crate::plan::CostParams;
-    use crate::plan::costmap::{CostInfo, Variant};
+    use crate::plan::costmap::CostInfo;
 
     fn map(u: &[(f32, f32)], wespr: &[f32], obstacle: &[bool]) -> CostMap {
         let n = u.len();
@@ -98,17 +97,7 @@ mod tests {
             rms: vec![0.0; n],
             wespr: wespr.to_vec(),
             base: vec![1.0; n],
-            info: CostInfo {
-                params: CostParams::default(),
-                dilation_m: 0.1,
-                start: [0.0; 2],
-                goal: [1.0, 0.0],
-                goal_direction: [1.0, 0.0],
-                alignment: 0.0,
-                variant: Variant::Normal,
-                max_speed: 0.0,
-                max_rms: 0.0,
-            },
+            info: CostInfo::for_tests(),
         }
     }
 

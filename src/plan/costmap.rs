@@ -4,9 +4,9 @@
 use nalgebra::{Point2, Vector2};
 use serde::{Deserialize, Serialize};
 
+use crate::crazyflie;
 use crate::distance::{distance_transform, gaussian_smooth};
 use crate::flight::controller::LeeGains;
-use crate::flight::crazyflie;
 use crate::grid::{GridFrame, OccupancyGrid, cells_along};
 use crate::scene::Scene;
 use crate::wind::WindField;
@@ -159,6 +159,24 @@ pub struct CostInfo {
     pub variant: Variant,
     pub max_speed: f64,
     pub max_rms: f64,
+}
+
+#[cfg(test)]
+impl CostInfo {
+    /// The info of a cost map a test builds by hand: a goal due east, no wind.
+    pub(crate) fn for_tests() -> CostInfo {
+        CostInfo {
+            params: CostParams::default(),
+            dilation_m: 0.1,
+            start: [0.0; 2],
+            goal: [1.0, 0.0],
+            goal_direction: [1.0, 0.0],
+            alignment: 0.0,
+            variant: Variant::Normal,
+            max_speed: 0.0,
+            max_rms: 0.0,
+        }
+    }
 }
 
 /// Both cost maps on the planning grid, with the interpolated field they came from.

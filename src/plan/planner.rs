@@ -401,7 +401,7 @@ pub fn finite_difference_jerk(positions: &[Point2<f64>], dt: f64) -> JerkStats {
 mod tests {
     use super::*;
     use crate::grid::GridFrame;
-    use crate::plan::costmap::{CostInfo, CostParams, Variant};
+    use crate::plan::costmap::CostInfo;
 
     /// Every label parses back and serialises as its name (flight files are named by it); Base*
     /// flies Base's path.
@@ -423,17 +423,7 @@ mod tests {
         }
         let costs: Vec<f32> = (0..nx * ny).map(|k| 0.5 + ((k * 37) % 11) as f32 / 4.0).collect();
         let zeros = vec![0.0; nx * ny];
-        let info = CostInfo {
-            params: CostParams::default(),
-            dilation_m: 0.1,
-            start: [0.0; 2],
-            goal: [1.0, 0.0],
-            goal_direction: [1.0, 0.0],
-            alignment: 0.0,
-            variant: Variant::Normal,
-            max_speed: 0.0,
-            max_rms: 0.0,
-        };
+        let info = CostInfo::for_tests();
         let map = CostMap {
             frame,
             obstacle,

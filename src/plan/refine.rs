@@ -25,7 +25,7 @@ use serde::{Deserialize, Serialize};
 use super::boxqp::{QpError, solve_box_qp};
 use super::bspline::{DEGREE, GAUSS4, Knots, Spline};
 use super::costmap::CostMap;
-use crate::flight::crazyflie;
+use crate::crazyflie;
 use crate::scene::Scene;
 use crate::wind::WindField;
 

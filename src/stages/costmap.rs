@@ -3,11 +3,9 @@
 use anyhow::Result;
 use serde_json::Value;
 
+use super::{FIELD, GRID, SCENE};
 use crate::dag::{Stage, StageContext};
-use crate::grid::OccupancyGrid;
 use crate::plan::{CostParams, build_cost_map};
-use crate::scene::Scene;
-use crate::wind::WindField;
 
 pub struct CostmapStage {
     pub params: CostParams,
@@ -24,7 +22,7 @@ impl Stage for CostmapStage {
     }
 
     fn inputs(&self) -> &'static [&'static str] {
-        &["scene", "grid", "field"]
+        &[SCENE.stage, GRID.stage, FIELD.stage]
     }
 
     fn params(&self) -> Value {
@@ -32,9 +30,7 @@ impl Stage for CostmapStage {
     }
 
     fn run(&self, ctx: &StageContext) -> Result<()> {
-        let scene: Scene = ctx.input("scene")?;
-        let grid: OccupancyGrid = ctx.input("grid")?;
-        let field: WindField = ctx.input("field")?;
+        let (scene, grid, field) = (ctx.input(SCENE)?, ctx.input(GRID)?, ctx.input(FIELD)?);
         let costmap = build_cost_map(&scene, &grid, &field, &self.params);
         tracing::info!(
             "costmap: goal alignment of the flow {:.2} → {:?} variant; {} of {} cells blocked after dilating by {:.3} m",

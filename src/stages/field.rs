@@ -4,20 +4,22 @@
 use anyhow::Result;
 use serde_json::Value;
 
+use super::{FIELD_BASE_STAR, GRID, SCENE};
 use crate::dag::{Stage, StageContext};
-use crate::grid::OccupancyGrid;
+use crate::lbm::Backend;
 use crate::lbm::field::{FieldParams, compute_field};
-use crate::scene::Scene;
 
 pub struct FieldStage {
     pub params: FieldParams,
+    /// What `params.solver` resolved to here: the key names the backend, not the choice.
+    pub backend: Backend,
     /// Solve the scene without its obstacles: the `field_base_star` stage, the wind of the
     /// original's simplified environment that Base* flies in (`[fly] base_star`).
     pub obstacles_removed: bool,
 }
 
 impl FieldStage {
-    pub const BASE_STAR: &'static str = "field_base_star";
+    pub const BASE_STAR: &'static str = FIELD_BASE_STAR.stage;
 }
 
 impl Stage for FieldStage {
@@ -31,11 +33,12 @@ impl Stage for FieldStage {
     }
 
     fn inputs(&self) -> &'static [&'static str] {
-        &["scene", "grid"]
+        &[SCENE.stage, GRID.stage]
     }
 
     fn params(&self) -> Value {
         let mut params = serde_json::to_value(&self.params).expect("field parameters serialise");
+        params["solver"] = Value::from(self.backend.name());
         if self.obstacles_removed {
             params["obstacles_removed"] = Value::Bool(true);
         }
@@ -43,13 +46,13 @@ impl Stage for FieldStage {
     }
 
     fn run(&self, ctx: &StageContext) -> Result<()> {
-        let mut scene: Scene = ctx.input("scene")?;
-        let mut grid: OccupancyGrid = ctx.input("grid")?;
+        let mut scene = ctx.input(SCENE)?;
+        let mut grid = ctx.input(GRID)?;
         if self.obstacles_removed {
             scene.obstacles.clear();
             grid = crate::grid::rasterise(&scene, grid.resolution, (grid.nx, grid.ny), &|| {});
         }
-        let computed = compute_field(&scene, &grid, &self.params, &|len, label| ctx.progress(len, label))?;
+        let computed = compute_field(&scene, &grid, &self.params, &self.backend, &|len, label| ctx.progress(len, label))?;
         if let Some(frames) = &computed.frames {
             ctx.write(frames)?;
         }

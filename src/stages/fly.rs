@@ -6,22 +6,17 @@ use anyhow::Result;
 use rayon::prelude::*;
 use serde_json::Value;
 
+use super::{FIELD, FIELD_BASE_STAR, FIELD_BASE_STAR_FRAMES, FIELD_FRAMES, PLAN, SCENE};
 use crate::artifact::flight::Surroundings;
-use crate::dag::{Stage, StageContext};
+use crate::dag::{Slot, Stage, StageContext};
 use crate::flight::sim::{BaseStar, FlyParams, fly, fly_in_still_air, fly_through_frames};
-use crate::flight::{Condition, FlightLog};
-use crate::plan::{PlanSet, PlannedPath, Planner};
+use crate::flight::{Condition, FlightId, FlightLog};
+use crate::plan::{PlannedPath, Planner};
 use crate::scene::Scene;
-use crate::stages::field::FieldStage;
 use crate::wind::{WindField, WindFrames};
 
 pub struct FlyStage {
     pub params: FlyParams,
-}
-
-/// The file name a flight is stored under: `<planner>-<condition>-<trial>`.
-pub fn flight_name(planner: Planner, condition: Condition, trial: u32) -> String {
-    format!("{}-{}-{trial:02}", planner.name(), condition.name())
 }
 
 impl Stage for FlyStage {
@@ -36,8 +31,8 @@ impl Stage for FlyStage {
 
     fn inputs(&self) -> &'static [&'static str] {
         match self.params.base_star {
-            BaseStar::ObstaclesRemoved => &["scene", "field", "plan", FieldStage::BASE_STAR],
-            BaseStar::Off | BaseStar::FansOff => &["scene", "field", "plan"],
+            BaseStar::ObstaclesRemoved => &[SCENE.stage, FIELD.stage, PLAN.stage, FIELD_BASE_STAR.stage],
+            BaseStar::Off | BaseStar::FansOff => &[SCENE.stage, FIELD.stage, PLAN.stage],
         }
     }
 
@@ -46,17 +41,20 @@ impl Stage for FlyStage {
     }
 
     fn run(&self, ctx: &StageContext) -> Result<()> {
-        let scene: Scene = ctx.input("scene")?;
-        let wind_of = |stage: &str| -> Result<Wind> { Ok(Wind { field: ctx.input(stage)?, frames: ctx.input_if_written(stage)? }) };
-        let plans: PlanSet = ctx.input("plan")?;
+        let scene = ctx.input(SCENE)?;
+        let wind_of = |(field, frames): (Slot<WindField>, Slot<WindFrames>)| -> Result<Wind> {
+            Ok(Wind { field: ctx.input(field)?, frames: ctx.input_if_written(frames)? })
+        };
+        let plans = ctx.input(PLAN)?;
         let star = match self.params.base_star {
             BaseStar::Off => None,
-            BaseStar::ObstaclesRemoved => {
-                Some(Environment { scene: Scene { obstacles: vec![], ..scene.clone() }, wind: Some(wind_of(FieldStage::BASE_STAR)?) })
-            }
+            BaseStar::ObstaclesRemoved => Some(Environment {
+                scene: Scene { obstacles: vec![], ..scene.clone() },
+                wind: Some(wind_of((FIELD_BASE_STAR, FIELD_BASE_STAR_FRAMES))?),
+            }),
             BaseStar::FansOff => Some(Environment { scene: scene.clone(), wind: None }),
         };
-        let full = Environment { scene, wind: Some(wind_of("field")?) };
+        let full = Environment { scene, wind: Some(wind_of((FIELD, FIELD_FRAMES))?) };
         // Base*: Base's path, relabelled, so its flights carry their own label and seeds.
         let star_path = star.as_ref().and_then(|_| plans.get(Planner::Base)).map(|p| PlannedPath { planner: Planner::BaseStar, ..p.clone() });
         let flown = plans.paths.iter().map(|p| (p, &full)).chain(star_path.iter().zip(star.iter()));
@@ -80,7 +78,11 @@ impl Stage for FlyStage {
             // What this flight flew through: its environment, the wind only with the fans on.
             let wind = env.wind.as_ref().filter(|_| condition == Condition::Wind).map(|w| &w.field);
             let surroundings = Surroundings { scene: &env.scene, path: Some(path), wind };
-            flight.write_with(&ctx.named_path::<FlightLog>(&flight_name(path.planner, condition, trial)), ctx.lineage(), Some(&surroundings))?;
+            flight.write_with(
+                &ctx.named_path::<FlightLog>(&FlightId { planner: path.planner, condition, trial }.to_string()),
+                ctx.lineage(),
+                Some(&surroundings),
+            )?;
         }
         Ok(())
     }

@@ -3,9 +3,9 @@
 use anyhow::{Result, anyhow};
 use serde_json::Value;
 
+use super::SCENE;
 use crate::dag::{Stage, StageContext};
 use crate::grid::{GridParams, rasterise};
-use crate::scene::Scene;
 
 pub struct GridStage {
     pub params: GridParams,
@@ -21,7 +21,7 @@ impl Stage for GridStage {
     }
 
     fn inputs(&self) -> &'static [&'static str] {
-        &["scene"]
+        &[SCENE.stage]
     }
 
     fn params(&self) -> Value {
@@ -29,7 +29,7 @@ impl Stage for GridStage {
     }
 
     fn run(&self, ctx: &StageContext) -> Result<()> {
-        let scene: Scene = ctx.input("scene")?;
+        let scene = ctx.input(SCENE)?;
         let (nx, ny) = self.params.shape(&scene).map_err(|m| anyhow!("[grid] {m}"))?;
         let bar = ctx.progress(ny as u64, "rasterising rows");
         let grid = rasterise(&scene, self.params.resolution_m, (nx, ny), &|| bar.inc(1));

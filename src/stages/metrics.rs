@@ -4,6 +4,7 @@ use anyhow::{Context, Result};
 use rayon::prelude::*;
 use serde_json::{Value, json};
 
+use super::{FLOWN, FlightSource, PLAN, REPLAYED, SCENE};
 use crate::artifact::metrics::{FlightMetrics, MetricsSummary};
 use crate::dag::{Stage, StageContext};
 use crate::flight::FlightLog;
@@ -11,11 +12,9 @@ use crate::metrics::Track;
 use crate::metrics::align::align_to_plan;
 use crate::metrics::experiment::{Flown, measure, path_end, setpoint_track, summarise};
 use crate::plan::PlanSet;
-use crate::scene::Scene;
 
-/// Reads the flights of `source` ("fly" or "replay").
 pub struct MetricsStage {
-    pub source: &'static str,
+    pub source: FlightSource,
 }
 
 impl Stage for MetricsStage {
@@ -32,19 +31,18 @@ impl Stage for MetricsStage {
 
     fn inputs(&self) -> &'static [&'static str] {
         match self.source {
-            "replay" => &["scene", "plan", "replay"],
-            _ => &["scene", "plan", "fly"],
+            FlightSource::Replay => &[SCENE.stage, PLAN.stage, REPLAYED.stage],
+            FlightSource::Fly => &[SCENE.stage, PLAN.stage, FLOWN.stage],
         }
     }
 
     fn params(&self) -> Value {
-        json!({"flights_from": self.source})
+        json!({"flights_from": self.source.stage()})
     }
 
     fn run(&self, ctx: &StageContext) -> Result<()> {
-        let scene: Scene = ctx.input("scene")?;
-        let plans: PlanSet = ctx.input("plan")?;
-        let flights: Vec<(String, FlightLog)> = ctx.inputs_named(self.source)?;
+        let (scene, plans) = (ctx.input(SCENE)?, ctx.input(PLAN)?);
+        let flights = ctx.inputs_named(self.source.flights())?;
         let flown: Vec<Flown> = flights
             .into_par_iter()
             .map(|(name, flight)| {

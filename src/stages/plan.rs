@@ -3,10 +3,9 @@
 use anyhow::{Context, Result};
 use serde_json::Value;
 
+use super::{COSTMAP, FIELD, SCENE};
 use crate::dag::{Stage, StageContext};
-use crate::plan::{CostMap, PlanParams, PlanSet, Planner, World, plan};
-use crate::scene::Scene;
-use crate::wind::WindField;
+use crate::plan::{PlanParams, PlanSet, Planner, World, plan};
 
 pub struct PlanStage {
     pub params: PlanParams,
@@ -22,7 +21,7 @@ impl Stage for PlanStage {
     }
 
     fn inputs(&self) -> &'static [&'static str] {
-        &["scene", "field", "costmap"]
+        &[SCENE.stage, FIELD.stage, COSTMAP.stage]
     }
 
     fn params(&self) -> Value {
@@ -30,9 +29,7 @@ impl Stage for PlanStage {
     }
 
     fn run(&self, ctx: &StageContext) -> Result<()> {
-        let scene: Scene = ctx.input("scene")?;
-        let field: WindField = ctx.input("field")?;
-        let costmap: CostMap = ctx.input("costmap")?;
+        let (scene, field, costmap) = (ctx.input(SCENE)?, ctx.input(FIELD)?, ctx.input(COSTMAP)?);
         let world = World { scene: &scene, field: &field, costmap: &costmap };
         let (base, wespr) = rayon::join(|| plan(&world, Planner::Base, &self.params), || plan(&world, Planner::Wespr, &self.params));
         let mut paths = Vec::new();

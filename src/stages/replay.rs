@@ -7,7 +7,7 @@ use anyhow::{Context, Result, bail};
 use serde_json::{Value, json};
 
 use crate::dag::{Stage, StageContext};
-use crate::flight::FlightLog;
+use crate::flight::{FlightId, FlightLog};
 use crate::logs::replay::ReplaySource;
 use crate::logs::{Format, file_stem, group_by_stem, import_labelled};
 
@@ -79,7 +79,7 @@ impl Stage for ReplayStage {
                 bail!("replay: {}", without_position(path, &flight));
             }
             let name = match (flight.meta.planner, flight.meta.condition, flight.meta.trial) {
-                (Some(p), Some(c), Some(k)) => crate::stages::fly::flight_name(p, c, k),
+                (Some(planner), Some(condition), Some(trial)) => FlightId { planner, condition, trial }.to_string(),
                 _ => file_stem(path).to_owned(),
             };
             if !names.insert(name.clone()) {

@@ -93,7 +93,8 @@ fn capture_paths_match_the_scene_paths_up_to_grid_tolerance() {
         let truth = scene_pipeline(env);
         let solve = |p: &Pipeline| {
             let grid = grid_of(p);
-            let field = compute_field(&p.scene, &grid, &p.field, &|_, _| indicatif::ProgressBar::hidden()).unwrap().field;
+            let field =
+                compute_field(&p.scene, &grid, &p.field, &p.field.backend().unwrap(), &|_, _| indicatif::ProgressBar::hidden()).unwrap().field;
             let costmap = build_cost_map(&p.scene, &grid, &field, &p.costmap);
             let world = World { scene: &p.scene, field: &field, costmap: &costmap };
             Planner::ALL.map(|planner| plan(&world, planner, &p.plan).unwrap())

@@ -5,7 +5,7 @@
 use crate::common::{field, grid, scene};
 use nalgebra::Vector2;
 use wespr::artifact::{Artifact, Lineage};
-use wespr::flight::crazyflie::{GRAVITY, MASS, aero_force};
+use wespr::crazyflie::{GRAVITY, MASS, aero_force};
 use wespr::flight::sim::{FlyParams, NoisePairing, fly, fly_through_frames};
 use wespr::flight::{Condition, EventKind, FlightLog};
 use wespr::plan::{CostParams, PlanParams, PlannedPath, Planner, World, build_cost_map, plan};

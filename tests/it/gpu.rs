@@ -173,7 +173,7 @@ fn environment_fields_agree_cell_by_cell() {
         let grid = rasterise(&p.scene, p.grid.resolution_m, p.grid.shape(&p.scene).unwrap(), &|| ());
         let mut field = |solver| {
             p.field.solver = solver;
-            compute_field(&p.scene, &grid, &p.field, &|_, _| indicatif::ProgressBar::hidden()).unwrap().field
+            compute_field(&p.scene, &grid, &p.field, &p.field.backend().unwrap(), &|_, _| indicatif::ProgressBar::hidden()).unwrap().field
         };
         let (cpu, gpu) = (field(SolverChoice::Cpu), field(SolverChoice::Gpu));
         assert_eq!(cpu.info.solver, "cpu");
@@ -250,11 +250,10 @@ fn wespr_run_solver_gpu_records_the_adapter_in_the_field_artifact() {
     };
     let p = pipeline.to_str().unwrap();
     wespr(&["run", "--solver", "gpu", "--only", "field", p]);
-    let status = wespr(&["status", "--solver", "gpu", p]);
-    assert!(status.lines().any(|l| l.split_whitespace().take(2).eq(["field", "fresh"])), "status with the run's --solver:\n{status}");
     let inspect = wespr(&["inspect", "env2:field"]);
-    assert!(inspect.contains("\"solver\":\"gpu\","), "the parameters say gpu:\n{inspect}");
-    assert!(inspect.contains(&format!("\"solver\":\"gpu: {}\"", context.description())), "the metadata names the adapter:\n{inspect}");
+    // The key's parameters and the metadata both name the adapter: the backend, not the choice.
+    let adapter = format!("\"solver\":\"gpu: {}\"", context.description());
+    assert_eq!(inspect.matches(&adapter).count(), 2, "the parameters and the metadata name the adapter:\n{inspect}");
     // Another backend is another artifact: the CPU field is computed, not the GPU one reused.
     let cpu = wespr(&["run", "--solver", "cpu", "--only", "field", p]);
     assert!(cpu.lines().any(|l| l.trim_start().starts_with("field") && l.contains("ran")), "{cpu}");

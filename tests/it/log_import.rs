@@ -88,7 +88,7 @@ fn assert_round_trip(original: &FlightLog, imported: &FlightLog) {
             assert_eq!(a.motors, b.motors.map(f64::round));
         } else {
             for (pwm, newtons) in a.motors.iter().zip(b.motors) {
-                let back = wespr::flight::crazyflie::thrust_from_pwm(*pwm);
+                let back = wespr::crazyflie::thrust_from_pwm(*pwm);
                 assert!((back - newtons).abs() < 5e-6 || (newtons <= 5.5e-4 && *pwm == 0.0), "{newtons} N → {pwm} → {back} N");
             }
         }

@@ -948,3 +948,61 @@ fn on_generated_families_the_drag_offset_planner_avoids_jets_and_not_weak_wind()
         }
     }
 }
+
+/// The field's key names the backend `solver` resolves to here, not the choice: a field the
+/// CPU computed (`--solver cpu`) is what `auto` reuses exactly when `auto` means the CPU on this
+/// machine, and the parameters record the backend.
+#[test]
+fn the_field_is_keyed_on_the_backend_auto_resolves_to() {
+    use wespr::lbm::{Backend, SolverChoice};
+    let s = Sandbox::new();
+    let p = s.pipeline();
+    let p = p.to_str().unwrap();
+    assert_eq!(outcome(&s.ok(&["run", "--solver", "cpu", "--only", "field", p]), "field"), "ran");
+    let inspect = s.ok(&["inspect", "env2:field"]);
+    assert!(inspect.contains("\"solver\":\"cpu\""), "the parameters name the backend:\n{inspect}");
+    assert!(!inspect.contains("\"auto\""), "no choice in the key's parameters:\n{inspect}");
+    let auto_is_cpu = Backend::resolve(SolverChoice::Auto, None).unwrap().is_cpu();
+    let status = s.status();
+    let field_fresh = status.lines().any(|l| l.split_whitespace().take(2).eq(["field", "fresh"]));
+    assert_eq!(field_fresh, auto_is_cpu, "auto resolves to the CPU here: {auto_is_cpu}\n{status}");
+    let again = s.ok(&["run", "--only", "field", p]);
+    assert_eq!(outcome(&again, "field"), if auto_is_cpu { "cached" } else { "ran" }, "{again}");
+}
+
+/// A run without the CLI: a session runs a pipeline, then a variant of it made with
+/// `Pipeline::with`, which reuses every stage upstream of the changed table; a read-only
+/// session previews and refuses to run.
+#[test]
+fn a_session_runs_pipelines_and_their_variants_without_the_cli() {
+    use std::collections::BTreeMap;
+    use wespr::config::Pipeline;
+    use wespr::dag::runner::Action;
+    use wespr::run::{Session, SessionOptions};
+    use wespr::store::runs::Outcome;
+    let s = Sandbox::new();
+    let reports = s.dir.path().join("reports");
+    let options = SessionOptions { reports: Some(reports.clone()), solver: Some(wespr::lbm::SolverChoice::Cpu), ..SessionOptions::default() };
+    let pipeline = Pipeline::load(&s.pipeline()).unwrap();
+    let session = Session::open(&s.store(), options.clone()).unwrap();
+    let first = session.pipeline(&pipeline).unwrap();
+    assert!(first.record.ok && first.record.stages.iter().all(|st| st.outcome == Outcome::Ran), "{:?}", first.record);
+    let published = first.published.as_ref().expect("the report is published");
+    assert_eq!(published.dir, reports.join("env2"));
+    assert!(published.dir.join("README.md").is_file());
+
+    let set = BTreeMap::from([("costmap.w_headwind".to_string(), toml::Value::Float(4.0))]);
+    let variant = pipeline.with(&set).unwrap();
+    assert_eq!(variant.costmap.w_headwind, 4.0);
+    let second = session.pipeline(&variant).unwrap();
+    let outcome_of = |stage: &str| second.record.stage(stage).unwrap().outcome;
+    assert_eq!([outcome_of("scene"), outcome_of("grid"), outcome_of("field")], [Outcome::Cached; 3]);
+    assert_eq!([outcome_of("costmap"), outcome_of("plan")], [Outcome::Ran; 2]);
+    let bad = BTreeMap::from([("costmap.w_headwind".to_string(), toml::Value::Float(-1.0))]);
+    assert!(pipeline.with(&bad).unwrap_err().contains("w_headwind"), "a variant is checked as a file is");
+    drop(session);
+
+    let preview = Session::read_only(&s.store(), options).unwrap();
+    assert!(preview.preview(&variant).unwrap().iter().all(|st| st.action == Action::Cached));
+    assert!(preview.pipeline(&variant).unwrap_err().to_string().contains("only previews"));
+}
