@@ -2,7 +2,7 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 
 use super::short;
 use crate::config::Pipeline;
@@ -139,7 +139,7 @@ pub fn replay(store_path: &Path, args: &ReplayArgs, quiet: bool) -> Result<()> {
     };
     let session = Session::open(store_path, args.common.options(None))?;
     let pipeline = session.load(&args.pipeline)?;
-    let run = session.replay(&pipeline, &doc, Path::new("."), args.name.as_deref()).context("--logs")?;
+    let run = session.replay(&pipeline, &doc, Path::new("."), args.name.as_deref())?;
     print_run(&session, &run, quiet);
     Ok(())
 }

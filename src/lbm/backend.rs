@@ -45,18 +45,20 @@ impl Backend {
                 Err(SolveError::NoGpu(format!("{what} run on the CPU backend only; use solver = \"cpu\" or \"auto\"")))
             }
             (SolverChoice::Gpu, None) => gpu_adapter(false).map(on_gpu),
+            // Resolving happens whenever keys are computed (status, dry runs too): the CPU, the
+            // default, is noted at debug level only.
             (SolverChoice::Auto, Some(what)) => {
-                tracing::info!("field: solving on the CPU: {what} run there only");
+                tracing::debug!("field: auto takes the CPU: {what} run there only");
                 Ok(Backend { gpu: None, choice })
             }
             (SolverChoice::Auto, None) => match gpu_adapter(true) {
                 Ok(adapter) => Ok(on_gpu(adapter)),
                 Err(SolveError::NoGpu(why)) => {
-                    tracing::info!("field: solving on the CPU: {why}");
+                    tracing::debug!("field: auto takes the CPU: {why}");
                     Ok(Backend { gpu: None, choice })
                 }
                 Err(why) => {
-                    tracing::warn!("field: the GPU cannot be used, solving on the CPU instead: {why}");
+                    tracing::warn!("field: the GPU cannot be used, auto takes the CPU: {why}");
                     Ok(Backend { gpu: None, choice })
                 }
             },
