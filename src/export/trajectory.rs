@@ -224,8 +224,7 @@ pub fn decode_compressed(bytes: &[u8]) -> Result<Vec<Piece>, TrajectoryError> {
     let mut last =
         [i16_at(&start[0..]) / 1000.0, i16_at(&start[2..]) / 1000.0, i16_at(&start[4..]) / 1000.0, (i16_at(&start[6..]) / 10.0).to_radians()];
     let mut pieces = Vec::new();
-    loop {
-        let Ok(header) = next(3) else { break };
+    while let Ok(header) = next(3) {
         let (types, duration) = (header[0], f64::from(u16::from_le_bytes([header[1], header[2]])) / 1000.0);
         if duration <= 0.0 {
             return Err(TrajectoryError::Malformed(format!("piece {} has zero duration", pieces.len())));

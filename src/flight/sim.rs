@@ -393,7 +393,7 @@ fn fly_in(
             }
             estimate_error.fly((xy - last_xy).norm(), params.estimate_drift_m_per_sqrt_m, &mut noise_rng);
             last_xy = xy;
-            if camera_every.is_some_and(|every| (step / control_every) % every == 0) {
+            if camera_every.is_some_and(|every| (step / control_every).is_multiple_of(every)) {
                 estimate_error.fix(params.camera_noise_m, &mut noise_rng);
             }
             let velocity_noise = Vector3::new(normal(&mut noise_rng), normal(&mut noise_rng), normal(&mut noise_rng)) * params.velocity_noise_mps;

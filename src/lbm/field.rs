@@ -398,7 +398,7 @@ pub fn compute_field(
         density,
         info: FieldInfo {
             solver: backend,
-            solver_params: serde_json::to_value(&lattice).expect("lattice parameters serialise"),
+            solver_params: serde_json::to_value(lattice).expect("lattice parameters serialise"),
             metres_per_second_per_lattice: scale,
             steps,
             residual,

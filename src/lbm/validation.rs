@@ -465,7 +465,7 @@ impl CaseResult {
             density: s.mean_rho.clone(),
             info: crate::wind::FieldInfo {
                 solver: "cpu".into(),
-                solver_params: serde_json::to_value(&self.params).expect("lattice parameters serialise"),
+                solver_params: serde_json::to_value(self.params).expect("lattice parameters serialise"),
                 metres_per_second_per_lattice: scale,
                 steps: s.steps,
                 residual: s.residual,

@@ -118,7 +118,7 @@ pub fn parse_motive(text: &str, body: Option<&str>) -> Result<(MocapPoses, Vec<S
         return Err(at(header.0, 1, "the `Type` and `Name` rows are missing above the `Frame` row"));
     };
     // The row naming Rotation / Position sits right above `Frame`.
-    let kinds = rows.iter().rev().skip_while(|r| r.0 != header.0).nth(1).filter(|r| r.1.iter().any(|c| *c == "Position"));
+    let kinds = rows.iter().rev().skip_while(|r| r.0 != header.0).nth(1).filter(|r| r.1.contains(&"Position"));
     let Some(kinds) = kinds else { return Err(at(header.0, 1, "no `Rotation`/`Position` row above the `Frame` row")) };
     fn at_col<'a>(row: &(usize, Vec<&'a str>), k: usize) -> &'a str {
         row.1.get(k).copied().unwrap_or("")

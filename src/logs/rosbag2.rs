@@ -400,7 +400,7 @@ fn build(mut bag: Bag, bytes: &[u8], file_name: &str, options: &BagOptions) -> R
             Some(r) => notes.push(format!("motion capture from {} (body {r:?}) as ground truth beside the estimate: true.x/y/z", c.topic)),
         }
     }
-    let mut log_vars: Vec<(String, Vec<(i128, f64)>)> = Vec::new();
+    let mut log_vars: Vec<NamedSeries> = Vec::new();
     for c in candidates.iter().filter(|c| c.kind == Kind::LogData) {
         log_vars.extend(log_data(c, options, &mut notes)?);
     }
@@ -523,10 +523,13 @@ fn robot_name(candidates: &[Candidate]) -> Option<String> {
     }
 }
 
+/// One logged variable: its name and its (time on the bag's clock, ns; value) samples.
+type NamedSeries = (String, Vec<(i128, f64)>);
+
 /// A `LogDataGeneric` topic's values as named series on the bag's clock. Sample times are the
 /// on-board `timestamp` (ms: no radio or ROS jitter) moved onto the header stamps' clock by the
 /// median of (stamp − timestamp) over the topic.
-fn log_data(c: &Candidate, options: &BagOptions, notes: &mut Vec<String>) -> Result<Vec<(String, Vec<(i128, f64)>)>> {
+fn log_data(c: &Candidate, options: &BagOptions, notes: &mut Vec<String>) -> Result<Vec<NamedSeries>> {
     let last = c.topic.rsplit('/').next().unwrap_or(&c.topic);
     let names = options.log_vars.get(&c.topic).or_else(|| options.log_vars.get(last));
     let mut decoded = Vec::with_capacity(c.messages.len());

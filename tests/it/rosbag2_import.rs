@@ -604,9 +604,9 @@ fn xcdr2_payloads_from_pycdr2_decode_to_the_values_written() {
     let f = &b.flight;
     assert_eq!((f.pose.len(), f.setpoint.len()), (5, 5), "{:?}", b.notes);
     let truth_x = &f.extra.iter().find(|(n, _)| n == "true.x").expect("motion capture as truth").1;
-    for k in 0..5 {
+    for (k, truth) in truth_x.iter().enumerate().take(5) {
         assert_eq!(f.pose[k].position.as_slice(), [0.1 * k as f64, 1.0, 0.5].as_slice());
-        assert_eq!(truth_x[k].1, 0.1 * k as f64 + 0.01);
+        assert_eq!(truth.1, 0.1 * k as f64 + 0.01);
         assert_eq!(f.setpoint[k].position.x, f64::from((0.1 * k as f64) as f32));
         assert!((f.setpoint[k].t - 0.01 * k as f64).abs() < 1e-9);
     }
