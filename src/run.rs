@@ -139,15 +139,9 @@ impl Session {
         Ok(self.prepare(&Pipeline::load(path)?))
     }
 
-    /// `pipeline`'s stage graph, its field's backend resolved here (the field's key names it).
-    pub fn dag(&self, pipeline: &Pipeline) -> Result<Dag> {
-        let stages = crate::stages::for_pipeline(pipeline).map_err(|e| anyhow::anyhow!("{}: [field] solver: {e}", pipeline.path.display()))?;
-        Dag::new(stages).with_context(|| format!("{}: bad stage graph", pipeline.path.display()))
-    }
-
     /// What a run of `pipeline` would do with each stage and why; changes nothing.
     pub fn preview(&self, pipeline: &Pipeline) -> Result<Vec<StagePreview>> {
-        let dag = self.dag(pipeline)?;
+        let dag = dag(pipeline)?;
         let (plan, actions) = self.plan(&pipeline.name, &dag)?;
         Ok(plan
             .stages
@@ -160,7 +154,7 @@ impl Session {
     /// Runs `pipeline` (prepared here) and publishes its report.
     pub fn pipeline(&self, pipeline: &Pipeline) -> Result<PipelineRun> {
         let pipeline = self.prepare(pipeline);
-        let dag = self.dag(&pipeline)?;
+        let dag = dag(&pipeline)?;
         let report_dir = self.options.reports.as_ref().map_or_else(|| pipeline.report_dir.clone(), |d| d.join(&pipeline.name));
         self.run_dag(&pipeline.name, &dag, &pipeline.path, ("report", &report_dir))
     }
@@ -286,6 +280,12 @@ impl Session {
         let why = plan.stages.iter().map(|p| p.why()).collect();
         Ok(PipelineRun { pipeline: name.to_owned(), record, why, published })
     }
+}
+
+/// `pipeline`'s stage graph, its field's backend resolved on this machine (the field's key names it).
+pub fn dag(pipeline: &Pipeline) -> Result<Dag> {
+    let stages = crate::stages::for_pipeline(pipeline).map_err(|e| anyhow::anyhow!("{}: [field] solver: {e}", pipeline.path.display()))?;
+    Dag::new(stages).with_context(|| format!("{}: bad stage graph", pipeline.path.display()))
 }
 
 /// `pipeline` with its flights from `logs` (a glob relative to `base`), named `name`.

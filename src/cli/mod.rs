@@ -17,12 +17,10 @@ mod view;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use clap::{Parser, Subcommand, ValueEnum};
 
 use crate::config::{ConfigError, Pipeline};
-use crate::dag::Dag;
-use crate::stages;
 
 #[derive(Debug, Parser)]
 #[command(
@@ -163,7 +161,8 @@ fn dispatch(cli: Cli) -> Result<()> {
         Command::Replay(args) => run::replay(&cli.store, &args, cli.quiet),
         Command::Status { pipeline } => run::status(&cli.store, &pipeline),
         Command::Dag { pipeline, format } => {
-            let (pipeline, dag) = load(&pipeline)?;
+            let pipeline = Pipeline::load(&pipeline)?;
+            let dag = crate::run::dag(&pipeline)?;
             let text = match format {
                 DagFormat::Text => dag.to_text(),
                 DagFormat::Dot => dag.to_dot(&pipeline.name),
@@ -184,14 +183,6 @@ fn dispatch(cli: Cli) -> Result<()> {
         Command::Scenes(args) => scenes::scenes(&args, cli.quiet),
         Command::View(args) => view::view(&args),
     }
-}
-
-/// The validated pipeline at `path` and its stage graph (DAG).
-fn load(path: &std::path::Path) -> Result<(Pipeline, Dag)> {
-    let pipeline = Pipeline::load(path)?;
-    let stages = stages::for_pipeline(&pipeline).map_err(|e| anyhow::anyhow!("{}: [field] solver: {e}", path.display()))?;
-    let dag = Dag::new(stages).with_context(|| format!("{}: bad stage graph", path.display()))?;
-    Ok((pipeline, dag))
 }
 
 fn short(key: &str) -> &str {

@@ -41,9 +41,7 @@ impl Backend {
         let on_gpu = |adapter| Backend { gpu: Some(adapter), choice };
         match (choice, cpu_only) {
             (SolverChoice::Cpu, _) => Ok(Backend::CPU),
-            (SolverChoice::Gpu, Some(what)) => {
-                Err(SolveError::NoGpu(format!("{what} run on the CPU backend only; use solver = \"cpu\" or \"auto\"")))
-            }
+            (SolverChoice::Gpu, Some(what)) => Err(cpu_only_error(what)),
             (SolverChoice::Gpu, None) => gpu_adapter(false).map(on_gpu),
             // Resolving happens whenever keys are computed (status, dry runs too): the CPU, the
             // default, is noted at debug level only.
@@ -89,6 +87,11 @@ pub fn cpu_only(inlet_turbulence: bool, frames: bool) -> Option<&'static str> {
     }
 }
 
+/// Why `gpu` cannot run what `cpu_only` names.
+fn cpu_only_error(what: &str) -> SolveError {
+    SolveError::NoGpu(format!("{what} run on the CPU backend only; use solver = \"cpu\" or \"auto\""))
+}
+
 /// A solution and the backend that computed it.
 #[derive(Debug, Clone)]
 pub struct Solved {
@@ -128,7 +131,7 @@ pub fn solve_recorded(
         return cpu();
     }
     if let Some(what) = cpu_only {
-        return Err(SolveError::NoGpu(format!("{what} run on the CPU backend only; use solver = \"cpu\" or \"auto\"")));
+        return Err(cpu_only_error(what));
     }
     match solve_gpu(backend.choice == SolverChoice::Auto, domain, params, control, on_step) {
         Err(SolveError::Gpu(why)) if backend.choice == SolverChoice::Auto => {
