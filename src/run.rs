@@ -18,9 +18,9 @@ use crate::output_dir::{Existing, OutputDir, Put};
 use crate::report::publish::{PublishOptions, Published, publish};
 use crate::report::suite::report_index;
 use crate::stages::{EnvKeys, SuiteReportStage};
-use crate::store::Store;
 use crate::store::lock::StoreLock;
 use crate::store::runs::{Outcome, RunRecord};
+use crate::store::{Access, Store};
 
 /// How a session runs what it is given. Run options are not parameters: none of them is part
 /// of a stage's key (the solver counts through the backend it resolves to).
@@ -102,13 +102,13 @@ pub struct Session {
 }
 
 impl Session {
-    /// Opens the store at `path` for runs: takes its lock (one writer at a time) and removes
-    /// what an interrupted run left unfinished.
+    /// Opens the store at `path` for runs: shares its lock with other runs (`gc` waits for
+    /// them) and removes what interrupted runs left unfinished.
     pub fn open(path: &Path, options: SessionOptions) -> Result<Session> {
         // The global pool serves the threads inside stages; sizing it is what keeps `jobs` honest.
         let _ = rayon::ThreadPoolBuilder::new().num_threads(options.jobs).build_global();
         let store = Store::open(path)?;
-        let lock = store.lock()?;
+        let lock = store.lock(Access::Shared)?;
         let leftovers = store.clean_tmp()?;
         if leftovers > 0 {
             tracing::warn!("removed {leftovers} unfinished entries left by an interrupted run");

@@ -6,11 +6,11 @@ use std::path::Path;
 use anyhow::Result;
 
 use super::short;
-use crate::store::Store;
+use crate::store::{Access, Store};
 
 pub fn gc(store_path: &Path, dry_run: bool) -> Result<()> {
     let store = Store::open(store_path)?;
-    let _lock = store.lock()?;
+    let _lock = store.lock(Access::Exclusive)?;
     let keep: BTreeSet<String> = store.all_latest_runs()?.into_iter().flat_map(|r| r.stages).map(|s| s.key).collect();
     let (mut removed, mut bytes) = (0usize, 0u64);
     for key in store.keys()?.into_iter().filter(|k| !keep.contains(k)) {

@@ -1,9 +1,11 @@
 //! The content-addressed artifact store (default `.wespr/`).
 //!
 //! Layout: `objects/<k0k1>/<key>/` holds one stage output — its files plus `manifest.json`
-//! with their content hashes; `tmp/` holds entries being written; `runs/` the run records;
-//! `lock` serialises writers. An entry appears by one directory rename, so a reader sees a
-//! complete entry or none.
+//! with their content hashes; `tmp/` holds entries being written, each beside a `.lock` file
+//! its writer holds; `runs/` the run records; `lock` is shared by runs and held alone by `gc`.
+//! An entry appears by one directory rename, so a reader sees a complete entry or none. Several
+//! processes may run in one store at once (a sweep's points, a cluster's tasks): stages are
+//! deterministic, so two writers of one key write the same bytes and the second keeps the first's.
 
 pub mod lock;
 pub mod runs;
@@ -15,9 +17,11 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, bail};
 use serde::{Deserialize, Serialize};
 
-pub use lock::StoreLock;
+pub use lock::{Access, StoreLock};
 
 const MANIFEST: &str = "manifest.json";
+/// A pending entry `tmp/<key>-<random>/` is locked through `tmp/<key>-<random>.lock`.
+const LOCK_SUFFIX: &str = ".lock";
 
 pub struct Store {
     root: PathBuf,
@@ -63,15 +67,32 @@ pub enum EntryState {
 }
 
 /// An entry being written: a private directory under `tmp/`, removed if dropped uncommitted.
+/// Its writer holds `<dir>.lock` while it lives, so [`Store::clean_tmp`] leaves it alone.
 pub struct PendingEntry {
     key: String,
     stage: String,
-    dir: tempfile::TempDir,
+    dir: PathBuf,
+    lock: Option<(File, PathBuf)>,
 }
 
 impl PendingEntry {
     pub fn dir(&self) -> &Path {
-        self.dir.path()
+        &self.dir
+    }
+
+    /// Gives up the entry as a crashed writer would: directory and lock file stay behind.
+    #[cfg(test)]
+    fn abandon(mut self) {
+        self.lock = None;
+    }
+}
+
+impl Drop for PendingEntry {
+    fn drop(&mut self) {
+        if let Some((_file, path)) = self.lock.take() {
+            let _ = fs::remove_dir_all(&self.dir);
+            let _ = fs::remove_file(path);
+        }
     }
 }
 
@@ -87,9 +108,9 @@ impl Store {
         &self.root
     }
 
-    /// Waits for, then holds, the store's writer lock.
-    pub fn lock(&self) -> Result<StoreLock> {
-        StoreLock::acquire(&self.root.join("lock"))
+    /// Waits for, then holds, the store's lock: `Shared` to run stages, `Exclusive` to remove entries.
+    pub fn lock(&self, access: Access) -> Result<StoreLock> {
+        StoreLock::acquire(&self.root.join("lock"), access)
     }
 
     pub fn entry_dir(&self, key: &str) -> PathBuf {
@@ -123,14 +144,21 @@ impl Store {
 
     /// Starts a new entry for `key`; nothing is visible until [`Store::commit`].
     pub fn begin(&self, key: &str, stage: &str) -> Result<PendingEntry> {
-        let dir = tempfile::Builder::new()
-            .prefix(&format!("{key}-"))
-            .tempdir_in(self.root.join("tmp"))
-            .with_context(|| format!("cannot create a temporary entry in {}", self.root.join("tmp").display()))?;
-        Ok(PendingEntry { key: key.to_owned(), stage: stage.to_owned(), dir })
+        let tmp = self.root.join("tmp");
+        let context = || format!("cannot create a temporary entry in {}", tmp.display());
+        // The lock first, then the directory: a directory whose lock can be taken has no writer.
+        let (file, lock_path) =
+            tempfile::Builder::new().prefix(&format!("{key}-")).suffix(LOCK_SUFFIX).tempfile_in(&tmp).with_context(context)?.keep()?;
+        file.lock().with_context(context)?;
+        let dir = lock_path.with_extension("");
+        fs::create_dir(&dir).with_context(context)?;
+        Ok(PendingEntry { key: key.to_owned(), stage: stage.to_owned(), dir, lock: Some((file, lock_path)) })
     }
 
     /// Hashes and syncs the pending files, writes the manifest, and renames the entry into place.
+    /// If another writer committed the same content meanwhile, theirs stays (a reader may be
+    /// using it) and this one is dropped; different content (a forced rerun, a corrupt entry)
+    /// replaces it.
     pub fn commit(&self, pending: PendingEntry) -> Result<Manifest> {
         let mut files = Vec::new();
         for entry in fs::read_dir(pending.dir())? {
@@ -161,13 +189,25 @@ impl Store {
         let target = self.entry_dir(&pending.key);
         let parent = target.parent().expect("entries live under objects/");
         fs::create_dir_all(parent)?;
-        if target.exists() {
-            // A forced rerun or a corrupt entry: the new one replaces it. A crash between the
-            // two steps leaves the key missing, which the next run simply recomputes.
-            fs::remove_dir_all(&target).with_context(|| format!("cannot replace {}", target.display()))?;
+        let same = |state: &EntryState| matches!(state, EntryState::Valid(m) if m.content_hash() == manifest.content_hash());
+        let existing = self.verify(&pending.key);
+        if same(&existing) {
+            return Ok(manifest);
         }
-        let tmp = pending.dir.keep();
-        fs::rename(&tmp, &target).with_context(|| format!("cannot move {} into place", target.display()))?;
+        if !matches!(existing, EntryState::Missing) {
+            // Moved aside in one rename, so no reader sees half of it; a crash after this
+            // leaves the key missing, which the next run recomputes, and the old copy in tmp/.
+            let aside = tempfile::Builder::new().prefix(&format!("{}-replaced-", pending.key)).tempdir_in(self.root.join("tmp"))?;
+            let aside = aside.keep().join("entry");
+            fs::rename(&target, &aside).with_context(|| format!("cannot replace {}", target.display()))?;
+            let _ = fs::remove_dir_all(aside.parent().expect("inside its temporary directory"));
+        }
+        match fs::rename(&pending.dir, &target) {
+            Ok(()) => {}
+            // Another writer's entry landed between the check and the rename.
+            Err(_) if same(&self.verify(&pending.key)) => return Ok(manifest),
+            Err(e) => return Err(e).with_context(|| format!("cannot move {} into place", target.display())),
+        }
         sync_dir(parent)?;
         Ok(manifest)
     }
@@ -193,14 +233,30 @@ impl Store {
         fs::remove_dir_all(self.entry_dir(key)).with_context(|| format!("cannot remove entry {key}"))
     }
 
-    /// Removes entries left in `tmp/` by a crashed run. Call with the lock held.
+    /// Removes what crashed writers left in `tmp/`: entries whose lock no live writer holds.
+    /// Entries other processes are writing stay. Returns how many entries it removed.
     pub fn clean_tmp(&self) -> Result<usize> {
         let mut removed = 0;
+        let remove = |path: &Path| {
+            if path.is_dir() { fs::remove_dir_all(path) } else { fs::remove_file(path) }.with_context(|| format!("cannot remove {}", path.display()))
+        };
         for entry in fs::read_dir(self.root.join("tmp"))? {
             let path = entry?.path();
-            if path.is_dir() { fs::remove_dir_all(&path) } else { fs::remove_file(&path) }
-                .with_context(|| format!("cannot remove {}", path.display()))?;
-            removed += 1;
+            let lock_path = if path.to_string_lossy().ends_with(LOCK_SUFFIX) { path.clone() } else { path.with_extension("lock") };
+            let abandoned = match File::open(&lock_path) {
+                Ok(file) => file.try_lock().is_ok(),
+                // No lock file: an entry moved aside by `commit`, or an older wespr's.
+                Err(_) => true,
+            };
+            if !abandoned {
+                continue;
+            }
+            if path != lock_path {
+                remove(&path)?;
+                removed += 1;
+            } else if !path.with_extension("").exists() {
+                remove(&path)?;
+            }
         }
         Ok(removed)
     }
@@ -289,10 +345,49 @@ mod tests {
         let pending = store.begin(KEY, "grid").unwrap();
         fs::write(pending.dir().join("grid.parquet"), b"half").unwrap();
         assert!(matches!(store.verify(KEY), EntryState::Missing));
-        // A crash: the temporary directory outlives the process.
-        let _ = pending.dir.keep();
+        // A crash: the temporary directory and its lock file outlive the process.
+        pending.abandon();
         assert_eq!(store.clean_tmp().unwrap(), 1);
         assert!(store.keys().unwrap().is_empty());
+        assert_eq!(fs::read_dir(store.root().join("tmp")).unwrap().count(), 0, "the lock file goes too");
+    }
+
+    /// A second process opening the store removes only what crashed writers left.
+    #[test]
+    fn cleaning_leaves_entries_a_live_writer_holds() {
+        let (_d, store) = store();
+        let live = store.begin(KEY, "grid").unwrap();
+        fs::write(live.dir().join("grid.parquet"), b"payload").unwrap();
+        store.begin("ff00ff00", "grid").unwrap().abandon();
+        assert_eq!(store.clean_tmp().unwrap(), 1);
+        assert!(live.dir().join("grid.parquet").exists());
+        store.commit(live).unwrap();
+        assert!(matches!(store.verify(KEY), EntryState::Valid(_)));
+        assert_eq!(fs::read_dir(store.root().join("tmp")).unwrap().count(), 0);
+    }
+
+    /// Two writers of one key: the second keeps the first's entry when the bytes agree (a
+    /// reader of it is undisturbed) and replaces it when they do not (a forced rerun).
+    #[test]
+    fn a_second_writer_of_a_key_keeps_the_same_content_and_replaces_other_content() {
+        let (_d, store) = store();
+        let write = |bytes: &[u8]| {
+            let pending = store.begin(KEY, "grid").unwrap();
+            fs::write(pending.dir().join("grid.parquet"), bytes).unwrap();
+            pending
+        };
+        let (first, second) = (write(b"payload"), write(b"payload"));
+        let manifest = store.commit(first).unwrap();
+        let reader = File::open(store.file(KEY, "grid.parquet")).unwrap();
+        let ino = |f: &File| std::os::unix::fs::MetadataExt::ino(&f.metadata().unwrap());
+        store.commit(second).unwrap();
+        assert_eq!(ino(&File::open(store.file(KEY, "grid.parquet")).unwrap()), ino(&reader), "the first entry stays");
+        assert!(matches!(store.verify(KEY), EntryState::Valid(m) if m.content_hash() == manifest.content_hash()));
+
+        let replaced = store.commit(write(b"other")).unwrap();
+        assert_ne!(replaced.content_hash(), manifest.content_hash());
+        assert_eq!(fs::read(store.file(KEY, "grid.parquet")).unwrap(), b"other");
+        assert_eq!(fs::read_dir(store.root().join("tmp")).unwrap().count(), 0);
     }
 
     #[test]
