@@ -10,12 +10,12 @@ const RULES: &[(&str, &[&str], &[&str])] = &[
     (
         "numerics",
         &["lbm", "plan", "flight", "metrics", "perception", "checks", "crazyflie", "distance", "geometry", "grid", "wind"],
-        &["stages", "config", "cli", "store", "report", "dag"],
+        &["stages", "config", "cli", "store", "report", "dag", "run", "sweep"],
     ),
-    ("configuration", &["config"], &["stages", "cli", "store", "report", "dag"]),
-    ("reports", &["report"], &["stages", "config", "cli", "dag", "run"]),
-    ("stages", &["stages", "dag", "store", "artifact"], &["cli", "run"]),
-    ("runs", &["run"], &["cli"]),
+    ("configuration", &["config"], &["stages", "cli", "store", "report", "dag", "run", "sweep"]),
+    ("reports", &["report"], &["stages", "config", "cli", "dag", "run", "sweep"]),
+    ("stages", &["stages", "dag", "store", "artifact"], &["cli", "run", "sweep"]),
+    ("runs", &["run", "sweep"], &["cli"]),
 ];
 
 /// The modules that may print to the terminal; everything else logs through `tracing`.

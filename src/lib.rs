@@ -26,4 +26,5 @@ pub mod scene;
 pub mod scene_family;
 pub mod stages;
 pub mod store;
+pub mod sweep;
 pub mod wind;

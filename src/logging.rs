@@ -10,7 +10,8 @@ use tracing_subscriber::EnvFilter;
 static PROGRESS: LazyLock<MultiProgress> = LazyLock::new(MultiProgress::new);
 
 /// `-q` shows errors only; `-v` adds debug, `-vv` trace. `WESPR_LOG` (an env-filter) overrides.
-pub fn init(verbose: u8, quiet: bool) {
+/// `many_runs` (a sweep's hundreds of pipeline runs) keeps the stages' info lines out unless `-v`.
+pub fn init(verbose: u8, quiet: bool, many_runs: bool) {
     let level = match (quiet, verbose) {
         (true, _) => "error",
         (false, 0) => "info",
@@ -20,7 +21,11 @@ pub fn init(verbose: u8, quiet: bool) {
     if quiet {
         PROGRESS.set_draw_target(ProgressDrawTarget::hidden());
     }
-    let filter = EnvFilter::try_from_env("WESPR_LOG").unwrap_or_else(|_| EnvFilter::new(format!("warn,wespr={level}")));
+    let default = match (many_runs, quiet, verbose) {
+        (true, false, 0) => "warn,wespr::cli=info,wespr::sweep=info".to_owned(),
+        _ => format!("warn,wespr={level}"),
+    };
+    let filter = EnvFilter::try_from_env("WESPR_LOG").unwrap_or_else(|_| EnvFilter::new(default));
     let _ = tracing_subscriber::fmt()
         .with_env_filter(filter)
         .with_writer(|| SuspendingStderr)

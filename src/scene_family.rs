@@ -21,8 +21,9 @@ const BOX_HEIGHT: f64 = 0.25;
 /// Start and goal sit this far from the west and east walls, as in env1–3.
 const END_INSET: f64 = 0.3;
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Deserialize)]
 #[value(rename_all = "snake_case")]
+#[serde(rename_all = "snake_case")]
 pub enum Family {
     /// A fan jet across the direct route; a box up the jet leaves a calm lane whose route is a
     /// chosen ratio of the direct one.

@@ -13,6 +13,7 @@ pub mod parquet;
 pub mod path;
 pub mod report;
 pub mod scene;
+pub mod sweep;
 
 use std::collections::BTreeMap;
 use std::path::Path;

@@ -11,6 +11,7 @@ mod import;
 mod inspect;
 mod run;
 mod scenes;
+mod sweep;
 mod validate;
 mod view;
 
@@ -90,6 +91,19 @@ enum Command {
     /// shelter, a tailwind corridor, weak wind, random arenas), each with a pipeline, for judging
     /// the planner over many scenes.
     Scenes(scenes::ScenesArgs),
+    /// Sweep parameters over base pipelines or generated scenes: each point (a setting on a base)
+    /// runs through the store up to its metrics, so points that change only cost weights share
+    /// the field; results go to <[output] dir>/<name>/: sweep.parquet (a row per point), README.md
+    /// (the best setting, every setting ranked, the objective's landscape).
+    ///
+    /// `--resume` goes on after an interruption, `--executor slurm` submits job arrays, and
+    /// `wespr sweep status SWEEP` says how far a sweep is.
+    Sweep(sweep::SweepArgs),
+    /// Tune parameters on training scenes and judge them on held-out ones: the sweep picks the
+    /// setting with the lowest objective on its [scenes], then runs it and the defaults on [test]
+    /// and reports η_r (with a bootstrap interval over scenes) and collisions against Base, and
+    /// whether wind-aware planning wins there; the setting goes to tuned.toml.
+    Tune(sweep::TuneArgs),
     /// Check the wind solver against analytic solutions and published benchmarks.
     Validate(validate::ValidateArgs),
     /// Grid-convergence study: solve each pipeline's field at several cell edges (over the same
@@ -141,7 +155,7 @@ pub fn main() -> ExitCode {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
     let cli = Cli::parse();
-    crate::logging::init(cli.verbose, cli.quiet);
+    crate::logging::init(cli.verbose, cli.quiet, matches!(cli.command, Command::Sweep(_) | Command::Tune(_)));
     match dispatch(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
@@ -181,6 +195,8 @@ fn dispatch(cli: Cli) -> Result<()> {
         Command::Validate(args) => validate::validate(&args),
         Command::Capture(args) => capture::capture(&args),
         Command::Scenes(args) => scenes::scenes(&args, cli.quiet),
+        Command::Sweep(args) => sweep::sweep(&cli.store, &args, cli.quiet),
+        Command::Tune(args) => sweep::tune(&cli.store, &args, cli.quiet),
         Command::View(args) => view::view(&args),
     }
 }

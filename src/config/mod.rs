@@ -5,6 +5,7 @@ pub mod pipeline;
 pub mod scene;
 pub mod source;
 pub mod suite;
+pub mod sweep;
 
 pub use pipeline::Pipeline;
 pub use source::{ConfigError, SourceFile};

@@ -11,6 +11,7 @@ pub mod publish;
 pub mod recording;
 pub mod scene_checks;
 pub mod suite;
+pub mod sweep;
 pub mod table;
 pub mod tables;
 

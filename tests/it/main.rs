@@ -15,3 +15,4 @@ mod pipeline_cli;
 mod planning;
 mod rosbag2_import;
 mod scene_errors;
+mod sweep;

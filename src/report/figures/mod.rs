@@ -3,6 +3,7 @@
 //! no clocks, no PNG time chunk) so a report's bytes depend on its data alone.
 
 mod env;
+mod landscape;
 mod map;
 mod penalty;
 pub(crate) mod style;
@@ -16,6 +17,8 @@ use crate::flight::Condition;
 use crate::metrics::experiment::{DISPLACEMENT_METRICS, SummaryRow};
 use crate::plan::Planner;
 use crate::report::{EnvData, ReportFile};
+
+pub use landscape::LandscapePanel;
 
 /// One bar of a penalty chart: an environment's wind-induced penalty of one metric and planner.
 #[derive(Debug, Clone, PartialEq)]
@@ -71,6 +74,11 @@ pub fn penalty_chart(bars: &[PenaltyBar]) -> anyhow::Result<Vec<ReportFile>> {
     render_all(&[Figure::Penalties { title: penalty::title(single), bars: bars.to_vec() }])
 }
 
+/// A sweep's objective landscape as `landscape.svg` and `landscape.png`.
+pub fn landscape_chart(title: &str, panels: &[LandscapePanel]) -> anyhow::Result<Vec<ReportFile>> {
+    render_all(&[Figure::Landscape { title: title.to_owned(), panels: panels.to_vec() }])
+}
+
 /// Grids the figures index: their value arrays must match their frames.
 fn check(env: &EnvData) -> anyhow::Result<()> {
     let arena = env.scene.arena;
@@ -114,6 +122,7 @@ enum Figure<'a> {
     Flights(&'a EnvData, Condition),
     Jerk(&'a EnvData),
     Penalties { title: String, bars: Vec<PenaltyBar> },
+    Landscape { title: String, panels: Vec<LandscapePanel> },
 }
 
 impl Figure<'_> {
@@ -125,6 +134,7 @@ impl Figure<'_> {
             Figure::Flights(_, Condition::Wind) => "flights_wind",
             Figure::Jerk(_) => "jerk",
             Figure::Penalties { .. } => "penalties",
+            Figure::Landscape { .. } => "landscape",
         }
     }
 
@@ -135,6 +145,7 @@ impl Figure<'_> {
             Figure::Flights(env, condition) => env::flights(root, env, *condition, target),
             Figure::Jerk(env) => env::jerk(root, env),
             Figure::Penalties { title, bars } => penalty::draw_penalties(root, title, bars),
+            Figure::Landscape { title, panels } => landscape::draw_landscape(root, title, panels),
         }
     }
 }
