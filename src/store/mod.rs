@@ -21,7 +21,7 @@ pub use lock::{Access, StoreLock};
 
 const MANIFEST: &str = "manifest.json";
 /// A pending entry `tmp/<key>-<random>/` is locked through `tmp/<key>-<random>.lock`.
-const LOCK_SUFFIX: &str = ".lock";
+const LOCK_EXTENSION: &str = "lock";
 
 pub struct Store {
     root: PathBuf,
@@ -147,8 +147,12 @@ impl Store {
         let tmp = self.root.join("tmp");
         let context = || format!("cannot create a temporary entry in {}", tmp.display());
         // The lock first, then the directory: a directory whose lock can be taken has no writer.
-        let (file, lock_path) =
-            tempfile::Builder::new().prefix(&format!("{key}-")).suffix(LOCK_SUFFIX).tempfile_in(&tmp).with_context(context)?.keep()?;
+        let (file, lock_path) = tempfile::Builder::new()
+            .prefix(&format!("{key}-"))
+            .suffix(&format!(".{LOCK_EXTENSION}"))
+            .tempfile_in(&tmp)
+            .with_context(context)?
+            .keep()?;
         file.lock().with_context(context)?;
         let dir = lock_path.with_extension("");
         fs::create_dir(&dir).with_context(context)?;
@@ -236,26 +240,25 @@ impl Store {
     /// Removes what crashed writers left in `tmp/`: entries whose lock no live writer holds.
     /// Entries other processes are writing stay. Returns how many entries it removed.
     pub fn clean_tmp(&self) -> Result<usize> {
+        let tmp = self.root.join("tmp");
+        let held = |lock: &Path| File::open(lock).is_ok_and(|f| f.try_lock().is_err());
         let mut removed = 0;
-        let remove = |path: &Path| {
-            if path.is_dir() { fs::remove_dir_all(path) } else { fs::remove_file(path) }.with_context(|| format!("cannot remove {}", path.display()))
-        };
-        for entry in fs::read_dir(self.root.join("tmp"))? {
+        for entry in fs::read_dir(&tmp)? {
             let path = entry?.path();
-            let lock_path = if path.to_string_lossy().ends_with(LOCK_SUFFIX) { path.clone() } else { path.with_extension("lock") };
-            let abandoned = match File::open(&lock_path) {
-                Ok(file) => file.try_lock().is_ok(),
-                // No lock file: an entry moved aside by `commit`, or an older wespr's.
-                Err(_) => true,
-            };
-            if !abandoned {
+            // Lock files go with their entries, or in the pass below.
+            if path.extension().is_some_and(|e| e == LOCK_EXTENSION) || held(&path.with_extension(LOCK_EXTENSION)) {
                 continue;
             }
-            if path != lock_path {
-                remove(&path)?;
-                removed += 1;
-            } else if !path.with_extension("").exists() {
-                remove(&path)?;
+            if path.is_dir() { fs::remove_dir_all(&path) } else { fs::remove_file(&path) }
+                .with_context(|| format!("cannot remove {}", path.display()))?;
+            let _ = fs::remove_file(path.with_extension(LOCK_EXTENSION));
+            removed += 1;
+        }
+        // A lock without its entry: a writer that died before creating it, or after committing.
+        for entry in fs::read_dir(&tmp)? {
+            let path = entry?.path();
+            if path.extension().is_some_and(|e| e == LOCK_EXTENSION) && !path.with_extension("").exists() && !held(&path) {
+                let _ = fs::remove_file(&path);
             }
         }
         Ok(removed)
