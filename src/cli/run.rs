@@ -184,7 +184,7 @@ fn print_run(session: &Session, run: &PipelineRun, quiet: bool) {
         count(Outcome::Ran),
         count(Outcome::Cached),
         record.seconds,
-        session.store().root().display()
+        session.store().describe()
     );
     for (s, why) in record.stages.iter().zip(&run.why) {
         let detail = match s.outcome {
@@ -204,7 +204,7 @@ pub fn status(store_path: &Path, pipeline_path: &Path) -> Result<()> {
     let pipeline = session.load(pipeline_path)?;
     let stages = session.preview(&pipeline)?;
     let latest = session.store().latest_run(&pipeline.name)?;
-    println!("{} ({}), store {}", pipeline.name, pipeline_path.display(), session.store().root().display());
+    println!("{} ({}), store {}", pipeline.name, pipeline_path.display(), session.store().describe());
     if let Some(r) = &latest {
         println!("  latest run {} ({}){}", r.run_id, r.started, if r.ok { "" } else { ", failed" });
     }

@@ -139,7 +139,8 @@ pub fn sweep(store: &Path, args: &SweepArgs, quiet: bool) -> Result<()> {
                 max_concurrent: args.max_concurrent,
                 sbatch_args: args.sbatch_args.clone(),
                 wespr: std::env::current_exe().context("cannot tell where this wespr is")?,
-                store: std::path::absolute(store)?,
+                // A directory by its absolute path; a shared store's URL as given.
+                store: if store.to_str().is_some_and(|s| s.contains("://")) { store.to_owned() } else { std::path::absolute(store)? },
             };
             let jobs = slurm::submit(&plan, &todo, &options)?;
             if !quiet {

@@ -231,33 +231,33 @@ impl Sweep {
                 }
             }
         };
-        if strategy.kind == StrategyKind::Grid {
-            if let Some(axis) = axes.iter().find(|a| matches!(a.domain, Domain::Range { .. })) {
-                let span = doc.axes.get_ref()[&axis.key].span();
-                return Err(src.error(
-                    Some(span),
-                    format!(
-                        "[axes] {:?} is a range, which a grid cannot enumerate; list its values or use [strategy] kind = \"random\" or \"lhs\"",
-                        axis.key
-                    ),
-                ));
-            }
+        if strategy.kind == StrategyKind::Grid
+            && let Some(axis) = axes.iter().find(|a| matches!(a.domain, Domain::Range { .. }))
+        {
+            let span = doc.axes.get_ref()[&axis.key].span();
+            return Err(src.error(
+                Some(span),
+                format!(
+                    "[axes] {:?} is a range, which a grid cannot enumerate; list its values or use [strategy] kind = \"random\" or \"lhs\"",
+                    axis.key
+                ),
+            ));
         }
         let test = match &doc.test {
             None => None,
             Some(t) => {
                 let test = check_scene_set(&src, t, "test")?;
-                if let Bases::Scenes(train) = &bases {
-                    if let Some((f, i)) = test.scenes().find(|s| train.seed == test.seed && train.scenes().any(|t| t == *s)) {
-                        return Err(src.error(
-                            Some(t.span()),
-                            format!(
-                                "[test] shares scene {}-{i:03} (seed {}) with [scenes]; a held-out set must not; give it another seed or `first`",
-                                f.name(),
-                                test.seed
-                            ),
-                        ));
-                    }
+                if let Bases::Scenes(train) = &bases
+                    && let Some((f, i)) = test.scenes().find(|s| train.seed == test.seed && train.scenes().any(|t| t == *s))
+                {
+                    return Err(src.error(
+                        Some(t.span()),
+                        format!(
+                            "[test] shares scene {}-{i:03} (seed {}) with [scenes]; a held-out set must not; give it another seed or `first`",
+                            f.name(),
+                            test.seed
+                        ),
+                    ));
                 }
                 Some(test)
             }

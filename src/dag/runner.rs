@@ -181,7 +181,9 @@ fn execute(dag: &Dag, store: &Store, pos: usize, plan: &Plan, inputs: BTreeMap<S
     };
     let ctx = StageContext { store, inputs, out_dir: pending.dir(), lineage };
     stage.run(&ctx).with_context(|| format!("stage {} failed", planned.name))?;
-    store.commit(pending).with_context(|| format!("stage {}: cannot store its artifact", planned.name))
+    // A fresh stage runs only when forced: its new entry replaces the old one.
+    let stored = if planned.is_fresh() { store.replace(pending) } else { store.commit(pending) };
+    stored.with_context(|| format!("stage {}: cannot store its artifact", planned.name))
 }
 
 fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {

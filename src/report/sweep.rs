@@ -105,6 +105,8 @@ pub fn render(summary: &SweepSummary, rows: &[SweepRow]) -> anyhow::Result<Vec<R
         let _ = writeln!(md, "Same in every setting: {}.\n", values.collect::<Vec<_>>().join(", "));
     }
     let f = |v: Option<f64>, d: usize| v.filter(|v| v.is_finite()).map_or("—".to_string(), |v| format!("{v:.d$}"));
+    // A share of flights, as a percentage.
+    let share = |s: &SettingResult, figure: &str| f(s.metrics.get(figure).map(|c| 100.0 * c), 0) + " %";
     match best {
         Some(b) => {
             let _ = writeln!(md, "## Best setting: #{}\n\n| parameter | value |\n|---|---|", b.setting);
@@ -116,8 +118,8 @@ pub fn render(summary: &SweepSummary, rows: &[SweepRow]) -> anyhow::Result<Vec<R
                 "\nObjective {}; η_r of Max Dev {} % (mean over the bases); WESPR collided in {} of its wind flights, Base in {}.\n",
                 f(b.objective, 4),
                 f(b.metrics.get(ETA).copied(), 1),
-                f(b.metrics.get(WESPR_COLLIDED).map(|c| 100.0 * c), 0) + " %",
-                f(b.metrics.get(BASE_COLLIDED).map(|c| 100.0 * c), 0) + " %",
+                share(b, WESPR_COLLIDED),
+                share(b, BASE_COLLIDED),
             );
         }
         None => md.push_str("## No setting has an objective value\n\nEvery setting lacks a figure the objective needs on some base (see `objective_missing` in sweep.parquet).\n\n"),
@@ -146,7 +148,7 @@ pub fn render(summary: &SweepSummary, rows: &[SweepRow]) -> anyhow::Result<Vec<R
             " {} | {} | {} | {} |",
             f(s.objective, 4),
             f(s.metrics.get(ETA).copied(), 1),
-            f(s.metrics.get(WESPR_COLLIDED).map(|c| 100.0 * c), 0) + " %",
+            share(s, WESPR_COLLIDED),
             f(s.length_ratio(rows), 3)
         );
     }

@@ -5,9 +5,11 @@
 //! its writer holds; `runs/` the run records; `lock` is shared by runs and held alone by `gc`.
 //! An entry appears by one directory rename, so a reader sees a complete entry or none. Several
 //! processes may run in one store at once (a sweep's points, a cluster's tasks): stages are
-//! deterministic, so two writers of one key write the same bytes and the second keeps the first's.
+//! deterministic, so two writers of one key write the same data (their artifacts differ at most
+//! in creation times) and the second keeps the first's entry.
 
 pub mod lock;
+pub mod remote;
 pub mod runs;
 
 use std::fs::{self, File};
@@ -25,6 +27,9 @@ const LOCK_EXTENSION: &str = "lock";
 
 pub struct Store {
     root: PathBuf,
+    /// The shared store this one caches (`--store s3://…`); entries are fetched from it when
+    /// missing here and uploaded to it when committed.
+    remote: Option<remote::Remote>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -97,11 +102,30 @@ impl Drop for PendingEntry {
 }
 
 impl Store {
-    pub fn open(root: &Path) -> Result<Store> {
-        for sub in ["objects", "tmp", "runs"] {
-            fs::create_dir_all(root.join(sub)).with_context(|| format!("cannot create the store at {}", root.display()))?;
+    /// A directory, or `s3://bucket/prefix` (cached locally in [`remote::Remote::default_cache`]).
+    pub fn open(location: &Path) -> Result<Store> {
+        match location.to_str().filter(|l| l.contains("://")) {
+            Some(url) => {
+                let remote = remote::Remote::open(url)?;
+                let mut store = Store::open(&remote::Remote::default_cache(url))?;
+                store.remote = Some(remote);
+                Ok(store)
+            }
+            None => {
+                for sub in ["objects", "tmp", "runs"] {
+                    fs::create_dir_all(location.join(sub)).with_context(|| format!("cannot create the store at {}", location.display()))?;
+                }
+                Ok(Store { root: location.to_owned(), remote: None })
+            }
         }
-        Ok(Store { root: root.to_owned() })
+    }
+
+    /// How messages name the store: its directory, or the shared store's URL and the local copy.
+    pub fn describe(&self) -> String {
+        match &self.remote {
+            Some(r) => format!("{} (local copy {})", r.url(), self.root.display()),
+            None => self.root.display().to_string(),
+        }
     }
 
     pub fn root(&self) -> &Path {
@@ -121,8 +145,28 @@ impl Store {
         self.entry_dir(key).join(name)
     }
 
-    /// Checks an entry against its manifest, rehashing every file.
+    /// Checks an entry against its manifest, rehashing every file; an entry missing here is
+    /// fetched from the shared store, if there is one and it has it.
     pub fn verify(&self, key: &str) -> EntryState {
+        let local = self.verify_local(key);
+        let Some(remote) = self.remote.as_ref().filter(|_| !matches!(local, EntryState::Valid(_))) else { return local };
+        match remote.manifest(key) {
+            Ok(None) => local,
+            Err(reason) => EntryState::Corrupt(format!("{}: {reason}", remote.url())),
+            Ok(Some(manifest)) => {
+                let fetched = self.begin(key, &manifest.stage).map_err(|e| format!("{e:#}")).and_then(|pending| {
+                    remote.download(&manifest, pending.dir())?;
+                    self.commit_local(pending, false).map_err(|e| format!("{e:#}"))
+                });
+                match fetched {
+                    Ok(m) => EntryState::Valid(m),
+                    Err(reason) => EntryState::Corrupt(format!("{}: {reason}", remote.url())),
+                }
+            }
+        }
+    }
+
+    fn verify_local(&self, key: &str) -> EntryState {
         let dir = self.entry_dir(key);
         if !dir.exists() {
             return EntryState::Missing;
@@ -160,10 +204,28 @@ impl Store {
     }
 
     /// Hashes and syncs the pending files, writes the manifest, and renames the entry into place.
-    /// If another writer committed the same content meanwhile, theirs stays (a reader may be
-    /// using it) and this one is dropped; different content (a forced rerun, a corrupt entry)
-    /// replaces it.
+    /// If another writer committed a valid entry for the key meanwhile, theirs stays (a reader
+    /// may be using it; artifacts of one key differ only in their creation times) and its
+    /// manifest is returned; a corrupt one is replaced. With a shared store, the entry is then
+    /// uploaded to it on the same terms.
     pub fn commit(&self, pending: PendingEntry) -> Result<Manifest> {
+        self.put(pending, false)
+    }
+
+    /// [`Store::commit`] that replaces a valid entry too: a forced rerun's.
+    pub fn replace(&self, pending: PendingEntry) -> Result<Manifest> {
+        self.put(pending, true)
+    }
+
+    fn put(&self, pending: PendingEntry, replace: bool) -> Result<Manifest> {
+        let manifest = self.commit_local(pending, replace)?;
+        if let Some(remote) = &self.remote {
+            remote.upload(&manifest, &self.entry_dir(&manifest.key), replace)?;
+        }
+        Ok(manifest)
+    }
+
+    fn commit_local(&self, pending: PendingEntry, replace: bool) -> Result<Manifest> {
         let mut files = Vec::new();
         for entry in fs::read_dir(pending.dir())? {
             let entry = entry?;
@@ -193,24 +255,26 @@ impl Store {
         let target = self.entry_dir(&pending.key);
         let parent = target.parent().expect("entries live under objects/");
         fs::create_dir_all(parent)?;
-        let same = |state: &EntryState| matches!(state, EntryState::Valid(m) if m.content_hash() == manifest.content_hash());
-        let existing = self.verify(&pending.key);
-        if same(&existing) {
-            return Ok(manifest);
-        }
-        if !matches!(existing, EntryState::Missing) {
-            // Moved aside in one rename, so no reader sees half of it; a crash after this
-            // leaves the key missing, which the next run recomputes, and the old copy in tmp/.
-            let aside = tempfile::Builder::new().prefix(&format!("{}-replaced-", pending.key)).tempdir_in(self.root.join("tmp"))?;
-            let aside = aside.keep().join("entry");
-            fs::rename(&target, &aside).with_context(|| format!("cannot replace {}", target.display()))?;
-            let _ = fs::remove_dir_all(aside.parent().expect("inside its temporary directory"));
+        let existing = self.verify_local(&pending.key);
+        match existing {
+            EntryState::Valid(theirs) if !replace || theirs.content_hash() == manifest.content_hash() => return Ok(theirs),
+            EntryState::Missing => {}
+            _ => {
+                // Moved aside in one rename, so no reader sees half of it; a crash after this
+                // leaves the key missing, which the next run recomputes, and the old copy in tmp/.
+                let aside = tempfile::Builder::new().prefix(&format!("{}-replaced-", pending.key)).tempdir_in(self.root.join("tmp"))?;
+                let aside = aside.keep().join("entry");
+                fs::rename(&target, &aside).with_context(|| format!("cannot replace {}", target.display()))?;
+                let _ = fs::remove_dir_all(aside.parent().expect("inside its temporary directory"));
+            }
         }
         match fs::rename(&pending.dir, &target) {
             Ok(()) => {}
             // Another writer's entry landed between the check and the rename.
-            Err(_) if same(&self.verify(&pending.key)) => return Ok(manifest),
-            Err(e) => return Err(e).with_context(|| format!("cannot move {} into place", target.display())),
+            Err(e) => match self.verify_local(&pending.key) {
+                EntryState::Valid(theirs) => return Ok(theirs),
+                _ => return Err(e).with_context(|| format!("cannot move {} into place", target.display())),
+            },
         }
         sync_dir(parent)?;
         Ok(manifest)
@@ -369,10 +433,10 @@ mod tests {
         assert_eq!(fs::read_dir(store.root().join("tmp")).unwrap().count(), 0);
     }
 
-    /// Two writers of one key: the second keeps the first's entry when the bytes agree (a
-    /// reader of it is undisturbed) and replaces it when they do not (a forced rerun).
+    /// Two writers of one key: the second keeps the first's entry (a reader of it is
+    /// undisturbed; their bytes differ at most in creation times); a forced rerun replaces it.
     #[test]
-    fn a_second_writer_of_a_key_keeps_the_same_content_and_replaces_other_content() {
+    fn a_second_writer_of_a_key_keeps_the_first_entry_and_a_forced_one_replaces_it() {
         let (_d, store) = store();
         let write = |bytes: &[u8]| {
             let pending = store.begin(KEY, "grid").unwrap();
@@ -385,9 +449,10 @@ mod tests {
         let ino = |f: &File| std::os::unix::fs::MetadataExt::ino(&f.metadata().unwrap());
         store.commit(second).unwrap();
         assert_eq!(ino(&File::open(store.file(KEY, "grid.parquet")).unwrap()), ino(&reader), "the first entry stays");
+        assert_eq!(store.commit(write(b"created later")).unwrap().content_hash(), manifest.content_hash(), "theirs is returned");
         assert!(matches!(store.verify(KEY), EntryState::Valid(m) if m.content_hash() == manifest.content_hash()));
 
-        let replaced = store.commit(write(b"other")).unwrap();
+        let replaced = store.replace(write(b"other")).unwrap();
         assert_ne!(replaced.content_hash(), manifest.content_hash());
         assert_eq!(fs::read(store.file(KEY, "grid.parquet")).unwrap(), b"other");
         assert_eq!(fs::read_dir(store.root().join("tmp")).unwrap().count(), 0);

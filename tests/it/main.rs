@@ -13,6 +13,7 @@ mod lbm_validation;
 mod log_import;
 mod pipeline_cli;
 mod planning;
+mod remote_store;
 mod rosbag2_import;
 mod scene_errors;
 mod sweep;

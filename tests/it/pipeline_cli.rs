@@ -195,7 +195,7 @@ fn killing_a_run_mid_write_leaves_the_store_consistent() {
 }
 
 #[test]
-fn concurrent_runs_take_turns_and_agree() {
+fn concurrent_runs_share_the_store_and_agree() {
     let s = Sandbox::new();
     s.set_resolution("0.005");
     let children: Vec<_> = (0..3).map(|_| s.command(&["-q", "run", s.pipeline().to_str().unwrap()]).stdout(Stdio::null()).spawn().unwrap()).collect();
