@@ -91,11 +91,11 @@ impl Remote {
 
     /// Downloads the manifest's files into `dir`, each checked against its content hash.
     pub fn download(&self, manifest: &Manifest, dir: &Path) -> Result<(), String> {
-        self.blobs(manifest, &mut |name, bytes| std::fs::write(dir.join(name), bytes).map_err(|e| format!("cannot write {name} ({e})")))
+        self.blobs(manifest, |name, bytes| std::fs::write(dir.join(name), bytes).map_err(|e| format!("cannot write {name} ({e})")))
     }
 
     /// Reads every blob of `manifest`, checks it against its content hash and hands it to `each`.
-    fn blobs(&self, manifest: &Manifest, each: &mut dyn FnMut(&str, &[u8]) -> Result<(), String>) -> Result<(), String> {
+    fn blobs(&self, manifest: &Manifest, mut each: impl FnMut(&str, &[u8]) -> Result<(), String>) -> Result<(), String> {
         for file in &manifest.files {
             let bytes = self
                 .runtime
@@ -127,7 +127,7 @@ impl Remote {
             Ok(_) => Ok(Upload::Published),
             Err(object_store::Error::AlreadyExists { .. }) => match self.manifest(&manifest.key) {
                 // Another writer's, whole: it stays, as a local entry does.
-                Ok(Some(theirs)) if self.blobs(&theirs, &mut |_, _| Ok(())).is_ok() => Ok(Upload::Kept),
+                Ok(Some(theirs)) if self.blobs(&theirs, |_, _| Ok(())).is_ok() => Ok(Upload::Kept),
                 // Unreadable, or naming a corrupted blob (why this entry was computed again): ours replaces it.
                 _ => {
                     self.runtime

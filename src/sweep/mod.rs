@@ -117,7 +117,7 @@ impl Plan {
     /// Points in the order they can run: each base's first setting (they compute the fields),
     /// then the rest (which find their fields in the store). Two lists, so a cluster can make
     /// them two jobs, the second after the first.
-    pub fn levels<'a>(&self, todo: &'a [usize]) -> [Vec<usize>; 2] {
+    pub fn levels(&self, todo: &[usize]) -> [Vec<usize>; 2] {
         let (first, rest): (Vec<usize>, Vec<usize>) = todo.iter().partition(|&&p| self.points[p].setting == 0);
         [first, rest]
     }

@@ -103,7 +103,7 @@ impl Objective {
         let mut expect_term = true;
         while let Some(token) = tokens.next() {
             match token {
-                "+" | "-" if expect_term && terms.is_empty() || !expect_term => {
+                "+" | "-" if terms.is_empty() || !expect_term => {
                     if token == "-" {
                         sign = -sign;
                     }

@@ -115,7 +115,7 @@ mod tests {
         assert!(a.iter().all(|v| (0.5..=32.0).contains(v) && (round(*v) - v).abs() == 0.0));
         assert!(a.iter().filter(|v| **v < 4.0).count() > 80, "log-uniform: half the draws below the geometric mean 4");
         assert!(floats(&s, "b").iter().all(|v| *v == 0.03 || *v == 0.05));
-        assert_eq!(round(3.14159), 3.142);
+        assert_eq!(round(1.234_567), 1.235);
         assert_eq!(round(0.000123456), 0.0001235);
     }
 }
