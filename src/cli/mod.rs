@@ -41,7 +41,9 @@ pub struct Cli {
     /// Errors only: no logs, no progress bars, no run summary.
     #[arg(short, long, global = true, conflicts_with = "verbose")]
     quiet: bool,
-    /// Artifact store directory.
+    /// Artifact store: a directory, or s3://bucket/prefix for one shared through S3-compatible
+    /// object storage (AWS_* variables for credentials and endpoint; copied locally into
+    /// WESPR_CACHE, default ~/.cache/wespr/).
     #[arg(long, global = true, env = "WESPR_STORE", default_value = ".wespr")]
     store: PathBuf,
     #[command(subcommand)]
