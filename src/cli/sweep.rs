@@ -8,12 +8,12 @@ use anyhow::{Context, Result, bail};
 use crate::artifact::sweep::{SweepRow, param_text};
 use crate::config::sweep::Sweep;
 use crate::lbm::SolverChoice;
-use crate::report::sweep::{best, settings};
+use crate::report::sweep::{best, field_solves, settings};
 use crate::run::{Session, SessionOptions};
 use crate::store::write_atomic;
 use crate::sweep::slurm::{self, SlurmOptions};
 use crate::sweep::tune::{self, HeldOut};
-use crate::sweep::{LAST_STAGE, Plan, field_solves};
+use crate::sweep::{LAST_STAGE, Plan};
 
 #[derive(Debug, clap::Args)]
 #[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]

@@ -62,6 +62,11 @@ pub fn settings(rows: &[SweepRow]) -> Vec<SettingResult> {
         .collect()
 }
 
+/// How many of the points solved their field (the others found it in the store).
+pub fn field_solves(rows: &[SweepRow]) -> usize {
+    rows.iter().filter(|r| r.ran.iter().any(|s| s == "field")).count()
+}
+
 /// The setting with the lowest objective (the first of equals).
 pub fn best(settings: &[SettingResult]) -> Option<&SettingResult> {
     settings.iter().filter(|s| s.objective.is_some()).min_by(|a, b| a.objective.partial_cmp(&b.objective).expect("objectives are finite"))
@@ -88,7 +93,7 @@ pub fn render(summary: &SweepSummary, rows: &[SweepRow]) -> anyhow::Result<Vec<R
     let varying = varying(&settings);
     let best = best(&settings);
     let bases = settings.first().map_or(0, |s| s.bases);
-    let field_solves = rows.iter().filter(|r| r.ran.iter().any(|s| s == "field")).count();
+    let field_solves = field_solves(rows);
     let mut md = format!(
         "# Sweep `{}`\n\n{} settings ({}) × {bases} base pipelines = {} points. Objective, minimised, each setting's mean over its \
          base pipelines:\n\n    {}\n\nField solves: {field_solves} for {} points (the others found their field in the store).\n\n",

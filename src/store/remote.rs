@@ -26,14 +26,6 @@ pub struct Remote {
     runtime: tokio::runtime::Runtime,
 }
 
-/// What uploading an entry did.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Upload {
-    Published,
-    /// Another writer had published the same content first.
-    Kept,
-}
-
 impl Remote {
     /// An `s3://bucket/prefix` URL; credentials, region and endpoint from the usual AWS
     /// variables (`AWS_ACCESS_KEY_ID`, `AWS_SECRET_ACCESS_KEY`, `AWS_REGION`, `AWS_ENDPOINT`,
@@ -111,7 +103,7 @@ impl Remote {
 
     /// Uploads the committed entry in `dir`: its blobs, then its manifest unless another writer
     /// published a readable one first (`replace`, a forced rerun's, overwrites it).
-    pub fn upload(&self, manifest: &Manifest, dir: &Path, replace: bool) -> Result<Upload> {
+    pub fn upload(&self, manifest: &Manifest, dir: &Path, replace: bool) -> Result<()> {
         for file in &manifest.files {
             let bytes = std::fs::read(dir.join(&file.name)).with_context(|| format!("cannot read {}", dir.join(&file.name).display()))?;
             // Always written: a blob of this name holds these bytes, so rewriting one repairs a
@@ -124,16 +116,16 @@ impl Remote {
         let path = self.manifest_path(&manifest.key);
         let mode = if replace { PutMode::Overwrite } else { PutMode::Create };
         match self.runtime.block_on(self.objects.put_opts(&path, body.clone(), mode.into())) {
-            Ok(_) => Ok(Upload::Published),
+            Ok(_) => Ok(()),
             Err(object_store::Error::AlreadyExists { .. }) => match self.manifest(&manifest.key) {
                 // Another writer's, whole: it stays, as a local entry does.
-                Ok(Some(theirs)) if self.blobs(&theirs, |_, _| Ok(())).is_ok() => Ok(Upload::Kept),
+                Ok(Some(theirs)) if self.blobs(&theirs, |_, _| Ok(())).is_ok() => Ok(()),
                 // Unreadable, or naming a corrupted blob (why this entry was computed again): ours replaces it.
                 _ => {
                     self.runtime
                         .block_on(self.objects.put(&path, body))
                         .with_context(|| format!("{}: cannot replace the manifest of {}", self.url, manifest.key))?;
-                    Ok(Upload::Published)
+                    Ok(())
                 }
             },
             Err(e) => Err(e).with_context(|| format!("{}: cannot publish the manifest of {}", self.url, manifest.key)),

@@ -310,8 +310,3 @@ pub fn write_scene_set(set: &SceneSet, dir: &Path) -> Result<Vec<PathBuf>> {
     }
     Ok(files)
 }
-
-/// Totals over a sweep's results: points, and the field solves among them.
-pub fn field_solves(rows: &[SweepRow]) -> usize {
-    rows.iter().filter(|r| r.ran.iter().any(|s| s == "field")).count()
-}
