@@ -53,10 +53,15 @@ fn ok(out: &Output) -> String {
     text
 }
 
+/// The finished points' result files (`NNNNN.json`), not failures and not a result still being
+/// written under a temporary name (a kill then leaves the point unfinished).
 fn point_files(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
-    let mut files: Vec<_> = std::fs::read_dir(dir.join("points"))
-        .map(|d| d.flatten().map(|e| e.path()).filter(|p| !p.to_string_lossy().contains(".failed")).collect())
-        .unwrap_or_default();
+    let is_result = |p: &Path| {
+        let name = p.file_name().unwrap_or_default().to_string_lossy();
+        name.strip_suffix(".json").is_some_and(|stem| !stem.is_empty() && stem.bytes().all(|b| b.is_ascii_digit()))
+    };
+    let mut files: Vec<_> =
+        std::fs::read_dir(dir.join("points")).map(|d| d.flatten().map(|e| e.path()).filter(|p| is_result(p)).collect()).unwrap_or_default();
     files.sort();
     files.into_iter().map(|p| (p.clone(), std::fs::read(&p).unwrap())).collect()
 }
