@@ -6,7 +6,7 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 
 use crate::artifact::sweep::{SweepRow, param_text};
-use crate::config::sweep::Sweep;
+use crate::config::sweep::{StrategyKind, Sweep};
 use crate::lbm::SolverChoice;
 use crate::report::sweep::{best, field_solves, settings};
 use crate::run::{Session, SessionOptions};
@@ -38,6 +38,8 @@ pub struct SweepArgs {
     #[arg(long, value_name = "K", conflicts_with_all = ["resume", "restart", "collect"])]
     point: Option<usize>,
     /// Write sweep.parquet and the page from the points' results (a Slurm sweep's last job).
+    /// With --executor slurm, an ego sweep with settings left proposes its next round and
+    /// submits it instead.
     #[arg(long, conflicts_with_all = ["resume", "restart"])]
     collect: bool,
 }
@@ -100,7 +102,10 @@ pub fn sweep(store: &Path, args: &SweepArgs, quiet: bool) -> Result<()> {
     let path = args.sweep.as_ref().expect("clap requires it without a subcommand");
     let sweep = Sweep::load(path)?;
     let session = args.common.session(store)?;
-    let plan = Plan::new(&sweep, &session)?;
+    if args.common.restart {
+        crate::sweep::restart(&sweep)?;
+    }
+    let mut plan = Plan::new(&sweep, &session)?;
     if let Some(k) = args.point {
         let row = plan.run_point(&session, k)?;
         if !quiet {
@@ -125,40 +130,54 @@ pub fn sweep(store: &Path, args: &SweepArgs, quiet: bool) -> Result<()> {
                 path.display()
             );
         }
+        if args.executor == Executor::Slurm {
+            let next = plan.advance(&progress.done)?;
+            if !next.is_empty() {
+                return submit(store, &plan, &next, args, path, quiet);
+            }
+        } else if plan.rounds_left() {
+            tracing::warn!("sweep {:?} has settings left for its model to propose; `wespr sweep --resume {}` runs them", sweep.name, path.display());
+        }
         return finish(&plan, &progress.done, None, quiet);
     }
-    let todo = todo(&plan, &args.common, path)?;
+    let mut todo = todo(&plan, &args.common, path)?;
     match args.executor {
         Executor::Local => {
             let started = Instant::now();
-            let rows = run_local(&session, &plan, &todo, &args.common, quiet)?;
+            let rows = run_rounds(&session, &mut plan, todo, &args.common, quiet)?;
             finish(&plan, &rows, Some(started), quiet)
         }
         Executor::Slurm => {
-            let options = SlurmOptions {
-                max_concurrent: args.max_concurrent,
-                sbatch_args: args.sbatch_args.clone(),
-                wespr: std::env::current_exe().context("cannot tell where this wespr is")?,
-                // A directory by its absolute path; a shared store's URL as given.
-                store: if store.to_str().is_some_and(|s| s.contains("://")) { store.to_owned() } else { std::path::absolute(store)? },
-            };
-            let jobs = slurm::submit(&plan, &todo, &options)?;
-            if !quiet {
-                for job in &jobs {
-                    println!("submitted {} job {} ({} points)", job.role, job.id, job.points.len());
-                }
-                println!("follow it with: wespr --store {} sweep status {}", store.display(), path.display());
+            if todo.is_empty() {
+                todo = plan.advance(&plan.progress()?.done)?;
             }
-            Ok(())
+            submit(store, &plan, &todo, args, path, quiet)
         }
     }
 }
 
-/// The points to run: every point without a result, after the resume/restart checks.
-fn todo(plan: &Plan, common: &SweepCommon, path: &Path) -> Result<Vec<usize>> {
-    if common.restart {
-        plan.restart()?;
+/// Submits `todo` as Slurm jobs on the shared store.
+fn submit(store: &Path, plan: &Plan, todo: &[usize], args: &SweepArgs, path: &Path, quiet: bool) -> Result<()> {
+    let options = SlurmOptions {
+        max_concurrent: args.max_concurrent,
+        sbatch_args: args.sbatch_args.clone(),
+        wespr: std::env::current_exe().context("cannot tell where this wespr is")?,
+        // A directory by its absolute path; a shared store's URL as given.
+        store: if store.to_str().is_some_and(|s| s.contains("://")) { store.to_owned() } else { std::path::absolute(store)? },
+    };
+    let jobs = slurm::submit(plan, todo, &options)?;
+    if !quiet {
+        for job in &jobs {
+            println!("submitted {} job {} ({} points)", job.role, job.id, job.points.len());
+        }
+        println!("follow it with: wespr --store {} sweep status {}", store.display(), path.display());
     }
+    Ok(())
+}
+
+/// The points to run: every point without a result, after the resume check (`--restart` has
+/// removed the results before the plan was made).
+fn todo(plan: &Plan, common: &SweepCommon, path: &Path) -> Result<Vec<usize>> {
     let progress = plan.progress()?;
     let earlier = progress.done.len() + progress.failed.len();
     if earlier > 0 && !common.resume {
@@ -174,6 +193,21 @@ fn todo(plan: &Plan, common: &SweepCommon, path: &Path) -> Result<Vec<usize>> {
         tracing::info!("{} of {} points already done; running the other {}", progress.done.len(), plan.points.len(), todo.len());
     }
     Ok(todo)
+}
+
+/// Runs `todo` here, then each round an ego sweep's model proposes; every point's result.
+fn run_rounds(session: &Session, plan: &mut Plan, mut todo: Vec<usize>, common: &SweepCommon, quiet: bool) -> Result<Vec<SweepRow>> {
+    loop {
+        let rows = run_local(session, plan, &todo, common, quiet)?;
+        todo = plan.advance(&rows)?;
+        if todo.is_empty() {
+            return Ok(rows);
+        }
+        if !quiet {
+            let round = plan.rounds.last().expect("advance recorded one");
+            println!("round {}: the model proposes {}", round.round, round.proposed.iter().map(setting_text).collect::<Vec<_>>().join("; "));
+        }
+    }
 }
 
 /// Runs `todo` here; every point's result (those from before included) once all have one.
@@ -243,6 +277,16 @@ fn status(store: &Path, path: &Path) -> Result<()> {
         progress.failed.len(),
         progress.pending.len()
     );
+    if sweep.strategy.kind == StrategyKind::Ego {
+        println!(
+            "  model-based: {} of at most {} settings so far ({} initial, {} rounds proposed{})",
+            plan.settings.len(),
+            sweep.strategy.samples,
+            sweep.strategy.initial,
+            plan.rounds.len(),
+            if plan.rounds_left() { "" } else { "; no round left" }
+        );
+    }
     for f in &progress.failed {
         println!(
             "  failed: point {} ({} on {}): {}",
@@ -261,17 +305,19 @@ fn status(store: &Path, path: &Path) -> Result<()> {
             let states = if states.is_empty() { "not in the queue (finished)".to_string() } else { states.join(", ") };
             println!("  slurm {} job {}: {states}", job.role, job.id);
         }
+        let resume = format!("`wespr --store {} sweep {} --executor slurm --resume`", store.display(), path.display());
         if queue.is_empty() && (!progress.failed.is_empty() || !progress.pending.is_empty()) {
-            println!(
-                "  no job is queued and {} points have no result: resubmit them with `wespr --store {} sweep {} --executor slurm --resume`",
-                progress.failed.len() + progress.pending.len(),
-                store.display(),
-                path.display()
-            );
+            println!("  no job is queued and {} points have no result: resubmit them with {resume}", progress.failed.len() + progress.pending.len());
+        } else if queue.is_empty() && plan.rounds_left() {
+            println!("  no job is queued and the model has settings left to propose: go on with {resume}");
         }
     }
     if progress.pending.is_empty() && progress.failed.is_empty() {
-        println!("  all done: {}", plan.sweep.out_dir.join("README.md").display());
+        if !plan.rounds_left() {
+            println!("  all done: {}", plan.sweep.out_dir.join("README.md").display());
+        } else if jobs.is_empty() {
+            println!("  the model has settings left to propose: go on with `wespr --store {} sweep {} --resume`", store.display(), path.display());
+        }
     }
     Ok(())
 }
@@ -279,10 +325,15 @@ fn status(store: &Path, path: &Path) -> Result<()> {
 pub fn tune(store: &Path, args: &TuneArgs, quiet: bool) -> Result<()> {
     let sweep = Sweep::load(&args.sweep)?;
     let train_sweep = tune::train_sweep(&sweep)?;
+    if args.common.restart {
+        crate::sweep::restart(&train_sweep)?;
+        crate::sweep::restart(&tune::test_sweep(&sweep)?)?;
+    }
     let session = args.common.session(store)?;
     let started = Instant::now();
-    let train = Plan::new(&train_sweep, &session)?;
-    let rows = run_local(&session, &train, &todo(&train, &args.common, &args.sweep)?, &args.common, quiet)?;
+    let mut train = Plan::new(&train_sweep, &session)?;
+    let train_todo = todo(&train, &args.common, &args.sweep)?;
+    let rows = run_rounds(&session, &mut train, train_todo, &args.common, quiet)?;
     train.collect(&rows)?;
     let settings = settings(&rows);
     let chosen = best(&settings).with_context(|| format!("{}: no training setting has an objective value", args.sweep.display()))?;

@@ -54,17 +54,24 @@ struct StrategyDoc {
     samples: Option<usize>,
     #[serde(default)]
     seed: u64,
+    initial: Option<usize>,
+    batch: Option<usize>,
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum StrategyKind {
     /// Every combination of the axes' values.
+    #[default]
     Grid,
     /// `samples` points drawn independently: a value of a list, uniform (or log-uniform) in a range.
     Random,
     /// `samples` points, each axis cut into `samples` equal strata and every stratum used once.
     Lhs,
+    /// Efficient global optimisation: a Latin hypercube of `initial` settings, then rounds of
+    /// `batch` settings, each proposed by a Gaussian-process model of the objective fitted on
+    /// every setting before it, until `samples` settings.
+    Ego,
 }
 
 #[derive(Debug, Deserialize)]
@@ -132,12 +139,25 @@ pub enum Domain {
     },
 }
 
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct Strategy {
     pub kind: StrategyKind,
-    /// Points to draw (random, lhs).
+    /// Settings to draw (random, lhs), or to run in all (ego).
     pub samples: usize,
     pub seed: u64,
+    /// Ego: the initial design's settings, and the settings each later round proposes.
+    pub initial: usize,
+    pub batch: usize,
+}
+
+impl Strategy {
+    /// Ego's initial design when the file names none: ten settings per axis (Loeppky, Sacks &
+    /// Welch 2009, "Choosing the sample size of a computer experiment", Technometrics 51(4)),
+    /// but never more than half the budget, so the model proposes at least half, and at least
+    /// one more than the axes, so the first model has a setting to spare.
+    pub fn default_initial(samples: usize, axes: usize) -> usize {
+        (10 * axes).min(samples / 2).max(axes + 1).min(samples)
+    }
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -217,31 +237,34 @@ impl Sweep {
             axes.push(Axis { key: key.clone(), domain });
         }
         let strategy = match &doc.strategy {
-            None => Strategy { kind: StrategyKind::Grid, samples: 0, seed: 0 },
-            Some(s) => {
-                let d = s.get_ref();
-                match (d.kind, d.samples) {
-                    (StrategyKind::Grid, Some(_)) => {
-                        return Err(src.error(Some(s.span()), "[strategy] a grid takes every combination; samples applies to random and lhs only"));
-                    }
-                    (StrategyKind::Random | StrategyKind::Lhs, None | Some(0)) => {
-                        return Err(src.error(Some(s.span()), "[strategy] random and lhs need samples ≥ 1, e.g. samples = 16"));
-                    }
-                    (kind, samples) => Strategy { kind, samples: samples.unwrap_or(0), seed: d.seed },
+            None => Strategy::default(),
+            Some(s) => check_strategy(&src, s, axes.len())?,
+        };
+        let axis_error = |axis: &Axis, message: String| src.error(Some(doc.axes.get_ref()[&axis.key].span()), message);
+        match strategy.kind {
+            StrategyKind::Grid => {
+                if let Some(axis) = axes.iter().find(|a| matches!(a.domain, Domain::Range { .. })) {
+                    return Err(axis_error(
+                        axis,
+                        format!(
+                            "[axes] {:?} is a range, which a grid cannot enumerate; list its values or use [strategy] kind = \"random\" or \"lhs\"",
+                            axis.key
+                        ),
+                    ));
                 }
             }
-        };
-        if strategy.kind == StrategyKind::Grid
-            && let Some(axis) = axes.iter().find(|a| matches!(a.domain, Domain::Range { .. }))
-        {
-            let span = doc.axes.get_ref()[&axis.key].span();
-            return Err(src.error(
-                Some(span),
-                format!(
-                    "[axes] {:?} is a range, which a grid cannot enumerate; list its values or use [strategy] kind = \"random\" or \"lhs\"",
-                    axis.key
-                ),
-            ));
+            StrategyKind::Ego => {
+                if let Some(axis) = axes.iter().find(|a| matches!(a.domain, Domain::Values(_))) {
+                    return Err(axis_error(
+                        axis,
+                        format!(
+                            "[axes] {:?} lists values, but ego models the objective over continuous ranges; give it a range, e.g. {{ range = [1.0, 64.0], log = true }}, or put a fixed value in [set]",
+                            axis.key
+                        ),
+                    ));
+                }
+            }
+            StrategyKind::Random | StrategyKind::Lhs => {}
         }
         let test = match &doc.test {
             None => None,
@@ -277,6 +300,32 @@ impl Sweep {
     }
 }
 
+fn check_strategy(src: &SourceFile, s: &Spanned<StrategyDoc>, axes: usize) -> Result<Strategy, ConfigError> {
+    let d = s.get_ref();
+    let err = |m: &str| Err(src.error(Some(s.span()), format!("[strategy] {m}")));
+    if d.kind != StrategyKind::Ego && (d.initial.is_some() || d.batch.is_some()) {
+        return err("initial and batch apply to kind = \"ego\" only");
+    }
+    match (d.kind, d.samples) {
+        (StrategyKind::Grid, Some(_)) => err("a grid takes every combination; samples applies to random, lhs and ego only"),
+        (StrategyKind::Random | StrategyKind::Lhs, None | Some(0)) => err("random and lhs need samples ≥ 1, e.g. samples = 16"),
+        (StrategyKind::Ego, None | Some(0..=2)) => err("ego needs samples ≥ 3 (the initial design and at least one proposed setting), e.g. samples = 16"),
+        (StrategyKind::Ego, Some(samples)) => {
+            let initial = d.initial.unwrap_or_else(|| Strategy::default_initial(samples, axes));
+            if initial < 2 || initial >= samples {
+                return err(&format!(
+                    "ego's initial design of {initial} settings must be at least 2 (a model needs two) and fewer than samples = {samples}"
+                ));
+            }
+            if d.batch == Some(0) {
+                return err("batch is the settings each round proposes; it must be at least 1");
+            }
+            Ok(Strategy { kind: StrategyKind::Ego, samples, seed: d.seed, initial, batch: d.batch.unwrap_or(1) })
+        }
+        (kind, samples) => Ok(Strategy { kind, samples: samples.unwrap_or(0), seed: d.seed, ..Strategy::default() }),
+    }
+}
+
 fn check_scene_set(src: &SourceFile, set: &Spanned<SceneSet>, table: &str) -> Result<SceneSet, ConfigError> {
     let s = set.get_ref();
     if s.families.is_empty() || s.count == 0 {
@@ -308,10 +357,22 @@ mod tests {
         .unwrap();
         assert_eq!(s.axes.len(), 2);
         assert_eq!(s.axes[1].domain, Domain::Range { lo: 0.5, hi: 32.0, log: true });
-        assert_eq!(s.strategy, Strategy { kind: StrategyKind::Lhs, samples: 8, seed: 0 });
+        assert_eq!(s.strategy, Strategy { kind: StrategyKind::Lhs, samples: 8, ..Strategy::default() });
         assert!(s.out_dir.ends_with("sweeps/s"));
         let Bases::Scenes(set) = &s.bases else { panic!("{s:?}") };
         assert_eq!(set.scenes().collect::<Vec<_>>(), vec![(Family::Random, 0), (Family::Random, 1), (Family::Random, 2)]);
+    }
+
+    const RANGE: &str = "[axes]\n\"costmap.w_offset\" = { range = [1.0, 64.0], log = true }\n";
+
+    #[test]
+    fn an_ego_strategy_defaults_its_initial_design_and_batch() {
+        let s = load(&format!("{HEAD}{RANGE}[strategy]\nkind = \"ego\"\nsamples = 30\nseed = 2\n")).unwrap();
+        assert_eq!(s.strategy, Strategy { kind: StrategyKind::Ego, samples: 30, seed: 2, initial: 10, batch: 1 });
+        let s = load(&format!("{HEAD}{RANGE}[strategy]\nkind = \"ego\"\nsamples = 8\ninitial = 3\nbatch = 2\n")).unwrap();
+        assert_eq!((s.strategy.initial, s.strategy.batch), (3, 2));
+        assert_eq!(Strategy::default_initial(8, 1), 4, "half the budget when 10 per axis is more");
+        assert_eq!(Strategy::default_initial(5, 2), 3, "one more than the axes when half the budget is fewer");
     }
 
     #[test]
@@ -322,6 +383,11 @@ mod tests {
             (format!("{HEAD}[axes]\n\"costmap.w_offset\" = {{ range = [0.0, 1.0], log = true }}\n"), "log range must be positive"),
             (format!("{HEAD}[axes]\n\"costmap.w_offset\" = {{ range = [1.0, 2.0] }}\n"), "a grid cannot enumerate"),
             (format!("{HEAD}[axes]\n\"costmap.w_offset\" = [1.0]\n[strategy]\nkind = \"random\"\n"), "need samples"),
+            (format!("{HEAD}[axes]\n\"costmap.w_offset\" = [1.0, 2.0]\n[strategy]\nkind = \"ego\"\nsamples = 8\n"), "give it a range"),
+            (format!("{HEAD}{RANGE}[strategy]\nkind = \"ego\"\nsamples = 8\ninitial = 8\n"), "fewer than samples = 8"),
+            (format!("{HEAD}{RANGE}[strategy]\nkind = \"ego\"\nsamples = 2\n"), "ego needs samples ≥ 3"),
+            (format!("{HEAD}{RANGE}[strategy]\nkind = \"ego\"\nsamples = 8\nbatch = 0\n"), "at least 1"),
+            (format!("{HEAD}{RANGE}[strategy]\nkind = \"lhs\"\nsamples = 8\nbatch = 2\n"), "apply to kind"),
             (format!("{HEAD}[set]\n\"costmap.w_offset\" = 2.0\n[axes]\n\"costmap.w_offset\" = [1.0]\n"), "either fixed or varied"),
             (
                 format!("{HEAD}[axes]\n\"costmap.w_offset\" = [1.0]\n[test]\nfamilies = [\"random\"]\ncount = 2\nfirst = 2\n"),

@@ -4,6 +4,7 @@
 //! `<out>/points/`, written atomically, which is all a resumed sweep (or a cluster's collect
 //! job) needs: a point is done exactly when its file is there.
 
+pub mod ego;
 pub mod objective;
 pub mod sample;
 pub mod slurm;
@@ -42,13 +43,15 @@ pub struct Point {
 }
 
 /// A sweep made concrete: its base pipelines (the sweep's `[set]` applied), its settings and
-/// its points, setting-major (point = setting × bases + base).
+/// its points, setting-major (point = setting × bases + base). An ego sweep's settings are its
+/// initial design and the rounds recorded so far; [`Plan::advance`] adds the next.
 pub struct Plan {
     pub sweep: Sweep,
     pub objective: Objective,
     pub bases: Vec<Pipeline>,
     pub settings: Vec<Setting>,
     pub points: Vec<Point>,
+    pub rounds: Vec<ego::Round>,
 }
 
 /// A point's run failed: what the point's `.failed` file says.
@@ -72,7 +75,14 @@ impl Plan {
     /// the bases with the session's options and checks every setting against every base, so a
     /// bad parameter stops the sweep before anything runs.
     pub fn new(sweep: &Sweep, session: &Session) -> Result<Plan> {
-        Plan::with_settings(sweep, session, sample::settings(&sweep.axes, &sweep.strategy))
+        let mut plan = Plan::with_settings(sweep, session, sample::settings(&sweep.axes, &sweep.strategy))?;
+        if sweep.strategy.kind == StrategyKind::Ego {
+            for round in ego::recorded(sweep, &plan.settings)? {
+                plan.add_settings(round.proposed.clone())?;
+                plan.rounds.push(round);
+            }
+        }
+        Ok(plan)
     }
 
     /// [`Plan::new`] with the settings given rather than sampled from the axes.
@@ -98,14 +108,53 @@ impl Plan {
                 bail!("{}: two base pipelines are named {:?} ({} and {})", sweep.path.display(), b.name, other.path.display(), b.path.display());
             }
         }
-        let mut points = Vec::new();
-        for (s, setting) in settings.iter().enumerate() {
-            for base in &bases {
-                base.with(setting).map_err(anyhow::Error::msg).with_context(|| format!("{}: setting {s} on {}", sweep.path.display(), base.name))?;
-                points.push(Point { index: points.len(), setting: s, base: base.name.clone(), params: setting.clone() });
+        let mut plan = Plan { sweep: sweep.clone(), objective, bases, settings: vec![], points: vec![], rounds: vec![] };
+        plan.add_settings(settings)?;
+        Ok(plan)
+    }
+
+    /// Appends settings (and their points, checked on every base); the new points' indices.
+    fn add_settings(&mut self, settings: Vec<Setting>) -> Result<Vec<usize>> {
+        let first = self.points.len();
+        for setting in settings {
+            let s = self.settings.len();
+            for base in &self.bases {
+                base.with(&setting)
+                    .map_err(anyhow::Error::msg)
+                    .with_context(|| format!("{}: setting {s} on {}", self.sweep.path.display(), base.name))?;
+                self.points.push(Point { index: self.points.len(), setting: s, base: base.name.clone(), params: setting.clone() });
             }
+            self.settings.push(setting);
         }
-        Ok(Plan { sweep: sweep.clone(), objective, bases, settings, points })
+        Ok((first..self.points.len()).collect())
+    }
+
+    /// Whether an ego sweep has settings left to propose.
+    pub fn rounds_left(&self) -> bool {
+        let s = &self.sweep.strategy;
+        s.kind == StrategyKind::Ego && self.settings.len() < s.samples && self.rounds.last().is_none_or(|r| !r.proposed.is_empty())
+    }
+
+    /// An ego sweep's next round, once every setting so far has its results (`done`): the model
+    /// fitted on each setting's mean objective proposes it and it is recorded before it runs.
+    /// The new points (none when no round is left or the model proposes only settings already run).
+    pub fn advance(&mut self, done: &[SweepRow]) -> Result<Vec<usize>> {
+        if !self.rounds_left() {
+            return Ok(vec![]);
+        }
+        let fitted_on: Vec<ego::Observed> = crate::report::sweep::settings(done)
+            .into_iter()
+            .filter_map(|r| r.objective.map(|objective| ego::Observed { setting: r.params, objective }))
+            .collect();
+        let strategy = &self.sweep.strategy;
+        let number = self.rounds.len() + 1;
+        let count = strategy.batch.min(strategy.samples - self.settings.len());
+        let proposed = ego::propose(&self.sweep.axes, strategy.seed.wrapping_add(number as u64), &fitted_on, count, &self.settings)
+            .with_context(|| format!("sweep {:?}, round {number}", self.sweep.name))?;
+        let round = ego::record(&self.sweep, ego::Round { round: number, fitted_on, proposed })?;
+        let points = self.add_settings(round.proposed.clone())?;
+        self.rounds.push(round);
+        Ok(points)
     }
 
     /// The point's pipeline: its base with its setting, named `<sweep>-s<setting>-<base>`.
@@ -123,7 +172,7 @@ impl Plan {
     }
 
     fn points_dir(&self) -> PathBuf {
-        self.sweep.out_dir.join("points")
+        points_dir(&self.sweep)
     }
 
     fn result_file(&self, point: usize) -> PathBuf {
@@ -169,14 +218,6 @@ impl Plan {
             }
         }
         Ok(progress)
-    }
-
-    /// Removes every result, for a sweep started over.
-    pub fn restart(&self) -> Result<()> {
-        match std::fs::remove_dir_all(self.points_dir()) {
-            Err(e) if e.kind() != std::io::ErrorKind::NotFound => Err(e).with_context(|| format!("cannot remove {}", self.points_dir().display())),
-            _ => Ok(()),
-        }
     }
 
     /// Runs one point through `session` and leaves its result (or its failure) in `<out>/points/`.
@@ -274,6 +315,10 @@ impl Plan {
             StrategyKind::Grid => "every combination of the axes".into(),
             StrategyKind::Random => format!("{} random draws, seed {}", s.samples, s.seed),
             StrategyKind::Lhs => format!("a Latin hypercube of {} points, seed {}", s.samples, s.seed),
+            StrategyKind::Ego => format!(
+                "efficient global optimisation, seed {}: a Latin hypercube of {}, then rounds of {} proposed by a Gaussian-process model's expected improvement, {} settings at most",
+                s.seed, s.initial, s.batch, s.samples
+            ),
         }
     }
 
@@ -288,6 +333,21 @@ impl Plan {
             "settings": self.settings,
         })
     }
+}
+
+fn points_dir(sweep: &Sweep) -> PathBuf {
+    sweep.out_dir.join("points")
+}
+
+/// Removes every result and every proposed round, for a sweep started over (before its plan
+/// is made, which reads the rounds).
+pub fn restart(sweep: &Sweep) -> Result<()> {
+    let dir = points_dir(sweep);
+    match std::fs::remove_dir_all(&dir) {
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(e).with_context(|| format!("cannot remove {}", dir.display())),
+        _ => {}
+    }
+    ego::forget(sweep)
 }
 
 /// Writes each scene of `set` and its pipeline into `dir`; the pipeline files, in set order.

@@ -16,6 +16,7 @@ pub type Setting = BTreeMap<String, toml::Value>;
 /// cleanly (a weight known to 1e-4 of itself is past what a sweep can resolve).
 const SIGNIFICANT: i32 = 4;
 
+/// The strategy's settings; for ego, its initial design (the rounds add the rest).
 pub fn settings(axes: &[Axis], strategy: &Strategy) -> Vec<Setting> {
     let mut rng = ChaCha8Rng::seed_from_u64(strategy.seed);
     match strategy.kind {
@@ -23,20 +24,22 @@ pub fn settings(axes: &[Axis], strategy: &Strategy) -> Vec<Setting> {
         StrategyKind::Random => {
             (0..strategy.samples).map(|_| axes.iter().map(|a| (a.key.clone(), at(&a.domain, rng.random::<f64>()))).collect()).collect()
         }
-        StrategyKind::Lhs => {
-            let n = strategy.samples;
-            // Each axis: the n strata in a random order, a uniform draw inside each.
-            let columns: Vec<Vec<toml::Value>> = axes
-                .iter()
-                .map(|a| {
-                    let mut strata: Vec<usize> = (0..n).collect();
-                    strata.shuffle(&mut rng);
-                    strata.into_iter().map(|k| at(&a.domain, (k as f64 + rng.random::<f64>()) / n as f64)).collect()
-                })
-                .collect();
-            (0..n).map(|i| axes.iter().zip(&columns).map(|(a, c)| (a.key.clone(), c[i].clone())).collect()).collect()
-        }
+        StrategyKind::Lhs => latin_hypercube(axes, strategy.samples, &mut rng),
+        StrategyKind::Ego => latin_hypercube(axes, strategy.initial, &mut rng),
     }
+}
+
+/// `n` settings: each axis's n strata in a random order, a uniform draw inside each.
+fn latin_hypercube(axes: &[Axis], n: usize, rng: &mut ChaCha8Rng) -> Vec<Setting> {
+    let columns: Vec<Vec<toml::Value>> = axes
+        .iter()
+        .map(|a| {
+            let mut strata: Vec<usize> = (0..n).collect();
+            strata.shuffle(rng);
+            strata.into_iter().map(|k| at(&a.domain, (k as f64 + rng.random::<f64>()) / n as f64)).collect()
+        })
+        .collect();
+    (0..n).map(|i| axes.iter().zip(&columns).map(|(a, c)| (a.key.clone(), c[i].clone())).collect()).collect()
 }
 
 /// Every combination of the axes' values, the last axis varying fastest.
@@ -48,12 +51,17 @@ fn grid(axes: &[Axis]) -> Vec<Setting> {
 }
 
 /// The value at quantile `u` ∈ [0, 1) of a domain.
-fn at(domain: &Domain, u: f64) -> toml::Value {
+pub(super) fn at(domain: &Domain, u: f64) -> toml::Value {
     match domain {
         Domain::Values(values) => values[((u * values.len() as f64) as usize).min(values.len() - 1)].clone(),
         Domain::Range { lo, hi, log: false } => toml::Value::Float(round(lo + u * (hi - lo))),
         Domain::Range { lo, hi, log: true } => toml::Value::Float(round((lo.ln() + u * (hi.ln() - lo.ln())).exp())),
     }
+}
+
+/// Where a range's value lies in it, in [0, 1] (in the logarithm for a log range): `at`'s inverse.
+pub(super) fn quantile(lo: f64, hi: f64, log: bool, v: f64) -> f64 {
+    if log { (v.ln() - lo.ln()) / (hi.ln() - lo.ln()) } else { (v - lo) / (hi - lo) }
 }
 
 fn round(v: f64) -> f64 {
@@ -82,7 +90,7 @@ mod tests {
             axis("costmap.model", Domain::Values(vec!["original".into(), "drag_offset".into()])),
             axis("costmap.w_offset", Domain::Values(vec![1.into(), 2.into(), 4.into()])),
         ];
-        let s = settings(&axes, &Strategy { kind: StrategyKind::Grid, samples: 0, seed: 0 });
+        let s = settings(&axes, &Strategy::default());
         assert_eq!(s.len(), 6);
         assert_eq!(s[0]["costmap.model"].as_str(), Some("original"));
         assert_eq!(floats(&s, "costmap.w_offset"), [1.0, 2.0, 4.0, 1.0, 2.0, 4.0]);
@@ -94,7 +102,7 @@ mod tests {
     fn a_latin_hypercube_fills_every_stratum_once() {
         let n = 10;
         let axes = [axis("a", Domain::Range { lo: 0.0, hi: 1.0, log: false }), axis("b", Domain::Range { lo: 1.0, hi: 1000.0, log: true })];
-        let strategy = Strategy { kind: StrategyKind::Lhs, samples: n, seed: 3 };
+        let strategy = Strategy { kind: StrategyKind::Lhs, samples: n, seed: 3, ..Strategy::default() };
         let s = settings(&axes, &strategy);
         assert_eq!(s, settings(&axes, &strategy));
         assert_ne!(s, settings(&axes, &Strategy { seed: 4, ..strategy.clone() }));
@@ -110,7 +118,7 @@ mod tests {
     #[test]
     fn random_points_stay_in_their_domain_with_four_significant_digits() {
         let axes = [axis("a", Domain::Range { lo: 0.5, hi: 32.0, log: true }), axis("b", Domain::Values(vec![0.03.into(), 0.05.into()]))];
-        let s = settings(&axes, &Strategy { kind: StrategyKind::Random, samples: 200, seed: 0 });
+        let s = settings(&axes, &Strategy { kind: StrategyKind::Random, samples: 200, ..Strategy::default() });
         let a = floats(&s, "a");
         assert!(a.iter().all(|v| (0.5..=32.0).contains(v) && (round(*v) - v).abs() == 0.0));
         assert!(a.iter().filter(|v| **v < 4.0).count() > 80, "log-uniform: half the draws below the geometric mean 4");

@@ -1,7 +1,8 @@
 //! The Slurm executor: a sweep's unfinished points as job arrays, one task a point. Each base's
 //! first point computes its field, so those are one array and the other points a second array
 //! that waits for the first (`afterany`: a failed field fails only its own points); a last job
-//! collects the results into the table and page. Every task runs `wespr sweep SWEEP --point K`
+//! collects the results into the table and page (for an ego sweep with settings left, it
+//! proposes the next round and submits that in turn). Every task runs `wespr sweep SWEEP --point K`
 //! on the shared store and leaves its point's result or failure file, which is all
 //! `wespr sweep status` reads; resubmitting submits only what has no result.
 
@@ -73,7 +74,12 @@ pub fn submit(plan: &Plan, todo: &[usize], options: &SlurmOptions) -> Result<Vec
         jobs.push(Job { id, role: role.into(), points });
     }
     let after = format!("--dependency=afterany:{}", jobs.last().expect("todo is not empty").id);
-    let id = sbatch(plan, &dir, "collect", &[after, format!("--wrap=exec {}", wespr("--collect"))], options)?;
+    // The collect job of an ego sweep with settings left submits the next round, with these options.
+    let collect = std::iter::once(format!("--collect --executor slurm --max-concurrent {}", options.max_concurrent))
+        .chain(options.sbatch_args.iter().map(|a| format!("--sbatch-arg={a:?}")))
+        .collect::<Vec<_>>()
+        .join(" ");
+    let id = sbatch(plan, &dir, "collect", &[after, format!("--wrap=exec {}", wespr(&collect))], options)?;
     jobs.push(Job { id, role: "collect".into(), points: vec![] });
     write_atomic(&jobs_file(plan), &serde_json::to_vec_pretty(&jobs)?)?;
     Ok(jobs)

@@ -23,12 +23,16 @@ pub fn train_sweep(sweep: &Sweep) -> Result<Sweep> {
     Ok(Sweep { out_dir: sweep.out_dir.join("train"), test: None, ..sweep.clone() })
 }
 
-/// The held-out sweep: the tuned setting (0) and the defaults (1, no parameter changed) on `[test]`.
-pub fn test_plan(sweep: &Sweep, session: &Session, tuned: &Setting) -> Result<Plan> {
+/// The held-out sweep: `[test]`'s scenes, under the tune's `test/`.
+pub fn test_sweep(sweep: &Sweep) -> Result<Sweep> {
+    train_sweep(sweep)?;
     let test = sweep.test.clone().expect("train_sweep checked it");
-    let held_out =
-        Sweep { name: format!("{}-test", sweep.name), bases: Bases::Scenes(test), out_dir: sweep.out_dir.join("test"), test: None, ..sweep.clone() };
-    Plan::with_settings(&held_out, session, vec![tuned.clone(), Setting::new()])
+    Ok(Sweep { name: format!("{}-test", sweep.name), bases: Bases::Scenes(test), out_dir: sweep.out_dir.join("test"), test: None, ..sweep.clone() })
+}
+
+/// The held-out plan: the tuned setting (0) and the defaults (1, no parameter changed) on `[test]`.
+pub fn test_plan(sweep: &Sweep, session: &Session, tuned: &Setting) -> Result<Plan> {
+    Plan::with_settings(&test_sweep(sweep)?, session, vec![tuned.clone(), Setting::new()])
 }
 
 /// One setting on the held-out scenes.

@@ -150,6 +150,16 @@ fn tune_picks_the_best_training_setting_and_judges_it_on_held_out_scenes() {
     assert!(page.contains("## Held-out scenes") && page.contains("wind-aware planning with the tuned weights"), "{page}");
 }
 
+/// Whether a Slurm answers here; under `CI=true` it must.
+fn slurm_available() -> bool {
+    let available = Command::new("sinfo").arg("-h").output().is_ok_and(|o| o.status.success() && !o.stdout.is_empty());
+    if !available {
+        assert!(std::env::var("CI").as_deref() != Ok("true"), "CI must start Slurm (tests/slurm/start.sh) before the tests");
+        eprintln!("skipped: no Slurm here (start one with tests/slurm/start.sh)");
+    }
+    available
+}
+
 fn slurm_status(sandbox: &Sandbox) -> String {
     ok(&sandbox.wespr(&["sweep", "status", sandbox.file().to_str().unwrap()]))
 }
@@ -172,10 +182,7 @@ fn wait_for_jobs(sandbox: &Sandbox) -> String {
 /// resubmission runs that point alone.
 #[test]
 fn a_slurm_sweep_runs_as_job_arrays_and_a_lost_task_is_resubmitted() {
-    let available = Command::new("sinfo").arg("-h").output().is_ok_and(|o| o.status.success() && !o.stdout.is_empty());
-    if !available {
-        assert!(std::env::var("CI").as_deref() != Ok("true"), "CI must start Slurm (tests/slurm/start.sh) before the tests");
-        eprintln!("skipped: no Slurm here (start one with tests/slurm/start.sh)");
+    if !slurm_available() {
         return;
     }
     let sandbox = Sandbox::new("slurm", "[scenes]\nfamilies = [\"jet_across\"]\ncount = 2\nseed = 3\n[axes]\n\"costmap.w_offset\" = [1.0, 16.0]\n");
@@ -206,4 +213,83 @@ fn a_slurm_sweep_runs_as_job_arrays_and_a_lost_task_is_resubmitted() {
     assert!(after.iter().any(|(p, _)| p.ends_with(format!("{lost:05}.json"))));
     let (batch, _) = parquet::read(&out.join("sweep.parquet")).unwrap();
     assert_eq!(batch.num_rows(), 4);
+}
+
+const EGO: &str = "[scenes]\nfamilies = [\"jet_across\"]\ncount = 1\n[axes]\n\"costmap.w_offset\" = { range = [1.0, 64.0], log = true }\n[strategy]\nkind = \"ego\"\nsamples = 4\ninitial = 2\nseed = 5\n";
+
+fn rounds(out: &Path) -> Vec<serde_json::Value> {
+    (1..).map_while(|r| std::fs::read(out.join(format!("rounds/{r:03}.json"))).ok()).map(|b| serde_json::from_slice(&b).unwrap()).collect()
+}
+
+/// A model-based sweep: an initial design of 2, then rounds of one proposal each, every round
+/// recorded (fitted on every setting before it) before its point runs. A resumed sweep
+/// proposes nothing again, and the same sweep elsewhere on the same store proposes the same.
+#[test]
+fn an_ego_sweep_records_its_rounds_and_proposes_the_same_on_a_rerun() {
+    let sandbox = Sandbox::new("ego", EGO);
+    let out = sandbox.out("ego");
+    let printed = ok(&sandbox.wespr(&["sweep", sandbox.file().to_str().unwrap()]));
+    assert!(printed.contains("round 1: the model proposes costmap.w_offset = "), "{printed}");
+    let recorded = rounds(&out);
+    assert!(!recorded.is_empty() && recorded.len() <= 2, "{recorded:?}");
+    let (batch, meta) = parquet::read(&out.join("sweep.parquet")).unwrap();
+    let settings = 2 + recorded.iter().map(|r| r["proposed"].as_array().unwrap().len()).sum::<usize>();
+    assert_eq!(batch.num_rows(), settings, "one row per setting on the one scene");
+    assert!(settings == 4 || recorded.last().unwrap()["proposed"].as_array().unwrap().is_empty(), "stopped early without converging");
+    for (k, round) in recorded.iter().enumerate() {
+        assert_eq!(round["fitted_on"].as_array().unwrap().len(), 2 + k, "round {} fitted on every setting before it: {round}", k + 1);
+    }
+    assert!(meta.lineage.params["strategy"].as_str().unwrap().contains("efficient global optimisation"), "{:?}", meta.lineage.params);
+
+    let resumed = ok(&sandbox.wespr(&["sweep", "--resume", sandbox.file().to_str().unwrap()]));
+    assert!(!resumed.contains("round "), "a resumed sweep proposed again:\n{resumed}");
+    assert_eq!(rounds(&out), recorded);
+    let status = slurm_status(&sandbox);
+    assert!(status.contains(&format!("model-based: {settings} of at most 4 settings")) && status.contains("all done"), "{status}");
+
+    // The same sweep with its results elsewhere: every point is found in the store, and the
+    // model, fitted on the same objectives, proposes the same settings.
+    let elsewhere = sandbox.dir.path().join("again");
+    std::fs::create_dir_all(&elsewhere).unwrap();
+    std::fs::copy(sandbox.file(), elsewhere.join("sweep.toml")).unwrap();
+    ok(&sandbox.wespr(&["sweep", elsewhere.join("sweep.toml").to_str().unwrap()]));
+    assert_eq!(rounds(&elsewhere.join("out/ego")), recorded);
+    let (again, _) = parquet::read(&elsewhere.join("out/ego/sweep.parquet")).unwrap();
+    assert_eq!(strings(&again, "stages_run").iter().filter(|s| !s.is_empty()).count(), 0, "every stage was in the store");
+    assert_eq!(parquet::read(&out.join("sweep.parquet")).unwrap().0.num_rows(), again.num_rows());
+}
+
+/// Through Slurm, an ego sweep's collect job proposes the next round and submits it, until
+/// the budget is spent.
+#[test]
+fn a_slurm_ego_sweep_submits_each_round_from_the_last_collect_job() {
+    if !slurm_available() {
+        return;
+    }
+    let sandbox = Sandbox::new("ego-slurm", &EGO.replace("samples = 4", "samples = 3"));
+    let out = sandbox.out("ego-slurm");
+    let submitted = ok(&sandbox.wespr(&["sweep", "--executor", "slurm", "--max-concurrent", "1", sandbox.file().to_str().unwrap()]));
+    assert!(submitted.contains("fields job") && submitted.contains("collect job"), "{submitted}");
+    let started = Instant::now();
+    let status = loop {
+        let status = slurm_status(&sandbox);
+        if status.contains("all done") {
+            break status;
+        }
+        assert!(started.elapsed() < Duration::from_secs(600), "the sweep did not finish in 10 minutes:\n{status}");
+        std::thread::sleep(Duration::from_secs(1));
+    };
+    let recorded = rounds(&out);
+    assert_eq!(recorded.len(), 1, "{status}");
+    let settings = 2 + recorded[0]["proposed"].as_array().unwrap().len();
+    assert!(status.contains(&format!("{settings} done, 0 failed, 0 pending")), "{status}");
+    let jobs: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("slurm/jobs.json")).unwrap()).unwrap();
+    let roles: Vec<&str> = jobs.as_array().unwrap().iter().map(|j| j["role"].as_str().unwrap()).collect();
+    assert_eq!(roles, ["points", "collect"], "the round's jobs, submitted by the first collect job");
+    let wait = Instant::now();
+    while !out.join("sweep.parquet").exists() || wait_for_jobs(&sandbox).contains("RUNNING") {
+        assert!(wait.elapsed() < Duration::from_secs(120), "no table after the last collect job");
+        std::thread::sleep(Duration::from_secs(1));
+    }
+    assert_eq!(parquet::read(&out.join("sweep.parquet")).unwrap().0.num_rows(), settings);
 }
