@@ -25,6 +25,9 @@ pub fn init(verbose: u8, quiet: bool, many_runs: bool) {
         (true, false, 0) => "warn,wespr::cli=info,wespr::sweep=info".to_owned(),
         _ => format!("warn,wespr={level}"),
     };
+    // Dependencies that log through the `log` facade show their errors here; without a logger
+    // set, egobox's solver would install its own, writing to stdout.
+    let _ = tracing_log::LogTracer::builder().with_max_level(tracing_log::log::LevelFilter::Error).init();
     let filter = EnvFilter::try_from_env("WESPR_LOG").unwrap_or_else(|_| EnvFilter::new(default));
     let _ = tracing_subscriber::fmt()
         .with_env_filter(filter)
