@@ -196,7 +196,7 @@ impl Plan {
                 }
             };
             if let Some(bytes) = read(&self.result_file(point.index))? {
-                let row: SweepRow = serde_json::from_slice(&bytes)
+                let mut row: SweepRow = serde_json::from_slice(&bytes)
                     .with_context(|| format!("{}: not a sweep point's result", self.result_file(point.index).display()))?;
                 if row.setting != point.setting || row.base != point.base || row.params != point.params {
                     bail!(
@@ -208,6 +208,7 @@ impl Plan {
                         row.base
                     );
                 }
+                self.score(&mut row);
                 progress.done.push(row);
             } else if let Some(bytes) = read(&self.failure_file(point.index))? {
                 progress
@@ -242,21 +243,28 @@ impl Plan {
         let metrics =
             stages.iter().find(|s| s.stage == LAST_STAGE).with_context(|| format!("{}: the run did not reach its metrics", pipeline.name))?;
         let summary = MetricsSummary::read(&session.store().file(&metrics.key, MetricsSummary::FILE_NAME))?.0.0;
-        let (objective, missing) = match self.objective.value(&summary) {
-            Ok(v) => (Some(v), None),
-            Err(figure) => (None, Some(figure.to_string())),
-        };
-        Ok(SweepRow {
+        let mut row = SweepRow {
             point: point.index,
             setting: point.setting,
             base: point.base.clone(),
             params: point.params.clone(),
-            objective,
-            missing,
+            objective: None,
+            missing: None,
             metrics: summary.iter().map(|r| (Figure::of(r).to_string(), r.mean)).collect(),
             keys: stages.iter().map(|s| (s.stage.clone(), s.key.clone())).collect(),
             ran: stages.iter().filter(|s| s.outcome == Outcome::Ran).map(|s| s.stage.clone()).collect(),
-        })
+        };
+        self.score(&mut row);
+        Ok(row)
+    }
+
+    /// The row's objective from its figures, by this plan's objective: a result read back is
+    /// scored again, so one written under an earlier `[objective]` counts by the current one.
+    fn score(&self, row: &mut SweepRow) {
+        (row.objective, row.missing) = match self.objective.evaluate(|f| row.metrics.get(&f.to_string()).copied().flatten()) {
+            Ok(v) => (Some(v), None),
+            Err(figure) => (None, Some(figure.to_string())),
+        };
     }
 
     /// Runs `todo` level by level, `jobs` points at a time; `each` sees every point as it ends.

@@ -137,9 +137,9 @@ impl Objective {
         Ok(Objective { terms })
     }
 
-    /// The objective over one run's summary; the first figure the summary lacks, if one does.
-    pub fn value(&self, summary: &[SummaryRow]) -> Result<f64, Figure> {
-        self.terms.iter().map(|(w, f)| f.value(summary).map(|v| w * v).ok_or_else(|| f.clone())).sum()
+    /// The objective with each figure's value from `figure`; the first it lacks, if one is.
+    pub fn evaluate(&self, figure: impl Fn(&Figure) -> Option<f64>) -> Result<f64, Figure> {
+        self.terms.iter().map(|(w, f)| figure(f).map(|v| w * v).ok_or_else(|| f.clone())).sum()
     }
 }
 
@@ -182,10 +182,10 @@ mod tests {
             row("trials", Some(Planner::Wespr), Some(Condition::NoWind), "collided", 0.9),
             row("reduction", None, None, "max_dev_m", 30.0),
         ];
-        assert!((o.value(&summary).unwrap() - (0.04 + 2.0 - 15.0)).abs() < 1e-12);
+        assert!((o.evaluate(|f| f.value(&summary)).unwrap() - (0.04 + 2.0 - 15.0)).abs() < 1e-12);
         let missing = Objective::parse("-reduction_vs_base_star.max_dev_m").unwrap();
         assert_eq!(missing.terms[0].0, -1.0);
-        assert_eq!(missing.value(&summary).unwrap_err().to_string(), "reduction_vs_base_star.max_dev_m");
+        assert_eq!(missing.evaluate(|f| f.value(&summary)).unwrap_err().to_string(), "reduction_vs_base_star.max_dev_m");
     }
 
     #[test]

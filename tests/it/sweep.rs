@@ -118,6 +118,15 @@ fn a_killed_sweep_resumes_without_recomputing_finished_points() {
     assert_eq!(tmp, 0, "leftovers in the store's tmp/");
     let status = ok(&sandbox.wespr(&["sweep", "status", sandbox.file().to_str().unwrap()]));
     assert!(status.contains("4 points: 4 done, 0 failed, 0 pending"), "{status}");
+
+    // Results are scored by the sweep's objective as it is now, not as it was when they ran.
+    let edited = std::fs::read_to_string(sandbox.file()).unwrap().replace(" + 0.05 * trials.wespr.wind.path_length_m", "");
+    std::fs::write(sandbox.file(), edited).unwrap();
+    ok(&sandbox.wespr(&["--quiet", "sweep", "--collect", sandbox.file().to_str().unwrap()]));
+    let (batch, _) = parquet::read(&out.join("sweep.parquet")).unwrap();
+    let column = |n: &str| batch.column_by_name(n).unwrap().as_any().downcast_ref::<Float64Array>().unwrap().values().to_vec();
+    assert_eq!(column("objective"), column("metric.displacement.wespr.max_dev_m"));
+    assert_ne!(column("objective"), objective.values().to_vec());
 }
 
 /// The tuned setting is the training sweep's best; the held-out sweep runs it and the defaults
