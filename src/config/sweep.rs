@@ -309,7 +309,9 @@ fn check_strategy(src: &SourceFile, s: &Spanned<StrategyDoc>, axes: usize) -> Re
     match (d.kind, d.samples) {
         (StrategyKind::Grid, Some(_)) => err("a grid takes every combination; samples applies to random, lhs and ego only"),
         (StrategyKind::Random | StrategyKind::Lhs, None | Some(0)) => err("random and lhs need samples ≥ 1, e.g. samples = 16"),
-        (StrategyKind::Ego, None | Some(0..=2)) => err("ego needs samples ≥ 3 (the initial design and at least one proposed setting), e.g. samples = 16"),
+        (StrategyKind::Ego, None | Some(0..=2)) => {
+            err("ego needs samples ≥ 3 (the initial design and at least one proposed setting), e.g. samples = 16")
+        }
         (StrategyKind::Ego, Some(samples)) => {
             let initial = d.initial.unwrap_or_else(|| Strategy::default_initial(samples, axes));
             if initial < 2 || initial >= samples {

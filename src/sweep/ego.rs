@@ -178,13 +178,8 @@ mod tests {
     }
 
     fn search(seed: u64, initial: usize, rounds: usize, batch: usize) -> Vec<Observed> {
-        let strategy = crate::config::sweep::Strategy {
-            kind: crate::config::sweep::StrategyKind::Ego,
-            samples: initial + rounds * batch,
-            seed,
-            initial,
-            batch,
-        };
+        let strategy =
+            crate::config::sweep::Strategy { kind: crate::config::sweep::StrategyKind::Ego, samples: initial + rounds * batch, seed, initial, batch };
         let mut observed: Vec<Observed> =
             super::super::sample::settings(&axes(), &strategy).into_iter().map(|s| Observed { objective: branin(&s), setting: s }).collect();
         for round in 0..rounds {
