@@ -14,6 +14,7 @@ use serde::{Deserialize, Serialize};
 
 use super::sample::{Setting, at, quantile};
 use crate::config::sweep::{Axis, Domain, Sweep};
+use crate::store::write_new;
 
 /// A setting the model was fitted on, with its mean objective over the bases.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -32,7 +33,7 @@ pub struct Round {
     pub proposed: Vec<Setting>,
 }
 
-fn rounds_dir(sweep: &Sweep) -> PathBuf {
+pub(super) fn rounds_dir(sweep: &Sweep) -> PathBuf {
     sweep.out_dir.join("rounds")
 }
 
@@ -84,35 +85,18 @@ fn in_domain(axes: &[Axis], setting: &Setting) -> bool {
 /// Records `round` unless another process recorded that round first; the round that holds.
 pub fn record(sweep: &Sweep, round: Round) -> Result<Round> {
     let path = round_file(sweep, round.round);
-    let dir = rounds_dir(sweep);
-    std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
-    let mut tmp = tempfile::Builder::new().prefix(crate::store::TMP_PREFIX).tempfile_in(&dir)?;
-    std::io::Write::write_all(&mut tmp, &serde_json::to_vec_pretty(&round)?)?;
-    tmp.as_file().sync_all()?;
-    match tmp.persist_noclobber(&path) {
-        Ok(_) => Ok(round),
-        Err(e) if e.error.kind() == std::io::ErrorKind::AlreadyExists => {
-            let bytes = std::fs::read(&path).with_context(|| format!("cannot read {}", path.display()))?;
-            serde_json::from_slice(&bytes).with_context(|| format!("{}: not a round of sweep proposals", path.display()))
-        }
-        Err(e) => Err(e.error).with_context(|| format!("cannot write {}", path.display())),
+    if write_new(&path, &serde_json::to_vec_pretty(&round)?)? {
+        return Ok(round);
     }
-}
-
-/// Removes every recorded round, for a sweep started over.
-pub fn forget(sweep: &Sweep) -> Result<()> {
-    let dir = rounds_dir(sweep);
-    match std::fs::remove_dir_all(&dir) {
-        Err(e) if e.kind() != std::io::ErrorKind::NotFound => Err(e).with_context(|| format!("cannot remove {}", dir.display())),
-        _ => Ok(()),
-    }
+    let bytes = std::fs::read(&path).with_context(|| format!("cannot read {}", path.display()))?;
+    serde_json::from_slice(&bytes).with_context(|| format!("{}: not a round of sweep proposals", path.display()))
 }
 
 /// Up to `count` new settings of highest expected improvement after `observed`, none equal to
 /// a setting in `known` (a proposal that rounds to a setting already run is dropped). The
 /// model works on the unit cube (each axis's quantile, in the logarithm for a log range) and
 /// runs on one thread: its multistart keeps the first of equal optima, so a seed gives the
-/// same proposals on every machine.
+/// same proposals whatever the thread count.
 pub fn propose(axes: &[Axis], seed: u64, observed: &[Observed], count: usize, known: &[Setting]) -> Result<Vec<Setting>> {
     if observed.len() < 2 {
         bail!("ego needs the objective of at least 2 settings to fit its model; it has {}", observed.len());
@@ -149,11 +133,6 @@ pub fn propose(axes: &[Axis], seed: u64, observed: &[Observed], count: usize, kn
     }
     proposed.truncate(count);
     Ok(proposed)
-}
-
-/// Where the rounds are kept, for messages.
-pub fn location(sweep: &Sweep) -> PathBuf {
-    rounds_dir(sweep)
 }
 
 #[cfg(test)]

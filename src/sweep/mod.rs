@@ -350,12 +350,13 @@ fn points_dir(sweep: &Sweep) -> PathBuf {
 /// Removes every result and every proposed round, for a sweep started over (before its plan
 /// is made, which reads the rounds).
 pub fn restart(sweep: &Sweep) -> Result<()> {
-    let dir = points_dir(sweep);
-    match std::fs::remove_dir_all(&dir) {
-        Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(e).with_context(|| format!("cannot remove {}", dir.display())),
-        _ => {}
+    for dir in [points_dir(sweep), ego::rounds_dir(sweep)] {
+        match std::fs::remove_dir_all(&dir) {
+            Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(e).with_context(|| format!("cannot remove {}", dir.display())),
+            _ => {}
+        }
     }
-    ego::forget(sweep)
+    Ok(())
 }
 
 /// Writes each scene of `set` and its pipeline into `dir`; the pipeline files, in set order.
