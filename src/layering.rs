@@ -9,7 +9,7 @@ use std::path::Path;
 const RULES: &[(&str, &[&str], &[&str])] = &[
     (
         "numerics",
-        &["lbm", "plan", "flight", "metrics", "perception", "checks", "crazyflie", "distance", "geometry", "grid", "wind"],
+        &["lbm", "plan", "flight", "metrics", "perception", "checks", "crazyflie", "distance", "geometry", "grid", "text", "wind"],
         &["stages", "config", "cli", "store", "report", "dag", "run", "sweep"],
     ),
     ("configuration", &["config"], &["stages", "cli", "store", "report", "dag", "run", "sweep"]),

@@ -27,4 +27,5 @@ pub mod scene_family;
 pub mod stages;
 pub mod store;
 pub mod sweep;
+pub mod text;
 pub mod wind;

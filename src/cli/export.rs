@@ -41,16 +41,20 @@ const TRAJECTORY_ABOUT: &str = "Write one planner's path from a plan artifact as
     <planner>.poly4d       the raw trajectory memory image: per piece x^0..x^7, y^0..y^7, z^0..z^7, yaw^0..yaw^7 and the \
     duration, little-endian f32 (132 bytes a piece; the 4096-byte memory holds 31)\n\
     <planner>.compressed   the compressed form: the start point (mm, 0.1°), then per piece a 3-byte header and the x, y \
-    Bézier control points in mm (int16); about a quarter of the raw size, for paths of more than 31 pieces. Its \
-    millimetre control points and millisecond durations keep the position within about a millimetre, but make the \
-    acceleration step at the joints of short pieces (printed): prefer poly4d when it fits\n\
+    Bézier control points in mm (int16), then the end marker (a header with zero duration, where the firmware stops \
+    reading); about a quarter of the raw size, for paths of more than 31 pieces. Its millimetre control points keep \
+    the position within half a millimetre plus half a millisecond of travel (about 1 mm at 1 m/s), but velocity and \
+    acceleration step where pieces join, most for short pieces (printed; a warning above 0.1 g): prefer poly4d when \
+    it fits\n\
     <planner>.csv          the Crazyswarm2 / uav_trajectory CSV of the raw pieces (Duration,x^0,...,yaw^7)\n\
     <planner>.json         what was written: format, file, pieces, duration, start, altitude, the plan, the error\n\
     fly_trajectory.py      uploads the file with cflib, defines it, takes off, flies it, lands\n\
     config.txt             a uSD-deck config logging, at 100 Hz, the variables `wespr replay` reads\n\n\
-    Each span of the path's quintic spline is one piece, so the raw pieces are the curve itself (to f32); the \
-    command prints the largest position, velocity and acceleration error against the path's 100 Hz samples. \
-    z is the scene's h_min (or --altitude), yaw 0.";
+    Each span of the path's quintic spline is one piece, so the raw pieces are the curve itself (to f32). The \
+    command prints, and the JSON records, what the Crazyflie flies against the planned curve: the largest position, \
+    velocity and acceleration error over 64 intervals of every piece, both ends included (the high-level commander \
+    evaluates at whatever phase the trajectory started, so it meets the joins), and the largest velocity and \
+    acceleration step from one piece's end to the next one's start. z is the scene's h_min (or --altitude), yaw 0.";
 
 const TRAJECTORY_EXAMPLES: &str = "Examples:\n  \
     wespr export trajectory env2:plan --planner wespr --out-dir fly/            poly4d (the default)\n  \
@@ -208,7 +212,7 @@ fn export_trajectory(store_path: &Path, a: &TrajectoryArgs, quiet: bool) -> Resu
     out.put_all(&files, Overwrite { allowed: a.force, flag: "--force" })?;
     out.save()?;
     if !quiet {
-        let [p, v, acc] = exported.errors;
+        let [p, v, acc] = exported.accuracy.max_error;
         let names: Vec<&str> = files.iter().skip(1).map(|(n, _)| *n).collect();
         println!(
             "wrote {} ({} pieces, {} bytes, {:.2} s) with {}",
@@ -218,7 +222,12 @@ fn export_trajectory(store_path: &Path, a: &TrajectoryArgs, quiet: bool) -> Resu
             path.summary.duration_s,
             names.join(", ")
         );
-        println!("largest error against the path's 100 Hz samples: position {p:.1e} m, velocity {v:.1e} m/s, acceleration {acc:.1e} m/s²");
+        let [dv, da] = exported.accuracy.join_step;
+        println!("largest error along the whole curve: position {p:.1e} m, velocity {v:.1e} m/s, acceleration {acc:.1e} m/s²");
+        println!("largest step where pieces join: velocity {dv:.1e} m/s, acceleration {da:.1e} m/s²");
+    }
+    for warning in &exported.warnings {
+        tracing::warn!("{}: {warning}", a.out_dir.join(files[0].0).display());
     }
     Ok(())
 }

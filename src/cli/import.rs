@@ -8,7 +8,7 @@ use clap::Args;
 
 use crate::artifact::{Artifact, Lineage};
 use crate::flight::{Condition, FlightLog};
-use crate::logs::{Format, ImportOptions, file_stem, group_by_stem, import_labelled};
+use crate::logs::{Columns, Format, ImportOptions, file_stem, group_by_stem, import_labelled};
 use crate::output_dir::{OutputDir, Overwrite, Put};
 use crate::plan::Planner;
 use crate::store::TMP_PREFIX;
@@ -19,7 +19,8 @@ use crate::store::TMP_PREFIX;
     wespr import run.csv --format cfclient-csv --planner wespr --condition wind --trial 2\n  \
     wespr import bag.mcap --out flights/                   a Crazyswarm2 rosbag2 bag\n  \
     wespr import take.csv --body cf231                     an OptiTrack Motive export, one rigid body\n  \
-    wespr import wespr-wind-00.pose.csv wespr-wind-00.target.csv   two cfclient log blocks, one flight\n\n\
+    wespr import wespr-wind-00.pose.csv wespr-wind-00.target.csv   two cfclient log blocks, one flight\n  \
+    wespr import run.csv --columns t=time_ms,x=pos_x,y=pos_y,z=pos_z   a CSV with its own column names\n\n\
     Each FILE becomes OUT/<file stem>.flight.mcap (a wespr.flight artifact: Foxglove opens it).\n\
     A stem of the form <planner>-<condition>-<trial> (e.g. base-wind-03) fills those fields\n\
     when the flags do not. cfclient CSV files of one session, one per log block, that share a\n\
@@ -40,6 +41,19 @@ pub struct ImportArgs {
     /// by its last segment or in full). Without it, a crazyflies.yaml beside the bag names them.
     #[arg(long, value_name = "TOPIC=VARS", value_parser = parse_log_vars)]
     log_vars: Vec<(String, Vec<String>)>,
+    /// Which columns of a CSV log hold time, position and orientation, for a header wespr does
+    /// not read by itself: QUANTITY=COLUMN[:UNIT],…, e.g.
+    /// `--columns t=time_ms,x=pos_x:mm,y=pos_y:mm,z=pos_z:mm`.
+    ///
+    /// Without it a CSV log needs a time column `Timestamp`, `timestamp` (milliseconds, as cflib
+    /// hands its log callback), `time` or `t` (seconds), or one with a unit suffix (`time_us`),
+    /// and Crazyflie variable names (`stateEstimate.x`, any case). Quantities: t; x, y, z; vx,
+    /// vy, vz; qx, qy, qz, qw or roll, pitch, yaw (as the Crazyflie logs them). Units: t in s,
+    /// ms or us, stated unless the column's name says it (`time_ms`, `timestamp` = ms, `time` =
+    /// s); x, y, z in m (default) or mm; vx, vy, vz in m/s (default) or mm/s; angles in deg
+    /// (default) or rad. Columns it does not name are read as without it.
+    #[arg(long, value_name = "QUANTITY=COLUMN[:UNIT],…")]
+    columns: Option<Columns>,
     /// Directory for the flight files (created if missing).
     #[arg(long, default_value = ".")]
     out: PathBuf,
@@ -92,7 +106,12 @@ pub fn import(args: &ImportArgs, quiet: bool) -> Result<()> {
             .collect::<Result<Vec<_>>>()
             .and_then(|read| {
                 let files: Vec<(&Path, &[u8])> = read.iter().map(|(p, b)| (*p, b.as_slice())).collect();
-                let options = ImportOptions { strict: args.strict, body: args.body.clone(), log_vars: args.log_vars.iter().cloned().collect() };
+                let options = ImportOptions {
+                    strict: args.strict,
+                    body: args.body.clone(),
+                    log_vars: args.log_vars.iter().cloned().collect(),
+                    columns: args.columns.clone(),
+                };
                 import_labelled(&files, args.format, &options, args.planner, args.condition, args.trial)
             });
         match imported {

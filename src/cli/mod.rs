@@ -161,7 +161,8 @@ pub fn main() -> ExitCode {
     match dispatch(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            // An error may quote a file's own bytes (a TSV line, a name with an escape sequence).
+            eprintln!("error: {}", crate::text::printable(&format!("{e:#}")));
             if let Some(snippet) = e.downcast_ref::<ConfigError>().and_then(|c| c.snippet.as_ref()) {
                 eprintln!("{snippet}");
             }

@@ -75,6 +75,9 @@ pub struct ReplayArgs {
     /// The variable names of the bags' LogDataGeneric topics (as `wespr import --log-vars`).
     #[arg(long, value_name = "TOPIC=VARS", value_parser = super::import::parse_log_vars)]
     log_vars: Vec<(String, Vec<String>)>,
+    /// Which columns of CSV logs hold time, position, … (as `wespr import --columns`).
+    #[arg(long, value_name = "QUANTITY=COLUMN[:UNIT],…")]
+    columns: Option<crate::logs::Columns>,
     /// Name of the replay's runs and report [default: <pipeline name>-replay].
     #[arg(long, value_name = "NAME")]
     name: Option<String>,
@@ -136,6 +139,7 @@ pub fn replay(store_path: &Path, args: &ReplayArgs, quiet: bool) -> Result<()> {
         strict: args.strict,
         body: args.body.clone(),
         log_vars: args.log_vars.iter().cloned().collect(),
+        columns: args.columns.clone(),
     };
     let session = Session::open(store_path, args.common.options(None))?;
     let pipeline = session.load(&args.pipeline)?;

@@ -14,6 +14,7 @@ use crate::store::write_atomic;
 use crate::sweep::slurm::{self, SlurmOptions};
 use crate::sweep::tune::{self, HeldOut};
 use crate::sweep::{LAST_STAGE, Plan};
+use crate::text::count;
 
 #[derive(Debug, clap::Args)]
 #[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
@@ -233,9 +234,9 @@ fn run_local(session: &Session, plan: &Plan, todo: &[usize], common: &SweepCommo
     bar.finish_and_clear();
     if let Some(first) = failures.first() {
         bail!(
-            "{} of {} points failed (the first, point {} on {}: {}); their errors are in {}; rerun with --resume once fixed",
+            "{} of {} failed (the first, point {} on {}: {}); their errors are in {}; rerun with --resume once fixed",
             failures.len(),
-            todo.len(),
+            count(todo.len(), "point", "points"),
             first.point.index,
             first.point.base,
             first.error.lines().next().unwrap_or_default(),
@@ -256,9 +257,9 @@ fn finish(plan: &Plan, rows: &[SweepRow], started: Option<Instant>, quiet: bool)
     }
     let took = started.map_or(String::new(), |t| format!(" in {:.1} s", t.elapsed().as_secs_f64()));
     println!(
-        "{} points{took}, {} field solves; wrote {}",
-        rows.len(),
-        field_solves(rows),
+        "{}{took}, {}; wrote {}",
+        count(rows.len(), "point", "points"),
+        count(field_solves(rows), "field solve", "field solves"),
         written.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", ")
     );
     Ok(())
@@ -307,7 +308,8 @@ fn status(store: &Path, path: &Path) -> Result<()> {
         }
         let resume = format!("`wespr --store {} sweep {} --executor slurm --resume`", store.display(), path.display());
         if queue.is_empty() && (!progress.failed.is_empty() || !progress.pending.is_empty()) {
-            println!("  no job is queued and {} points have no result: resubmit them with {resume}", progress.failed.len() + progress.pending.len());
+            let missing = progress.failed.len() + progress.pending.len();
+            println!("  no job is queued and {} no result: resubmit with {resume}", count(missing, "point has", "points have"));
         } else if queue.is_empty() && plan.rounds_left() {
             println!("  no job is queued and the model has settings left to propose: go on with {resume}");
         }
@@ -361,10 +363,10 @@ pub fn tune(store: &Path, args: &TuneArgs, quiet: bool) -> Result<()> {
             );
         }
         println!(
-            "{} points in {:.1} s, {} field solves; wrote {}",
-            rows.len() + test_rows.len(),
+            "{} in {:.1} s, {}; wrote {}",
+            count(rows.len() + test_rows.len(), "point", "points"),
             started.elapsed().as_secs_f64(),
-            field_solves(&rows) + field_solves(&test_rows),
+            count(field_solves(&rows) + field_solves(&test_rows), "field solve", "field solves"),
             sweep.out_dir.join("README.md").display()
         );
     }

@@ -1,6 +1,7 @@
 //! Pipeline and scene TOML: serde shapes, semantic checks, errors with file:line:column.
 
 pub mod capture;
+pub mod changes;
 pub mod pipeline;
 pub mod scene;
 pub mod source;

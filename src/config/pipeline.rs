@@ -189,7 +189,10 @@ impl Pipeline {
                 }),
                 _ => return Err(format!("set key {path:?}: no stage table {table:?}; use grid, field, costmap, plan, fly or report.trajectory")),
             };
-            done.map_err(|e| format!("set {path:?}: {e}"))?;
+            done.map_err(|e| match super::changes::find(table, key) {
+                Some(change) => format!("set {path:?}: {}", change.message()),
+                None => format!("set {path:?}: {e}"),
+            })?;
         }
         check_tables(&p.scene, &p.grid, &p.field, &p.costmap, &p.plan, &p.fly).map_err(|(table, m)| format!("[{table}] {m}"))?;
         Ok(p)
@@ -281,5 +284,18 @@ mod tests {
         assert_eq!(env2.variant("v", &set("off")).unwrap().trajectory, None);
         let err = env2.variant("v", &set("bezier")).unwrap_err();
         assert!(err.contains("report.trajectory") && err.contains("expected \"poly4d\""), "{err}");
+    }
+
+    /// A sweep's `[set]` or `[axes]` naming a key of an earlier wespr is told what it became.
+    #[test]
+    fn setting_an_old_key_says_what_it_became() {
+        let env2 = Pipeline::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("pipelines/env2.toml")).unwrap();
+        let set = |key: &str| BTreeMap::from([(key.to_owned(), toml::Value::Float(0.1))]);
+        let err = env2.with(&set("fly.gust_correlation_s")).unwrap_err();
+        assert!(
+            err.starts_with("set \"fly.gust_correlation_s\": [fly] `gust_correlation_s`") && err.contains("renamed to `gust_length_scale_m`"),
+            "{err}"
+        );
+        assert!(env2.with(&set("fly.gust_length_scale_m")).is_ok());
     }
 }

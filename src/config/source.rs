@@ -37,15 +37,22 @@ impl SourceFile {
     pub fn error(&self, span: Option<Range<usize>>, message: impl Into<String>) -> ConfigError {
         let location = span.map(|s| self.line_column(s.start));
         let snippet = location.map(|(line, column)| {
+            // Shown as printable text (a tab as `\t`), the caret under the same character.
             let text = self.text.lines().nth(line - 1).unwrap_or("");
-            format!("{line:>5} | {text}\n      | {}^", " ".repeat(column - 1))
+            let before: String = text.chars().take(column - 1).collect();
+            let caret = crate::text::printable(&before).chars().count();
+            format!("{line:>5} | {}\n      | {}^", crate::text::printable(text), " ".repeat(caret))
         });
         ConfigError { path: self.path.clone(), location, message: message.into(), snippet }
     }
 
-    /// Parses TOML into `T`, turning syntax and type errors into located errors.
+    /// Parses TOML into `T`, turning syntax and type errors into located errors. A key an
+    /// earlier wespr had is refused with what it became ([`super::changes`]), not as unknown.
     pub fn parse<T: serde::de::DeserializeOwned>(&self) -> Result<T, ConfigError> {
-        toml::from_str(&self.text).map_err(|e| self.error(e.span(), e.message().trim().to_owned()))
+        toml::from_str(&self.text).map_err(|e| match super::changes::first_in(&self.text) {
+            Some((change, span)) => self.error(Some(span), change.message()),
+            None => self.error(e.span(), e.message().trim().to_owned()),
+        })
     }
 
     fn line_column(&self, offset: usize) -> (usize, usize) {
@@ -67,5 +74,8 @@ mod tests {
         assert_eq!(err.location, Some((2, 5)));
         assert_eq!(err.to_string(), "a.toml:2:5: bad");
         assert_eq!(err.snippet.unwrap(), "    2 | y = 22\n      |     ^");
+        // A tab before the column is shown as `\t`, and the caret stays under the value.
+        let src = SourceFile { path: "a.toml".into(), text: "x =\t1x\n".into() };
+        assert_eq!(src.error(Some(5..6), "bad").snippet.unwrap(), "    1 | x =\\t1x\n      |       ^");
     }
 }

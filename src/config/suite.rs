@@ -69,6 +69,8 @@ struct ReplayEntryDoc {
     body: Option<String>,
     #[serde(default)]
     log_vars: BTreeMap<String, Vec<String>>,
+    #[serde(default)]
+    columns: Option<crate::logs::Columns>,
 }
 
 /// One `[[replay]]` of a suite.
@@ -139,6 +141,7 @@ impl Suite {
                         strict: r.strict,
                         body: r.body.clone(),
                         log_vars: r.log_vars.clone(),
+                        columns: r.columns.clone(),
                     },
                 })
             })

@@ -6,7 +6,14 @@
 //! The path's curve is a clamped quintic B-spline, one Bézier segment per span, so every span
 //! is one piece and nothing is approximated: the raw pieces are the curve to f32 precision, and
 //! the compressed ones to their half-millimetre quantisation (a Bézier curve stays within the
-//! largest error of its control points).
+//! largest error of its control points). Quantised control points do not keep the curve's
+//! velocity and acceleration continuous where pieces join, so [`accuracy`] measures both the
+//! error over every piece and the steps at the joins, which the high-level commander meets at
+//! whatever phase the trajectory started.
+//!
+//! A compressed trajectory ends at a piece header whose duration is zero: the firmware's decoder
+//! (`pptraj_compressed.c`, `parse_header_of_current_piece`) walks headers until it finds one, so
+//! a stream without it runs on into whatever the trajectory memory held before.
 
 use nalgebra::{Point2, Vector3};
 
@@ -23,6 +30,20 @@ const COMPRESSED_START_BYTES: usize = 8;
 /// The compressed format's degree-7 Bézier: its header's `11` code and the control points stored.
 const FULL_BEZIER: u8 = 0b11;
 const STORED_POINTS: usize = 7;
+/// The compressed format's end: a header with zero duration. Its type byte is 0 (every
+/// coordinate constant) so the firmware reads no control points after it and holds the last
+/// point (cflib writes the same bytes for `CompressedSegment(0, [], [], [], [])`).
+pub const COMPRESSED_END: [u8; 3] = [0, 0, 0];
+/// Samples per piece in [`accuracy`], both ends included: the error inside a piece is a
+/// polynomial of degree 7 at most, whose extremes 64 intervals resolve to well under its
+/// half-millimetre scale; the peaks sit at the joins, which are sampled exactly.
+const SAMPLES_PER_PIECE: usize = 64;
+/// The acceleration step at a join above which an export warns: 0.1 g. The Lee and Mellinger
+/// controllers command the thrust along m·(a_ref + g ẑ) (Mellinger & Kumar 2011, eq. 6), so a
+/// step of Δa in the reference steps the commanded tilt by atan(Δa/g): 5.7° at this limit,
+/// within a control period, where the format's design intends a continuous acceleration
+/// (crazyflie-firmware, "Trajectory formats": its Bézier pieces are meant to be C2).
+pub const ACCELERATION_STEP_LIMIT: f64 = 0.1 * crate::crazyflie::GRAVITY;
 
 /// One piece: polynomials in local time τ ∈ [0, duration] (seconds), coefficient k of τ^k; x, y,
 /// z in metres, yaw in radians.
@@ -180,18 +201,23 @@ fn quantise(what: impl Fn() -> String, value: f64, limit: &'static str) -> Resul
 
 /// The compressed trajectory at altitude `z`, yaw 0: the start point, then per span a 3-byte
 /// header (x and y as degree-7 Bézier curves, z and yaw constant; duration in ms) and the x and y
-/// control points after the first, in mm. Values are rounded to the nearest unit.
+/// control points after the first, in mm, then [`COMPRESSED_END`]. Control points are rounded to
+/// the nearest millimetre; durations so that each piece ends at its span's end time rounded to
+/// the millisecond, so the timing never drifts by more than half a millisecond.
 pub fn compressed(path: &PlannedPath, z: f64) -> Result<Vec<u8>, TrajectoryError> {
     let spans = bezier7(path);
     let start = spans.first().map_or(Point2::origin(), |(_, c)| c[0]);
-    let mut out = Vec::with_capacity(COMPRESSED_START_BYTES + spans.len() * (3 + 2 * 2 * STORED_POINTS));
+    let mut out = Vec::with_capacity(COMPRESSED_START_BYTES + spans.len() * (3 + 2 * 2 * STORED_POINTS) + COMPRESSED_END.len());
     for (what, v) in [("start x", start.x), ("start y", start.y), ("altitude", z)] {
         out.extend_from_slice(&millimetres(|| what.into(), v)?.to_le_bytes());
     }
     out.extend_from_slice(&0i16.to_le_bytes());
+    let (mut end, mut end_ms) = (0.0, 0.0);
     for (k, (dt, control)) in spans.iter().enumerate() {
         let header = FULL_BEZIER | (FULL_BEZIER << 2);
-        let ms = (dt * 1000.0).round();
+        end += dt;
+        let ms = (end * 1000.0).round() - end_ms;
+        end_ms += ms;
         if !(1.0..=f64::from(i16::MAX)).contains(&ms) {
             return Err(TrajectoryError::OutOfRange { what: format!("span {k}'s duration (ms)"), value: dt * 1000.0, limit: "1 to 32767 ms" });
         }
@@ -203,6 +229,7 @@ pub fn compressed(path: &PlannedPath, z: f64) -> Result<Vec<u8>, TrajectoryError
             }
         }
     }
+    out.extend_from_slice(&COMPRESSED_END);
     if out.len() > MEMORY_BYTES {
         return Err(TrajectoryError::CompressedTooLarge { bytes: out.len() });
     }
@@ -210,7 +237,10 @@ pub fn compressed(path: &PlannedPath, z: f64) -> Result<Vec<u8>, TrajectoryError
 }
 
 /// Reads a compressed trajectory back into pieces, as the firmware expands it: each coordinate's
-/// Bézier curve (0: constant, 1: linear, 2: cubic, 3: degree 7) starting where the last ended.
+/// Bézier curve (0: constant, 1: linear, 2: cubic, 3: degree 7) starting where the last ended,
+/// up to the first header with zero duration. What follows that header is not read (in the
+/// trajectory memory it is whatever an earlier upload left); a stream that ends without one is
+/// refused, since the firmware would fly on into those leftovers.
 pub fn decode_compressed(bytes: &[u8]) -> Result<Vec<Piece>, TrajectoryError> {
     let mut at = 0;
     let mut next = |n: usize| -> Result<&[u8], TrajectoryError> {
@@ -224,10 +254,16 @@ pub fn decode_compressed(bytes: &[u8]) -> Result<Vec<Piece>, TrajectoryError> {
     let mut last =
         [i16_at(&start[0..]) / 1000.0, i16_at(&start[2..]) / 1000.0, i16_at(&start[4..]) / 1000.0, (i16_at(&start[6..]) / 10.0).to_radians()];
     let mut pieces = Vec::new();
-    while let Ok(header) = next(3) {
+    loop {
+        let header = next(3).map_err(|_| {
+            TrajectoryError::Malformed(format!(
+                "no end marker (a piece header with zero duration) after piece {}: the firmware would run on into whatever the memory holds; export it again",
+                pieces.len()
+            ))
+        })?;
         let (types, duration) = (header[0], f64::from(u16::from_le_bytes([header[1], header[2]])) / 1000.0);
-        if duration <= 0.0 {
-            return Err(TrajectoryError::Malformed(format!("piece {} has zero duration", pieces.len())));
+        if duration == 0.0 {
+            return Ok(pieces);
         }
         let mut axes = [[0.0; COEFFICIENTS]; 4];
         for (axis, coefficients) in axes.iter_mut().enumerate() {
@@ -243,10 +279,6 @@ pub fn decode_compressed(bytes: &[u8]) -> Result<Vec<Piece>, TrajectoryError> {
         let [x, y, z, yaw] = axes;
         pieces.push(Piece { duration, x, y, z, yaw });
     }
-    if at != bytes.len() {
-        return Err(TrajectoryError::Malformed(format!("{} trailing bytes after the last whole piece", bytes.len() - at)));
-    }
-    Ok(pieces)
 }
 
 /// How the pieces are written.
@@ -287,8 +319,10 @@ pub struct Exported {
     pub files: Vec<(String, Vec<u8>)>,
     pub pieces: usize,
     pub bytes: usize,
-    /// Position, velocity, acceleration ([`max_errors`]) of the pieces as stored.
-    pub errors: [f64; 3],
+    /// The pieces as stored against the planned curve.
+    pub accuracy: Accuracy,
+    /// What the user should know before flying it (also in the JSON).
+    pub warnings: Vec<String>,
 }
 
 /// `path` at altitude `z` in `format`, with its manifest; `plan` names the plan it came from.
@@ -302,7 +336,26 @@ pub fn export(path: &PlannedPath, z: f64, format: Format, plan: &str) -> Result<
         Format::Compressed => (packed.clone(), decode_compressed(&packed)?),
         Format::Csv => (csv(&raw).into_bytes(), stored()),
     };
-    let [p, v, a] = max_errors(&flown, path);
+    let accuracy = accuracy(&flown, &raw);
+    let mut warnings = Vec::new();
+    if accuracy.join_step[1] > ACCELERATION_STEP_LIMIT {
+        let fix = if raw.len() * POLY4D_BYTES <= MEMORY_BYTES {
+            format!("use --format poly4d (it fits: {} bytes), or a longer [plan] control_spacing_m", raw.len() * POLY4D_BYTES)
+        } else {
+            format!("use a longer [plan] control_spacing_m (fewer, longer pieces; {} pieces are too many for poly4d)", raw.len())
+        };
+        // An acceleration is 42 second differences of control points over T², so a millimetre
+        // of rounding costs most on the shortest piece.
+        let shortest = flown.iter().map(|p| p.duration).fold(f64::INFINITY, f64::min);
+        warnings.push(format!(
+            "the acceleration steps by up to {:.2} m/s² where pieces join (limit {ACCELERATION_STEP_LIMIT:.2} m/s², 0.1 g: a {:.1}° step of the \
+             commanded tilt), from the millimetre control points of short pieces (the shortest lasts {:.0} ms): {fix}",
+            accuracy.join_step[1],
+            (accuracy.join_step[1] / crate::crazyflie::GRAVITY).atan().to_degrees(),
+            shortest * 1000.0,
+        ));
+    }
+    let [p, v, a] = accuracy.max_error;
     let planner = path.planner.name();
     let file = format!("{planner}.{}", format.name());
     let start = path.samples.first().map_or([0.0; 2], |s| [s.position.x, s.position.y]);
@@ -316,11 +369,22 @@ pub fn export(path: &PlannedPath, z: f64, format: Format, plan: &str) -> Result<
         "altitude_m": z,
         "planner": planner,
         "plan": plan,
-        "max_error": {"position_m": p, "velocity_mps": v, "acceleration_mps2": a},
+        "max_error": {
+            "sampling": format!("{SAMPLES_PER_PIECE} intervals per piece, both ends of every piece, against the planned curve"),
+            "position_m": p, "velocity_mps": v, "acceleration_mps2": a,
+        },
+        "join_step": {"velocity_mps": accuracy.join_step[0], "acceleration_mps2": accuracy.join_step[1]},
+        "warnings": warnings,
     });
     let manifest = serde_json::to_string_pretty(&manifest).expect("a JSON value serialises") + "\n";
     let size = bytes.len();
-    Ok(Exported { files: vec![(file, bytes), (format!("{planner}.json"), manifest.into_bytes())], pieces: raw.len(), bytes: size, errors: [p, v, a] })
+    Ok(Exported {
+        files: vec![(file, bytes), (format!("{planner}.json"), manifest.into_bytes())],
+        pieces: raw.len(),
+        bytes: size,
+        accuracy,
+        warnings,
+    })
 }
 
 /// Where piece and local time a trajectory time falls (the last piece holds past its end).
@@ -328,25 +392,46 @@ fn locate(pieces: &[Piece], t: f64) -> Option<(&Piece, f64)> {
     let mut start = 0.0;
     for (k, p) in pieces.iter().enumerate() {
         if t < start + p.duration || k + 1 == pieces.len() {
-            return Some((p, (t - start).min(p.duration)));
+            return Some((p, (t - start).clamp(0.0, p.duration)));
         }
         start += p.duration;
     }
     None
 }
 
-/// Largest distance between the pieces and the path's own 100 Hz samples in position, velocity
-/// and acceleration (horizontal; z and yaw are constant), over the path's duration.
-pub fn max_errors(pieces: &[Piece], path: &PlannedPath) -> [f64; 3] {
-    let mut worst = [0.0f64; 3];
-    for s in &path.samples {
-        let Some((piece, tau)) = locate(pieces, s.t) else { continue };
-        let truth = [s.position.coords, s.velocity, s.acceleration];
-        for (order, w) in worst.iter_mut().enumerate() {
-            *w = w.max((piece.derivative(order, tau).xy() - truth[order]).norm());
+/// How far a trajectory's pieces are from the curve they stand for (horizontal; z and yaw are
+/// constant).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Accuracy {
+    /// Largest position (m), velocity (m/s) and acceleration (m/s²) error over
+    /// [`SAMPLES_PER_PIECE`] intervals of every piece, both of its ends included, each compared
+    /// with the curve at the same trajectory time.
+    pub max_error: [f64; 3],
+    /// Largest jump in velocity (m/s) and acceleration (m/s²) from one piece's end to the
+    /// next one's start.
+    pub join_step: [f64; 2],
+}
+
+/// `flown` against `truth` (the exact pieces of the planned curve), over the whole of `flown`.
+pub fn accuracy(flown: &[Piece], truth: &[Piece]) -> Accuracy {
+    let mut out = Accuracy { max_error: [0.0; 3], join_step: [0.0; 2] };
+    let mut start = 0.0;
+    for (k, piece) in flown.iter().enumerate() {
+        for i in 0..=SAMPLES_PER_PIECE {
+            let tau = piece.duration * i as f64 / SAMPLES_PER_PIECE as f64;
+            let Some((exact, tau_exact)) = locate(truth, start + tau) else { continue };
+            for (order, worst) in out.max_error.iter_mut().enumerate() {
+                *worst = worst.max((piece.derivative(order, tau) - exact.derivative(order, tau_exact)).xy().norm());
+            }
         }
+        if let Some(next) = flown.get(k + 1) {
+            for (order, worst) in [1, 2].into_iter().zip(&mut out.join_step) {
+                *worst = worst.max((next.derivative(order, 0.0) - piece.derivative(order, piece.duration)).xy().norm());
+            }
+        }
+        start += piece.duration;
     }
-    worst
+    out
 }
 
 #[cfg(test)]
@@ -369,35 +454,148 @@ mod tests {
         assert_eq!([p.derivative(0, 1.0).x, p.derivative(1, 1.0).x, p.derivative(2, 1.0).x], [6.0, 8.0, 6.0]);
     }
 
+    /// Largest distance between pieces and the path's own 100 Hz samples in position, velocity
+    /// and acceleration: the planner's record of its curve, independent of the pieces.
+    fn against_samples(pieces: &[Piece], path: &PlannedPath) -> [f64; 3] {
+        let mut worst = [0.0f64; 3];
+        for s in &path.samples {
+            let Some((piece, tau)) = locate(pieces, s.t) else { continue };
+            let truth = [s.position.coords, s.velocity, s.acceleration];
+            for (order, w) in worst.iter_mut().enumerate() {
+                *w = w.max((piece.derivative(order, tau).xy() - truth[order]).norm());
+            }
+        }
+        worst
+    }
+
+    /// The trajectory's duration (ms) and the control points' final x, y (mm), walked as the
+    /// format's documentation lays it out (crazyflie-firmware, "Trajectory formats"): an 8-byte
+    /// start, then 3-byte headers (2 type bits per coordinate, x lowest: 0, 1, 3 or 7 stored
+    /// points; a little-endian duration) each followed by its points, up to the header whose
+    /// duration is zero (`pptraj_compressed.c` ends there). Written apart from the decoder.
+    fn walk_as_documented(bytes: &[u8]) -> Option<(u32, [i16; 2])> {
+        let word = |at: usize| Some(i16::from_le_bytes([*bytes.get(at)?, *bytes.get(at + 1)?]));
+        let (mut at, mut total) = (8, 0u32);
+        let mut last = [word(0)?, word(2)?];
+        loop {
+            let (types, ms) = (*bytes.get(at)?, u16::from_le_bytes([*bytes.get(at + 1)?, *bytes.get(at + 2)?]));
+            at += 3;
+            if ms == 0 {
+                return Some((total, last));
+            }
+            total += u32::from(ms);
+            for axis in 0..4 {
+                let stored = [0, 1, 3, 7][usize::from(types >> (2 * axis) & 3)];
+                if axis < 2 && stored > 0 {
+                    last[axis] = word(at + 2 * (stored - 1))?;
+                }
+                at += 2 * stored;
+            }
+        }
+    }
+
     /// env2's planned paths: the raw pieces reproduce the path's 100 Hz samples (position,
-    /// velocity, acceleration) to rounding, the compressed ones to their millimetre quantisation,
-    /// and both fit the memory.
+    /// velocity, acceleration) to rounding, the compressed ones to their millimetre quantisation
+    /// and half-millisecond timing over the whole curve, and both fit the memory.
     #[test]
     fn exported_pieces_reproduce_the_planned_path() {
         let env = crate::report::sample_env();
         for path in &env.plans.paths {
             let raw = pieces(path, env.scene.h_min);
             assert_eq!(raw.len(), path.spline.knots.spans());
-            let [p, v, a] = max_errors(&raw, path);
+            let [p, v, a] = against_samples(&raw, path);
             assert!(p < 1e-9 && v < 1e-8 && a < 1e-6, "{:?}: {p:e} m, {v:e} m/s, {a:e} m/s²", path.planner);
             // As stored (f32): single-precision rounding of metre-scale values and their timing.
             let stored: Vec<Piece> = raw.iter().map(Piece::as_f32).collect();
-            let [p, v, a] = max_errors(&stored, path);
+            let [p, v, a] = accuracy(&stored, &raw).max_error;
             assert!(p < 1e-5 && v < 1e-4 && a < 1e-2, "{:?} as f32: {p:e} m, {v:e} m/s, {a:e} m/s²", path.planner);
             let packed = compressed(path, env.scene.h_min).unwrap();
-            assert_eq!(packed.len(), 8 + raw.len() * (3 + 28));
+            assert_eq!(packed.len(), 8 + raw.len() * (3 + 28) + 3);
             let bytes = poly4d(&raw, packed.len()).unwrap();
             assert_eq!(bytes.len(), raw.len() * POLY4D_BYTES);
             assert_eq!(&bytes[..4], &(raw[0].x[0] as f32).to_le_bytes());
             assert_eq!(&bytes[128..132], &(raw[0].duration as f32).to_le_bytes());
             let decoded = decode_compressed(&packed).unwrap();
             assert_eq!(decoded.len(), raw.len());
-            // Half a millimetre per control point bounds the curve (convex hull); the durations'
-            // rounding to 1 ms shifts the timing by at most 0.5 ms a piece.
-            let shift: f64 = decoded.iter().zip(&raw).map(|(d, r)| (d.duration - r.duration).abs()).sum();
-            let [p, _, _] = max_errors(&decoded, path);
-            assert!(p <= 5e-4 + shift * path.summary.max_speed + 1e-9, "{:?}: {p:e} m (timing shift {shift:e} s)", path.planner);
+            // Half a millimetre per control point and axis bounds the curve (convex hull): √2·0.5
+            // mm in the plane; every piece ends within half a millisecond of its span's end, so
+            // the timing is off by at most that anywhere.
+            let fit = accuracy(&decoded, &raw);
+            let [p, _, a] = fit.max_error;
+            let bound = 5e-4 * std::f64::consts::SQRT_2 + 5e-4 * path.summary.max_speed;
+            assert!(p <= bound + 1e-9, "{:?}: {p:e} m, bound {bound:e} m", path.planner);
+            // Both sides of a join are compared with the one curve at one time: a step is the
+            // difference of two errors.
+            assert!(fit.join_step[1] <= 2.0 * a + 1e-9 && fit.join_step[1] > 0.0, "{:?}: {fit:?}", path.planner);
             assert!(decoded.iter().all(|d| d.z[0] == 0.2 && d.z[1..].iter().all(|&c| c == 0.0)));
+            let total_ms: f64 = decoded.iter().map(|d| d.duration * 1000.0).sum();
+            assert!((total_ms - (path.spline.durations().iter().sum::<f64>() * 1000.0).round()).abs() < 1e-6, "{total_ms}");
+        }
+    }
+
+    /// The end marker stops the firmware's walk wherever the upload lands: in memory just
+    /// erased (0xFF), or over an earlier poly4d upload, the trajectory keeps its own duration
+    /// and final point; without the marker, a stream is refused.
+    #[test]
+    fn a_compressed_trajectory_ends_at_its_marker_whatever_follows_it() {
+        let env = crate::report::sample_env();
+        let path = &env.plans.paths[0];
+        let packed = compressed(path, env.scene.h_min).unwrap();
+        assert_eq!(packed[packed.len() - 3..], COMPRESSED_END);
+        let expected_ms = (path.spline.durations().iter().sum::<f64>() * 1000.0).round() as u32;
+        let goal = path.spline.bezier_segments().last().unwrap().last().unwrap().map(|v| (v * 1000.0).round() as i16);
+        let leftover_poly4d = poly4d(&pieces(path, env.scene.h_min), 0).unwrap();
+        for tail in [vec![0xFF; MEMORY_BYTES - packed.len()], leftover_poly4d[packed.len()..].to_vec(), vec![]] {
+            let memory = [packed.as_slice(), &tail].concat();
+            assert_eq!(walk_as_documented(&memory), Some((expected_ms, [goal.x, goal.y])));
+            let decoded = decode_compressed(&memory).unwrap();
+            let ms: f64 = decoded.iter().map(|p| p.duration * 1000.0).sum();
+            assert!((ms - f64::from(expected_ms)).abs() < 1e-6, "{ms} ms");
+            let last = decoded.last().unwrap();
+            let end = last.derivative(0, last.duration);
+            assert!((end.x - f64::from(goal.x) / 1000.0).abs() < 1e-12 && (end.y - f64::from(goal.y) / 1000.0).abs() < 1e-12, "{end:?}");
+        }
+        let unterminated = &packed[..packed.len() - 3];
+        let err = decode_compressed(unterminated).unwrap_err().to_string();
+        assert!(err.contains("no end marker") && err.contains(&format!("after piece {}", path.spline.knots.spans())), "{err}");
+    }
+
+    /// Join steps by hand from the documented Bézier form: on a piece of duration T with
+    /// control points b0…b7, v(0) = 7(b1 − b0)/T, v(T) = 7(b7 − b6)/T, a(0) = 42(b2 − 2b1 + b0)/T²,
+    /// a(T) = 42(b7 − 2b6 + b5)/T².
+    #[test]
+    fn join_steps_match_the_bezier_derivatives_by_hand() {
+        // x: piece 1 (1 s) evenly spaced 1 mm a point, piece 2 (0.5 s) 1 mm, then 2 mm steps.
+        let mut bytes: Vec<u8> = [0i16, 0, 200, 0].iter().flat_map(|v| v.to_le_bytes()).collect();
+        for (ms, xs) in [(1000u16, [1i16, 2, 3, 4, 5, 6, 7]), (500, [8, 10, 12, 14, 16, 18, 20])] {
+            bytes.push(0b1111);
+            bytes.extend(ms.to_le_bytes());
+            bytes.extend(xs.iter().flat_map(|v| v.to_le_bytes()));
+            bytes.extend([0u8; 14]); // y: seven points at 0
+        }
+        bytes.extend(COMPRESSED_END);
+        let decoded = decode_compressed(&bytes).unwrap();
+        // At the join: v from 7·(7 − 6) mm/1 s = 7 mm/s to 7·(8 − 7) mm/0.5 s = 14 mm/s; a from
+        // 42·(7 − 12 + 5) = 0 to 42·(10 − 16 + 7) mm/0.25 s² = 168 mm/s².
+        let fit = accuracy(&decoded, &decoded);
+        assert!((fit.join_step[0] - 0.007).abs() < 1e-12 && (fit.join_step[1] - 0.168).abs() < 1e-12, "{fit:?}");
+    }
+
+    /// env2's compressed export warns about its acceleration steps and names the fixes; the
+    /// raw one, the curve itself, does not; the JSON carries the figures.
+    #[test]
+    fn the_compressed_export_warns_of_its_join_steps_and_says_the_figures() {
+        let env = crate::report::sample_env();
+        for path in &env.plans.paths {
+            let compressed = export(path, env.scene.h_min, Format::Compressed, "env2:plan").unwrap();
+            assert!(compressed.accuracy.join_step[1] > ACCELERATION_STEP_LIMIT, "{:?}", compressed.accuracy);
+            let [warning] = compressed.warnings.as_slice() else { panic!("{:?}", compressed.warnings) };
+            assert!(warning.contains("--format poly4d (it fits") && warning.contains("control_spacing_m"), "{warning}");
+            let json: serde_json::Value = serde_json::from_slice(&compressed.files[1].1).unwrap();
+            assert_eq!(json["join_step"]["acceleration_mps2"].as_f64(), Some(compressed.accuracy.join_step[1]));
+            assert_eq!(json["warnings"][0].as_str(), Some(warning.as_str()));
+            let raw = export(path, env.scene.h_min, Format::Poly4d, "env2:plan").unwrap();
+            assert!(raw.warnings.is_empty() && raw.accuracy.join_step[1] < 1e-2, "{:?}", raw.accuracy);
         }
     }
 
@@ -426,6 +624,7 @@ mod tests {
         // A constant piece of 100 ms decodes to its start point.
         let mut bytes: Vec<u8> = [1000i16, 2000, 200, 0].iter().flat_map(|v| v.to_le_bytes()).collect();
         bytes.extend([0, 100, 0]);
+        bytes.extend(COMPRESSED_END);
         let pieces = decode_compressed(&bytes).unwrap();
         assert_eq!(pieces.len(), 1);
         assert_eq!((pieces[0].duration, pieces[0].x[0], pieces[0].y[0], pieces[0].z[0]), (0.1, 1.0, 2.0, 0.2));

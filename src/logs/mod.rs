@@ -18,7 +18,7 @@ use std::str::FromStr;
 use crate::flight::{Condition, FlightId, FlightLog};
 use crate::plan::Planner;
 
-pub use csv::{CsvError, MocapPoses, import_cfclient, import_mocap, parse_cfclient, parse_mocap};
+pub use csv::{Columns, CsvError, MocapPoses, import_cfclient, import_csv, import_mocap, parse_cfclient, parse_mocap};
 pub use usd::{CrcStatus, Damage, EventType, RecordSpec, RecordTime, Truncation, UsdError, UsdLog, UsdLogSpec, VarSeries, VarType, Variable};
 pub use variables::{Series, to_flight};
 
@@ -27,7 +27,8 @@ pub use variables::{Series, to_flight};
 pub enum Format {
     /// Crazyflie uSD-deck binary log ([`usd`]).
     Usd,
-    /// cfclient CSV log: `Timestamp,<group.var>,…` ([`csv::import_cfclient`]).
+    /// Crazyflie CSV log: cfclient's `Timestamp,<group.var>,…`, a cflib script's, or any CSV
+    /// through a column mapping ([`csv::import_csv`]).
     CfclientCsv,
     /// Motion-capture CSV: `t,x,y,z,qx,qy,qz,qw` ([`csv::import_mocap`]).
     MocapCsv,
@@ -37,7 +38,7 @@ pub enum Format {
     MotiveCsv,
     /// Qualisys QTM 6D TSV export ([`mocap`]).
     QualisysTsv,
-    /// Vicon Nexus/Tracker CSV export, `Segments` ([`mocap`]).
+    /// Vicon CSV export: Tracker's `Objects`, Nexus's `Segments` or `Model Outputs` ([`mocap`]).
     ViconCsv,
 }
 
@@ -78,17 +79,21 @@ impl Format {
     }
 
     /// Guess from the file's first bytes and its extension: the uSD magic byte 0xBC → usd; a
-    /// `.mcap` extension or the MCAP magic → rosbag2; text starting `Timestamp,` → cfclient CSV;
+    /// `.mcap` extension or the MCAP magic → rosbag2; a first cell naming a time column
+    /// (`Timestamp`, `timestamp`, `time`, `t`, any case, unit suffixes) → Crazyflie CSV;
     /// text starting `t,x,y,z` → mocap CSV; `Format Version,` → Motive; `NO_OF_FRAMES` or
-    /// `FILE_VERSION` → Qualisys; a first line `Segments` → Vicon. `None` when nothing matches.
+    /// `FILE_VERSION` → Qualisys; a first cell naming a Vicon section (`Objects`, `Segments`,
+    /// `Model Outputs`, `Devices`, `Trajectories`, alone or followed by commas) → Vicon. `None`
+    /// when nothing matches.
     pub fn guess(path: &Path, first_bytes: &[u8]) -> Option<Format> {
         let text = first_bytes.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(first_bytes);
         let extension = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+        let first_cell = text.split(|&b| matches!(b, b',' | b'\n' | b'\r')).next().unwrap_or_default().trim_ascii();
         if first_bytes.first() == Some(&usd::MAGIC) {
             Some(Format::Usd)
         } else if extension.as_deref() == Some("mcap") || first_bytes.starts_with(MCAP_MAGIC) {
             Some(Format::Rosbag2)
-        } else if text.starts_with(b"Timestamp,") {
+        } else if csv::is_crazyflie_header(text) {
             Some(Format::CfclientCsv)
         } else if text.starts_with(b"t,x,y,z") {
             Some(Format::MocapCsv)
@@ -96,7 +101,7 @@ impl Format {
             Some(Format::MotiveCsv)
         } else if text.starts_with(b"NO_OF_FRAMES") || text.starts_with(b"FILE_VERSION") {
             Some(Format::QualisysTsv)
-        } else if text.starts_with(b"Segments") {
+        } else if mocap::VICON_SECTIONS.iter().any(|name| first_cell == name.as_bytes()) {
             Some(Format::ViconCsv)
         } else {
             None
@@ -161,13 +166,16 @@ pub struct ImportOptions {
     pub body: Option<String>,
     /// The variable names of a bag's `LogDataGeneric` topics (`--log-vars`, or `crazyflies.yaml`).
     pub log_vars: std::collections::BTreeMap<String, Vec<String>>,
+    /// Which columns of a CSV log hold time, position, … when its header does not say
+    /// (`--columns`, `[replay] columns`); a file given it is read as a Crazyflie CSV log.
+    pub columns: Option<csv::Columns>,
 }
 
 /// Import `bytes` as `format`; `file_name` is recorded in the flight's source. Pure.
 pub fn import_bytes(bytes: &[u8], file_name: &str, format: Format, options: &ImportOptions) -> anyhow::Result<Imported> {
     Ok(match format {
         Format::Usd => usd::import(bytes, file_name, options.strict)?,
-        Format::CfclientCsv => csv::import_cfclient(bytes, file_name)?,
+        Format::CfclientCsv => csv::import_csv(bytes, file_name, options.columns.as_ref())?,
         Format::MocapCsv => csv::import_mocap(bytes, file_name)?,
         Format::Rosbag2 => {
             let bag = rosbag2::BagOptions { robot: options.body.clone(), log_vars: options.log_vars.clone() };
@@ -198,9 +206,19 @@ pub fn import_read(path: &Path, bytes: &[u8], format: Option<Format>, options: &
         return Ok(Imported { flight, notes: vec!["a wespr flight file: read as it is".into()] });
     }
     let fail = |format, error| ImportError { path: path.to_path_buf(), format, error };
-    let format = match format.or_else(|| Format::guess(path, &bytes[..bytes.len().min(64)])) {
+    let head = &bytes[..bytes.len().min(64)];
+    let guessed = || match Format::guess(path, head) {
+        // A column mapping is for CSV text: what no other format claims, and a header that
+        // merely starts like wespr's mocap CSV, is read with it.
+        None | Some(Format::MocapCsv) if options.columns.is_some() => Some(Format::CfclientCsv),
+        guessed => guessed,
+    };
+    let format = match format.or_else(guessed) {
         Some(f) => f,
-        None => return Err(fail(None, anyhow::anyhow!("cannot tell the log format: pass one of {}", names())).into()),
+        None => {
+            let hint = csv::mapping_hint(bytes).map(|fix| format!("; for a CSV log, {fix}")).unwrap_or_default();
+            return Err(fail(None, anyhow::anyhow!("cannot tell the log format: pass one of {}{hint}", names())).into());
+        }
     };
     let file_name = path.file_name().map_or_else(|| path.to_string_lossy(), |n| n.to_string_lossy());
     let with_config;
@@ -336,7 +354,13 @@ mod tests {
         assert_eq!(Format::guess(p, b"Timestamp,stateEstimate.x\n"), Some(Format::CfclientCsv));
         assert_eq!(Format::guess(p, b"\xEF\xBB\xBFTimestamp,a.b\n"), Some(Format::CfclientCsv));
         assert_eq!(Format::guess(p, b"t,x,y,z,qx,qy,qz,qw\n"), Some(Format::MocapCsv));
-        assert_eq!(Format::guess(p, b"time,x\n"), None);
+        for vicon in [&b"Objects\n100\n"[..], b"Objects,,,,,,,\r\n100", b"Segments\n", b"Model Outputs,,\n", b"\xEF\xBB\xBFDevices\n1000\n"] {
+            assert_eq!(Format::guess(p, vicon), Some(Format::ViconCsv), "{:?}", String::from_utf8_lossy(vicon));
+        }
+        assert_eq!(Format::guess(p, b"Objectsx\n"), None);
+        assert_eq!(Format::guess(p, b"time,x\n"), Some(Format::CfclientCsv));
+        assert_eq!(Format::guess(p, b"TIMESTAMP,stateEstimate.x\n"), Some(Format::CfclientCsv));
+        assert_eq!(Format::guess(p, b"x,time\n"), None);
         assert_eq!(Format::guess(p, b""), None);
     }
 

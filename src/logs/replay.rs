@@ -4,7 +4,7 @@ use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
-use super::{Format, ImportOptions};
+use super::{Columns, Format, ImportOptions};
 
 /// `[replay]` in a pipeline.
 #[derive(Debug, Clone, Default, PartialEq, Deserialize)]
@@ -23,6 +23,10 @@ pub struct ReplayDoc {
     /// The bags' LogDataGeneric variable names by topic (as `wespr import --log-vars`).
     #[serde(default)]
     pub log_vars: std::collections::BTreeMap<String, Vec<String>>,
+    /// Which columns of CSV logs hold time, position, … (as `wespr import --columns`, e.g.
+    /// `columns = "t=time_ms,x=pos_x,y=pos_y,z=pos_z"`).
+    #[serde(default)]
+    pub columns: Option<Columns>,
 }
 
 /// The resolved replay source: the matched files and their content hashes (the stage's
@@ -57,7 +61,7 @@ impl ReplayDoc {
         Ok(ReplaySource {
             pattern: self.logs.clone(),
             format,
-            options: ImportOptions { strict: self.strict, body: self.body.clone(), log_vars: self.log_vars.clone() },
+            options: ImportOptions { strict: self.strict, body: self.body.clone(), log_vars: self.log_vars.clone(), columns: self.columns.clone() },
             files,
         })
     }

@@ -412,7 +412,10 @@ fn build(mut bag: Bag, bytes: &[u8], file_name: &str, options: &BagOptions) -> R
         bail!("the bag's pose, transform, odometry, motion-capture and log topics have no messages for the Crazyflie; {}", bag.describe_channels());
     }
     if zero_stamps > 0 {
-        notes.push(format!("{zero_stamps} messages had a zero header stamp: their MCAP log time was used instead"));
+        notes.push(format!(
+            "{} a zero header stamp: their MCAP log time was used instead",
+            crate::text::count(zero_stamps, "message had", "messages had")
+        ));
     }
 
     let t0 = estimate
@@ -464,7 +467,7 @@ fn build(mut bag: Bag, bytes: &[u8], file_name: &str, options: &BagOptions) -> R
         velocity.push(VelocitySample { t: seconds(v.ns), velocity: value });
     }
     if skipped > 0 {
-        notes.push(format!("skipped {skipped} samples with non-finite values or a zero quaternion"));
+        notes.push(format!("skipped {} with non-finite values or a zero quaternion", crate::text::count(skipped, "sample", "samples")));
     }
     if normalized > 0 {
         notes.push(format!("normalized {normalized} orientation quaternions that were not unit length"));

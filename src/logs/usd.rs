@@ -836,7 +836,11 @@ pub fn import(bytes: &[u8], file_name: &str, strict: bool) -> Result<Imported, U
         if let Some(kind) = event_kind(&e.name) {
             events.extend(t.iter().map(|&t| Event { t, kind: kind.clone(), detail: String::new() }));
         } else if e.variables.is_empty() && !t.is_empty() {
-            notes.push(format!("event type {:?} ({} records, no variables) has no flight equivalent: dropped", e.name, t.len()));
+            notes.push(format!(
+                "event type {:?} ({}, no variables) has no flight equivalent: dropped",
+                e.name,
+                crate::text::count(t.len(), "record", "records")
+            ));
         }
     }
     events.sort_by(|a, b| a.t.total_cmp(&b.t));

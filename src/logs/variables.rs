@@ -104,7 +104,7 @@ pub fn to_flight(vars: Vec<(String, Series)>, meta: FlightMeta, t0: f64) -> Impo
         }
     }
     if dropped > 0 {
-        notes.push(format!("dropped {dropped} samples with a non-finite time"));
+        notes.push(format!("dropped {} with a non-finite time", crate::text::count(dropped, "sample", "samples")));
     }
     for series in by_name.values_mut() {
         series.sort_by(|a, b| a.0.total_cmp(&b.0));

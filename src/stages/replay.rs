@@ -48,6 +48,9 @@ impl Stage for ReplayStage {
         if !options.log_vars.is_empty() {
             params["log_vars"] = json!(options.log_vars);
         }
+        if let Some(columns) = &options.columns {
+            params["columns"] = json!(columns.to_string());
+        }
         params
     }
 

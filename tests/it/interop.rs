@@ -234,8 +234,9 @@ fn artifacts_open_in_pyarrow_polars_duckdb_mcap_and_meshio() {
 }
 
 /// `wespr export trajectory`: the raw image is byte for byte what cflib's own classes upload
-/// (its CSV read into `Poly4D` pieces, packed by `TrajectoryMemory.write_data`), and the cflib
-/// script beside it reads every format's files.
+/// (its CSV read into `Poly4D` pieces, packed by `TrajectoryMemory.write_data`), the compressed
+/// one is laid out as cflib's compressed classes pack the same curve, end marker included, and
+/// the cflib script beside it reads every format's files.
 #[test]
 fn exported_trajectories_pack_as_cflib_packs_them() {
     let Some(python) = python_or_skip("cflib.crazyflie.mem") else { return };
@@ -276,6 +277,65 @@ print(f"cflib ok: {len(pieces)} pieces, {len(ours)} bytes identical")
     let out = Command::new(&python).args(["-c", check]).arg(dir("csv").join("wespr.csv")).arg(dir("poly4d").join("wespr.poly4d")).output().unwrap();
     let text = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
     assert!(out.status.success() && text.contains("bytes identical"), "{text}");
+    // The compressed form, rebuilt from the CSV's raw pieces apart from wespr: each power-basis
+    // polynomial turned into its degree-7 Bézier control points (b_i = Σ_j C(i,j)/C(7,j) a_j T^j),
+    // in mm, each piece ending at its cumulative end time in ms, packed by cflib's
+    // CompressedStart and CompressedSegment, ended by cflib's zero-duration segment. cflib
+    // truncates (int()), so each value is given half a unit away from zero of its rounding. The
+    // CSV holds f32 coefficients, so a value may round to the neighbouring millimetre.
+    let compressed = r#"
+import csv, math, sys
+from cflib.crazyflie.mem import MemoryElement
+from cflib.crazyflie.mem.trajectory_memory import CompressedSegment, CompressedStart, TrajectoryMemory
+
+class Capture:
+    def write(self, memory, address, data, flush_queue=False):
+        self.data = bytes(data)
+
+def unit(v, scale):
+    n = round(v * scale)
+    return (n + math.copysign(0.5, n)) / scale if n else 0.0
+
+rows = [[float(x) for x in row] for row in list(csv.reader(open(sys.argv[1])))[1:]]
+def bezier(a, T):
+    return [sum(math.comb(i, j) / math.comb(7, j) * a[j] * T ** j for j in range(i + 1)) for i in range(8)]
+first = rows[0]
+elements = [CompressedStart(unit(first[1], 1000), unit(first[9], 1000), unit(first[17], 1000), 0.0)]
+end, end_ms = 0.0, 0
+for v in rows:
+    T = v[0]
+    end += T
+    ms = round(end * 1000) - end_ms
+    end_ms += ms
+    xs, ys = (bezier(v[1 + 8 * k: 9 + 8 * k], T)[1:] for k in range(2))
+    elements.append(CompressedSegment((ms + 0.5) / 1000, [unit(x, 1000) for x in xs], [unit(y, 1000) for y in ys], [], []))
+elements.append(CompressedSegment(0.0, [], [], [], []))
+capture = Capture()
+memory = TrajectoryMemory(id=0, type=MemoryElement.TYPE_TRAJ, size=4096, mem_handler=capture)
+memory.trajectory = elements
+memory.write_data(lambda *a: None)
+ours, theirs = open(sys.argv[2], "rb").read(), capture.data
+assert len(ours) == len(theirs), (len(ours), len(theirs))
+assert ours[-3:] == theirs[-3:] == bytes(3), "the end marker"
+at, worst = 8, max(abs(int.from_bytes(ours[k:k + 2], "little", signed=True) - int.from_bytes(theirs[k:k + 2], "little", signed=True)) for k in range(0, 8, 2))
+while at < len(ours) - 3:
+    assert ours[at] == theirs[at] == 0x0f, (at, ours[at], theirs[at])
+    ms = [int.from_bytes(b[at + 1:at + 3], "little") for b in (ours, theirs)]
+    assert abs(ms[0] - ms[1]) <= 1, (at, ms)
+    for k in range(at + 3, at + 31, 2):
+        worst = max(worst, abs(int.from_bytes(ours[k:k + 2], "little", signed=True) - int.from_bytes(theirs[k:k + 2], "little", signed=True)))
+    at += 31
+assert at == len(ours) - 3 and worst <= 1, (at, worst)
+print(f"cflib compressed ok: {len(elements) - 2} pieces, {len(ours)} bytes, control points within {worst} mm")
+"#;
+    let out = Command::new(&python)
+        .args(["-c", compressed])
+        .arg(dir("csv").join("wespr.csv"))
+        .arg(dir("compressed").join("wespr.compressed"))
+        .output()
+        .unwrap();
+    let text = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    assert!(out.status.success() && text.contains("cflib compressed ok"), "{text}");
     for format in ["poly4d", "compressed"] {
         let script = dir(format).join("fly_trajectory.py");
         let out = Command::new(&python).arg(&script).arg("--check").output().unwrap();

@@ -431,21 +431,77 @@ fn vicon_segments() -> String {
     s
 }
 
+/// Motive 1.2x as OptiTrack wrote it: the header rows carry no `Type`/`Name`/`ID` labels (their
+/// first two cells are empty) and the time column is `Time`.
+fn motive_unlabelled() -> String {
+    let take = motive_take().replace("Format Version,1.23", "Format Version,1.21").replace("Frame,Time (Seconds),", "Frame,Time,");
+    take.replace("\n,Type,", "\n,,").replace("\n,Name,", "\n,,").replace("\n,ID,", "\n,,")
+}
+
+/// Motive 2.x/3.x: labels in the first cell, and `Parent` and `ActiveID` rows between `ID` and
+/// the `Rotation`/`Position` row.
+fn motive_with_parent_rows() -> String {
+    let take = motive_take().replace("Format Version,1.23", "Format Version,1.25");
+    let take = take.replace("\n,Type,", "\nType,,").replace("\n,Name,", "\nName,,").replace("\n,ID,", "\nID,,");
+    let parents = format!("Parent,,{}cf231,cf231,cf231\nActiveID,,{}\n", ",".repeat(14), ",".repeat(16));
+    let kinds = take.find("\n,,Rotation").expect("the kinds row") + 1;
+    format!("{}{parents}{}", &take[..kinds], &take[kinds..])
+}
+
+/// The frame where Vicon Tracker writes the occluded object at the origin (zeros).
+const ZERO_FRAME: usize = 70;
+
+/// Vicon Tracker's `Objects` export (section and rate rows padded with commas): the wand, then
+/// the Crazyflie, global angle as a helical vector in degrees, mm; cf231 occluded in one frame
+/// (blank cells) and lost in another (zeros).
+fn vicon_objects() -> String {
+    let mut s = String::from(
+        "Objects,,,,,,,,,,,,,\n100,,,,,,,,,,,,,\n,,Global Angle wand:wand,,,,,,Global Angle cf231:cf231,,,,,\n\
+         Frame,Sub Frame,RX,RY,RZ,TX,TY,TZ,RX,RY,RZ,TX,TY,TZ\n,,deg,deg,deg,mm,mm,mm,deg,deg,deg,mm,mm,mm\n",
+    );
+    for k in 0..MOCAP_FRAMES {
+        let (_, p, rpy) = mocap_truth(k);
+        let v = rpy_quaternion(rpy).scaled_axis().map(f64::to_degrees);
+        let cells = match k {
+            LOST_FRAME => ",,,,,".to_owned(),
+            ZERO_FRAME => "0,0,0,0,0,0".to_owned(),
+            _ => format!("{:.9},{:.9},{:.9},{:.6},{:.6},{:.6}", v.x, v.y, v.z, p.x * 1e3, p.y * 1e3, p.z * 1e3),
+        };
+        s += &format!("{},0,0,0,0,100,200,300,{cells}\n", k + 1);
+    }
+    s
+}
+
+/// Vicon Nexus: a `Devices` section (a force plate at 10 × the frame rate) before `Segments`.
+fn vicon_nexus_with_devices() -> String {
+    let mut s = String::from("Devices\n1000\n,,Force Plate 1,,\nFrame,Sub Frame,Fx,Fy,Fz\n,,N,N,N\n");
+    for k in 0..3 * 10 {
+        s += &format!("{},{},0.5,0.25,700\n", k / 10 + 1, k % 10);
+    }
+    s + "\n" + &vicon_segments()
+}
+
 /// Every frame but the lost one, times from 0, position to the file's precision, orientation
 /// to `angle_tolerance`.
 fn check_mocap(imported: &Imported, format: &str, angle_tolerance: f64) {
+    check_mocap_lost(imported, format, angle_tolerance, &[LOST_FRAME]);
+}
+
+/// [`check_mocap`] with the frames `lost` missing and counted as skipped.
+fn check_mocap_lost(imported: &Imported, format: &str, angle_tolerance: f64, lost: &[usize]) {
     let pose = &imported.flight.pose;
-    assert_eq!(pose.len(), MOCAP_FRAMES - 1, "{:?}", imported.notes);
+    assert_eq!(pose.len(), MOCAP_FRAMES - lost.len(), "{:?}", imported.notes);
     assert!(matches!(&imported.flight.meta.source, Source::Imported { format: f, .. } if f == format));
     for s in pose {
         let k = (s.t / 0.01).round() as usize;
-        assert_ne!(k, LOST_FRAME);
+        assert!(!lost.contains(&k), "frame {k} should be lost");
         let (t, p, rpy) = mocap_truth(k);
         assert!((s.t - t).abs() < 1e-9, "{} vs {t}", s.t);
         assert!((s.position - p).norm() < 1e-6, "frame {k}: {:?} vs {p:?}", s.position);
         assert!(s.orientation.angle_to(&rpy_quaternion(rpy)) < angle_tolerance, "frame {k}: {:?}", s.orientation);
     }
-    assert!(imported.notes.iter().any(|n| n.contains("skipped 1 rows")), "{:?}", imported.notes);
+    let skipped = format!("skipped {} rows", lost.len());
+    assert!(imported.notes.iter().any(|n| n.contains(&skipped)), "{:?}", imported.notes);
 }
 
 #[test]
@@ -453,7 +509,7 @@ fn motive_csv_in_millimetres_and_y_up_becomes_z_up_poses() {
     let bytes = motive_take().into_bytes();
     assert_eq!(Format::guess(Path::new("take.csv"), &bytes[..64]), Some(Format::MotiveCsv));
     let err = format!("{:#}", wespr::logs::import_bytes(&bytes, "take.csv", Format::MotiveCsv, &ImportOptions::default()).unwrap_err());
-    assert!(err.contains("2 rigid bodys") || err.contains("rigid bodies") || err.contains("--body"), "{err}");
+    assert!(err.contains("line 4, column 1: the file has 2 rigid bodies (\"wand\", \"cf231\"): pick one with --body NAME"), "{err}");
     let options = ImportOptions { body: Some("cf231".into()), ..ImportOptions::default() };
     let imported = wespr::logs::import_bytes(&bytes, "take.csv", Format::MotiveCsv, &options).unwrap();
     check_mocap(&imported, "motive_csv", 1e-8);
@@ -487,13 +543,96 @@ fn vicon_segments_csv_in_millimetres_with_a_gap() {
     assert!(err.contains("line 5, column 6") && err.contains("unit \"in\""), "{err}");
 }
 
+fn import_as(bytes: &[u8], format: Format, body: Option<&str>) -> Result<Imported, String> {
+    let options = ImportOptions { body: body.map(str::to_owned), ..ImportOptions::default() };
+    wespr::logs::import_bytes(bytes, "take.csv", format, &options).map_err(|e| format!("{e:#}"))
+}
+
+#[test]
+fn motive_1_2x_without_row_labels_and_a_time_column_imports_exactly() {
+    let bytes = motive_unlabelled().into_bytes();
+    assert!(bytes.windows(8).any(|w| w == b"\n,,Rigid"), "the generator dropped the labels");
+    assert_eq!(Format::guess(Path::new("take.csv"), &bytes[..64]), Some(Format::MotiveCsv));
+    let err = import_as(&bytes, Format::MotiveCsv, None).unwrap_err();
+    assert!(err.contains("line 4, column 1: the file has 2 rigid bodies"), "{err}");
+    check_mocap(&import_as(&bytes, Format::MotiveCsv, Some("cf231")).unwrap(), "motive_csv", 1e-8);
+    // The same take with its labels reads the same poses.
+    let labelled = import_as(motive_take().as_bytes(), Format::MotiveCsv, Some("cf231")).unwrap();
+    assert_eq!(import_as(&bytes, Format::MotiveCsv, Some("cf231")).unwrap().flight.pose, labelled.flight.pose);
+}
+
+#[test]
+fn motive_2x_3x_with_parent_and_active_id_rows_imports_exactly() {
+    let bytes = motive_with_parent_rows().into_bytes();
+    assert_eq!(Format::guess(Path::new("take.csv"), &bytes[..64]), Some(Format::MotiveCsv));
+    let imported = import_as(&bytes, Format::MotiveCsv, Some("cf231")).unwrap();
+    check_mocap(&imported, "motive_csv", 1e-8);
+    // Unlabelled, the Parent and ActiveID rows are told apart by position: Name sits below Type.
+    let unlabelled = motive_with_parent_rows().replace("\nType,,", "\n,,").replace("\nName,,", "\n,,").replace("\nID,,", "\n,,");
+    let unlabelled = unlabelled.replace("\nParent,,", "\n,,").replace("\nActiveID,,", "\n,,");
+    assert_eq!(import_as(unlabelled.as_bytes(), Format::MotiveCsv, Some("cf231")).unwrap().flight.pose, imported.flight.pose);
+}
+
+/// `text` without its lines starting with `start`.
+fn without_lines(text: &str, start: &str) -> String {
+    text.lines().filter(|l| !l.starts_with(start)).map(|l| format!("{l}\n")).collect()
+}
+
+#[test]
+fn motive_malformed_headers_are_refused_naming_the_line_and_the_fix() {
+    // No row naming the rigid bodies' type: line 5 is the Rotation/Position row then.
+    let no_type = without_lines(&motive_unlabelled(), ",,Rigid Body");
+    let err = import_as(no_type.as_bytes(), Format::MotiveCsv, Some("cf231")).unwrap_err();
+    assert!(err.contains("line 5, column 1: no `Type` row naming `Rigid Body` columns") && err.contains("export the take"), "{err}");
+    let no_time = motive_take().replace("Frame,Time (Seconds),", "Frame,Stamp,");
+    let err = import_as(no_time.as_bytes(), Format::MotiveCsv, Some("cf231")).unwrap_err();
+    assert!(err.contains("line 7, column 2") && err.contains("`Time` or `Time (Seconds)`"), "{err}");
+    let no_kinds = without_lines(&motive_take(), ",,Rotation");
+    let err = import_as(no_kinds.as_bytes(), Format::MotiveCsv, Some("cf231")).unwrap_err();
+    assert!(err.contains("line 6, column 1: no `Rotation`/`Position` row"), "{err}");
+    let no_frame = without_lines(&motive_take(), "Frame,");
+    let err = import_as(no_frame.as_bytes(), Format::MotiveCsv, Some("cf231")).unwrap_err();
+    assert!(err.contains("line 1, column 1: no `Frame,Time,…` row"), "{err}");
+}
+
+#[test]
+fn vicon_tracker_objects_with_blank_and_zero_gaps() {
+    let bytes = vicon_objects().into_bytes();
+    assert_eq!(Format::guess(Path::new("trial.csv"), &bytes[..64]), Some(Format::ViconCsv));
+    let err = import_as(&bytes, Format::ViconCsv, None).unwrap_err();
+    assert!(err.contains("line 3, column 1: the file has 2 objects (\"wand:wand\", \"cf231:cf231\")"), "{err}");
+    let imported = import_as(&bytes, Format::ViconCsv, Some("cf231")).unwrap();
+    check_mocap_lost(&imported, "vicon_csv", 1e-8, &[LOST_FRAME, ZERO_FRAME]);
+    let lines = format!("lines {}, {}", LOST_FRAME + 6, ZERO_FRAME + 6);
+    assert!(imported.notes.iter().any(|n| n.contains(&lines)), "{:?}", imported.notes);
+    assert!(imported.notes.iter().any(|n| n.contains("Vicon Objects object \"cf231:cf231\" at 100 Hz")), "{:?}", imported.notes);
+    let err = import_as(&bytes, Format::ViconCsv, Some("cf9")).unwrap_err();
+    assert!(err.contains("line 3, column 1: no object named \"cf9\""), "{err}");
+}
+
+#[test]
+fn vicon_nexus_segments_after_a_devices_section() {
+    let bytes = vicon_nexus_with_devices().into_bytes();
+    assert_eq!(Format::guess(Path::new("trial.csv"), &bytes[..64]), Some(Format::ViconCsv));
+    check_mocap(&import_as(&bytes, Format::ViconCsv, None).unwrap(), "vicon_csv", 1e-8);
+    let markers_only = "Trajectories\n100\n,,cf231:m1,,\nFrame,Sub Frame,X,Y,Z\n,,mm,mm,mm\n1,0,1,2,3\n";
+    assert_eq!(Format::guess(Path::new("t.csv"), markers_only.as_bytes()), Some(Format::ViconCsv));
+    let err = import_as(markers_only.as_bytes(), Format::ViconCsv, None).unwrap_err();
+    assert!(err.contains("line 1, column 1: no `Objects`, `Segments` or `Model Outputs` section"), "{err}");
+}
+
 #[test]
 fn motion_capture_importers_survive_2000_mutations_each() {
     let options = ImportOptions { body: Some("cf231".into()), ..ImportOptions::default() };
     let own = std::fs::read_to_string(fixture("mocap.csv")).unwrap();
-    for (format, base) in
-        [(Format::MotiveCsv, motive_take()), (Format::QualisysTsv, qualisys_6d()), (Format::ViconCsv, vicon_segments()), (Format::MocapCsv, own)]
-    {
+    for (format, base) in [
+        (Format::MotiveCsv, motive_take()),
+        (Format::MotiveCsv, motive_unlabelled()),
+        (Format::QualisysTsv, qualisys_6d()),
+        (Format::ViconCsv, vicon_segments()),
+        (Format::ViconCsv, vicon_objects()),
+        (Format::MocapCsv, own),
+    ] {
         let mut rng = Lcg(0xC0FFEE);
         let (mut ok, mut err) = (0, 0);
         for i in 0..2000 {
@@ -559,4 +698,139 @@ fn cfclient_blocks_of_one_session_merge_into_one_flight() {
         .unwrap_err()
     );
     assert!(err.contains("wespr-wind-02.usd") && err.contains("only cfclient CSV log blocks"), "{err}");
+}
+
+/// A cflib script's CSV with its own column names: milliseconds in `time_ms`, metres in
+/// `pos_*`, read through a column mapping; the same file without one is refused with the fix.
+#[test]
+fn a_csv_with_its_own_header_imports_through_a_column_mapping() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("own-header.csv");
+    std::fs::write(&path, "time_ms,pos_x,pos_y,pos_z,vbat\n120010,0.5,-1.25,0.75,4.1\n120020,0.625,-1.25,0.8,\n120030,0.75,-1.5,0.8,4.0\n").unwrap();
+    let options = ImportOptions { columns: Some("t=time_ms,x=pos_x,y=pos_y,z=pos_z".parse().unwrap()), ..ImportOptions::default() };
+    let imported = import_file(&path, None, &options).unwrap();
+    let f = &imported.flight;
+    assert_eq!(f.pose.iter().map(|p| p.t).collect::<Vec<_>>(), vec![0.0, 0.01, 0.02], "time_ms is milliseconds");
+    assert_eq!(
+        f.pose.iter().map(|p| p.position).collect::<Vec<_>>(),
+        vec![Vector3::new(0.5, -1.25, 0.75), Vector3::new(0.625, -1.25, 0.8), Vector3::new(0.75, -1.5, 0.8)]
+    );
+    assert!(f.pose.iter().all(|p| p.orientation == UnitQuaternion::identity()));
+    assert_eq!(f.extra, vec![("vbat".to_string(), vec![(0.0, 4.1), (0.02, 4.0)])]);
+    assert!(matches!(&f.meta.source, Source::Imported { file, format, .. } if file == "own-header.csv" && format == "cfclient_csv"));
+    let notes = imported.notes.join("\n");
+    assert!(notes.contains("columns read as t = time_ms (ms), x = pos_x (m), y = pos_y (m), z = pos_z (m)"), "{notes}");
+    assert!(notes.contains("at time_ms 120010 ms"), "{notes}");
+
+    // Seconds and millimetres, stated or implied; the pure importer reads the same.
+    let text = "Time,PX_mm,py,pz,roll,pitch,yaw\n3.5,1000,2000,500,0,0,90\n3.75,1100,2000,500,0,0,90\n";
+    let mapping: wespr::logs::Columns = "t=time,x=px_mm,y=py:mm,z=pz:MM,yaw=yaw,roll=roll,pitch=pitch".parse().unwrap();
+    let options = ImportOptions { columns: Some(mapping), ..ImportOptions::default() };
+    let f = wespr::logs::import_bytes(text.as_bytes(), "s.csv", Format::CfclientCsv, &options).unwrap().flight;
+    assert_eq!(
+        f.pose.iter().map(|p| (p.t, p.position)).collect::<Vec<_>>(),
+        vec![(0.0, Vector3::new(1.0, 2.0, 0.5)), (0.25, Vector3::new(1.1, 2.0, 0.5))]
+    );
+    let yaw90 = UnitQuaternion::from_euler_angles(0.0, 0.0, std::f64::consts::FRAC_PI_2);
+    assert!(f.pose[1].orientation.angle_to(&yaw90) < 1e-12);
+
+    // No mapping: time_ms is a time column, but no column is a variable wespr reads.
+    let msg = import_file(&path, None, &ImportOptions::default()).unwrap_err().to_string();
+    assert!(msg.contains("own-header.csv: line 1, column 1: no column is a variable wespr reads"), "{msg}");
+    assert!(msg.contains("--columns x=…,y=…,z=…,t=…") && msg.contains("its header: time_ms, pos_x, pos_y, pos_z, vbat"), "{msg}");
+    // Without a time column nothing claims the file, and the error says how to read it.
+    let stamped = dir.path().join("stamped.csv");
+    std::fs::write(
+        &stamped,
+        "stamp,pos_x
+0,1
+",
+    )
+    .unwrap();
+    let msg = import_file(&stamped, None, &ImportOptions::default()).unwrap_err().to_string();
+    assert!(
+        msg.contains("stamped.csv: cannot tell the log format") && msg.contains("--columns x=…") && msg.ends_with("its header: stamp, pos_x"),
+        "{msg}"
+    );
+    let msg = import_file(&stamped, Some(Format::CfclientCsv), &ImportOptions::default()).unwrap_err().to_string();
+    assert!(msg.contains("line 1, column 1: no time column") && msg.ends_with("its header: stamp, pos_x"), "{msg}");
+}
+
+/// A cflib script writing its callback's `timestamp` and the variables' names, some in their
+/// own case: recognised without a mapping, in milliseconds.
+#[test]
+fn a_lowercase_cflib_log_needs_no_mapping() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("cflib.csv");
+    std::fs::write(&path, "timestamp,stateestimate.x,stateEstimate.Y,stateEstimate.z\n5000,0.1,0.2,0.3\n5010,0.2,0.2,0.3\n").unwrap();
+    let imported = import_file(&path, None, &ImportOptions::default()).unwrap();
+    assert_eq!(imported.flight.pose.iter().map(|p| (p.t, p.position.x)).collect::<Vec<_>>(), vec![(0.0, 0.1), (0.01, 0.2)]);
+    assert!(imported.notes.iter().any(|n| n == "columns read as t = timestamp (ms)"), "{:?}", imported.notes);
+}
+
+#[test]
+fn a_column_mapping_naming_a_missing_column_is_refused_with_the_header() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("run.csv");
+    std::fs::write(&path, "time_ms,pos_x,pos_y,pos_z\n0,1,2,3\n").unwrap();
+    let options = ImportOptions { columns: Some("t=time_ms,x=pos_x,y=pos_y,z=position_z".parse().unwrap()), ..ImportOptions::default() };
+    let err = import_file(&path, None, &options).unwrap_err();
+    let msg = err.to_string();
+    assert!(msg.contains("run.csv: line 1: no column \"position_z\" for z") && msg.ends_with("the header has time_ms, pos_x, pos_y, pos_z"), "{msg}");
+    let csv = err.downcast_ref::<ImportError>().unwrap().error.downcast_ref::<wespr::logs::CsvError>();
+    assert!(matches!(csv, Some(wespr::logs::CsvError::MissingColumn { column, .. }) if column == "position_z"), "{csv:?}");
+}
+
+/// `[replay] columns` has `--columns`' syntax and reaches the import options; a bad one is
+/// refused when the pipeline is read.
+#[test]
+fn replay_columns_reach_the_import_options() {
+    use wespr::logs::replay::ReplayDoc;
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("wespr-wind-00.csv"), "time_ms,pos_x,pos_y,pos_z\n0,1,2,3\n").unwrap();
+    let doc: ReplayDoc = toml::from_str("logs = \"*.csv\"\ncolumns = \"t=time_ms,x=pos_x,y=pos_y,z=pos_z\"\n").unwrap();
+    let source = doc.resolve(dir.path()).unwrap();
+    assert_eq!(source.options.columns.as_ref().map(ToString::to_string).as_deref(), Some("t=time_ms:ms,x=pos_x:m,y=pos_y:m,z=pos_z:m"));
+    let (path, _) = &source.files[0];
+    assert_eq!(import_file(path, source.format, &source.options).unwrap().flight.pose[0].position, Vector3::new(1.0, 2.0, 3.0));
+    let err = toml::from_str::<ReplayDoc>("logs = \"*.csv\"\ncolumns = \"t=stamp,x=a,y=b,z=c\"\n").unwrap_err().to_string();
+    assert!(err.contains("t=stamp:ms") && err.contains("line 2"), "{err}");
+}
+
+/// `wespr import FILE --columns …` end to end, and the syntax it expects when the value is bad.
+#[test]
+fn wespr_import_takes_columns_and_refuses_a_bad_mapping() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("base-wind-01.csv");
+    std::fs::write(&path, "t_us,x_mm,y_mm,z_mm\n1000000,100,200,300\n1020000,150,200,300\n").unwrap();
+    let wespr = |args: &[&str]| {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_wespr"))
+            .arg("--store")
+            .arg(dir.path().join("store"))
+            .args(args)
+            .env_remove("WESPR_LOG")
+            .output()
+            .unwrap();
+        (out.status.success(), String::from_utf8_lossy(&out.stdout).into_owned(), String::from_utf8_lossy(&out.stderr).into_owned())
+    };
+    let out_dir = dir.path().join("out");
+    let file = path.to_str().unwrap();
+    let (ok, stdout, stderr) = wespr(&["import", file, "--columns", "t=t_us,x=x_mm,y=y_mm,z=z_mm", "--out", out_dir.to_str().unwrap()]);
+    assert!(ok, "{stderr}");
+    assert!(stdout.contains("(2 poses") && stdout.contains("note: columns read as t = t_us (us), x = x_mm (mm)"), "{stdout}");
+    use wespr::artifact::Artifact;
+    let (flight, _) = FlightLog::read(&out_dir.join("base-wind-01.flight.mcap")).unwrap();
+    assert_eq!(
+        flight.pose.iter().map(|p| (p.t, p.position)).collect::<Vec<_>>(),
+        vec![(0.0, Vector3::new(0.1, 0.2, 0.3)), (0.02, Vector3::new(0.15, 0.2, 0.3))]
+    );
+    assert_eq!(flight.meta.trial, Some(1));
+    for (bad, expected) in
+        [("x_mm", "QUANTITY=COLUMN[:UNIT]"), ("t=t_us,x=x_mm", "x, y, z are mapped together"), ("t=t_us:h", "expected s or ms or us")]
+    {
+        let (ok, _, stderr) = wespr(&["import", file, "--columns", bad]);
+        assert!(!ok && stderr.contains("--columns") && stderr.contains(expected), "{bad}: {stderr}");
+    }
+    let (ok, help, _) = wespr(&["import", "--help"]);
+    assert!(ok && help.contains("--columns <QUANTITY=COLUMN[:UNIT],…>") && help.contains("t=time_ms,x=pos_x"), "{help}");
 }

@@ -522,6 +522,19 @@ fn zero_flight_trials() {
     assert_fails_at(&out, &path, &pipeline, at, &["[fly] trials = 0 must be between 1 and 1000"]);
 }
 
+/// A key of an earlier wespr: refused at the key with what it became, not as unknown.
+#[test]
+fn renamed_and_removed_fly_keys_say_what_they_became() {
+    let pipeline = pipeline_with("[fly]\ntrials = 2\nestimate_drift_m_per_sqrt_s = 0.02\n");
+    let (_case, path, out) = run_pipeline(&pipeline);
+    let at = locate(&pipeline, "estimate_drift_m_per_sqrt_s = 0.02", "estimate");
+    assert_fails_at(&out, &path, &pipeline, at, &["renamed to `estimate_drift_m_per_sqrt_m` (per metre flown", "CHANGELOG.md"]);
+    let pipeline = pipeline_with("[fly]\nposition_noise_m = 0.01\n");
+    let (_case, path, out) = run_pipeline(&pipeline);
+    let at = locate(&pipeline, "position_noise_m = 0.01", "position");
+    assert_fails_at(&out, &path, &pipeline, at, &["`position_noise_m` is a key of an earlier wespr", "was removed: the estimator's output"]);
+}
+
 #[test]
 fn control_rate_not_dividing_the_integration_rate() {
     let pipeline = pipeline_with("[fly]\ncontrol_hz = 300\n");
