@@ -21,8 +21,9 @@ impl Stage for ReplayStage {
     }
 
     fn version(&self) -> &'static str {
-        // 1.1: flight files are protobuf (wespr.flight 2.0).
-        "1.1.0"
+        // 1.1: flight files are protobuf (wespr.flight 2.0). 1.2: CSV logs of cflib scripts and
+        // mapped columns; Motive and Vicon headers of more versions.
+        "1.2.0"
     }
 
     fn inputs(&self) -> &'static [&'static str] {

@@ -30,8 +30,9 @@ impl Stage for ReportStage {
         // 1.1: the penalty table, figure and findings use the original's definition.
         // 1.2: the goal hover's table. 1.3: the scene checks. 1.4: the replay check's alignment,
         // a reason under every table without flown figures, the recording's RMS on the speed scale.
-        // 1.5: the recording's camera and legend corners.
-        "1.5.0"
+        // 1.5: the recording's camera and legend corners. 1.6: a trajectory's .json measures
+        // every piece and its joins; a compressed trajectory ends with the firmware's marker.
+        "1.6.0"
     }
 
     fn inputs(&self) -> &'static [&'static str] {

@@ -344,6 +344,20 @@ print(f"cflib compressed ok: {len(elements) - 2} pieces, {len(ours)} bytes, cont
     }
     let out = Command::new(&python).arg(dir("csv").join("fly_trajectory.py")).arg("--check").output().unwrap();
     assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("Crazyswarm2"), "a CSV is not uploaded");
+    // The script says the export's warnings, and refuses a compressed file without its end
+    // marker (as an older wespr wrote it), the manifest's size matching.
+    let script = dir("compressed").join("fly_trajectory.py");
+    let out = Command::new(&python).arg(&script).arg("--check").output().unwrap();
+    assert!(String::from_utf8_lossy(&out.stderr).contains("warning: the acceleration steps"), "{}", String::from_utf8_lossy(&out.stderr));
+    let (file, manifest) = (dir("compressed").join("wespr.compressed"), dir("compressed").join("wespr.json"));
+    let bytes = std::fs::read(&file).unwrap();
+    std::fs::write(&file, &bytes[..bytes.len() - 3]).unwrap();
+    let mut json: serde_json::Value = serde_json::from_slice(&std::fs::read(&manifest).unwrap()).unwrap();
+    json["bytes"] = serde_json::json!(bytes.len() - 3);
+    std::fs::write(&manifest, serde_json::to_vec(&json).unwrap()).unwrap();
+    let out = Command::new(&python).arg(&script).arg("--check").output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && stderr.contains("zero-duration header") && stderr.contains("export it again"), "{stderr}");
 }
 
 /// A flight file as Rerun's MCAP loader sees it (`rerun mcap convert`, then `rerun rrd print`):
