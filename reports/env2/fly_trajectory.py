@@ -52,6 +52,12 @@ def load(directory, planner):
     data = (directory / manifest["file"]).read_bytes()
     if len(data) != manifest["bytes"]:
         sys.exit(f"{manifest['file']} has {len(data)} bytes, {planner}.json says {manifest['bytes']}: export it again")
+    # The firmware reads a compressed trajectory up to a piece header of zero duration: without
+    # one (an export by an older wespr) it would fly on into whatever the memory held before.
+    if manifest["format"] == "compressed" and data[-3:] != bytes(3):
+        sys.exit(f"{manifest['file']} does not end with the zero-duration header that ends a compressed trajectory: export it again")
+    for warning in manifest.get("warnings", []):
+        print(f"warning: {warning}", file=sys.stderr)
     return manifest, data
 
 
