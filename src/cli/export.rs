@@ -42,10 +42,11 @@ const TRAJECTORY_ABOUT: &str = "Write one planner's path from a plan artifact as
     duration, little-endian f32 (132 bytes a piece; the 4096-byte memory holds 31)\n\
     <planner>.compressed   the compressed form: the start point (mm, 0.1°), then per piece a 3-byte header and the x, y \
     Bézier control points in mm (int16), then the end marker (a header with zero duration, where the firmware stops \
-    reading); about a quarter of the raw size, for paths of more than 31 pieces. Its millimetre control points keep \
-    the position within half a millimetre plus half a millisecond of travel (about 1 mm at 1 m/s), but velocity and \
-    acceleration step where pieces join, most for short pieces (printed; a warning above 0.1 g): prefer poly4d when \
-    it fits\n\
+    reading); about a quarter of the raw size, for paths of more than 31 pieces. Its control points are whole \
+    millimetres: rounded, but at each join the join and the two points either side of it are chosen within 2 mm so \
+    that the velocity and acceleration step there as little as the controller would feel (rounding alone steps \
+    env2's accelerations by 3.7 m/s²; chosen, 0.2). The position stays within about 2 mm, the timing within half a \
+    millisecond; the steps are printed, and warned of above 0.1 g. Prefer poly4d when it fits\n\
     <planner>.csv          the Crazyswarm2 / uav_trajectory CSV of the raw pieces (Duration,x^0,...,yaw^7)\n\
     <planner>.json         what was written: format, file, pieces, duration, start, altitude, the plan, the error\n\
     fly_trajectory.py      uploads the file with cflib, defines it, takes off, flies it, lands\n\

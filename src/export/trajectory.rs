@@ -5,11 +5,12 @@
 //!
 //! The path's curve is a clamped quintic B-spline, one Bézier segment per span, so every span
 //! is one piece and nothing is approximated: the raw pieces are the curve to f32 precision, and
-//! the compressed ones to their half-millimetre quantisation (a Bézier curve stays within the
-//! largest error of its control points). Quantised control points do not keep the curve's
-//! velocity and acceleration continuous where pieces join, so [`accuracy`] measures both the
-//! error over every piece and the steps at the joins, which the high-level commander meets at
-//! whatever phase the trajectory started.
+//! the compressed ones to their millimetre control points (a Bézier curve stays within the
+//! largest error of its control points: 2 mm). Quantised control points do not keep the curve's
+//! velocity and acceleration continuous where pieces join, so the points around each join are
+//! chosen together ([`millimetre_points`]), and [`accuracy`] measures both the error over every
+//! piece and the steps at the joins, which the high-level commander meets at whatever phase the
+//! trajectory started.
 //!
 //! A compressed trajectory ends at a piece header whose duration is zero: the firmware's decoder
 //! (`pptraj_compressed.c`, `parse_header_of_current_piece`) walks headers until it finds one, so
@@ -201,10 +202,20 @@ fn quantise(what: impl Fn() -> String, value: f64, limit: &'static str) -> Resul
 
 /// The compressed trajectory at altitude `z`, yaw 0: the start point, then per span a 3-byte
 /// header (x and y as degree-7 Bézier curves, z and yaw constant; duration in ms) and the x and y
-/// control points after the first, in mm, then [`COMPRESSED_END`]. Control points are rounded to
-/// the nearest millimetre; durations so that each piece ends at its span's end time rounded to
-/// the millisecond, so the timing never drifts by more than half a millisecond.
+/// control points after the first, in mm ([`millimetre_points`]), then [`COMPRESSED_END`].
+/// Durations are such that each piece ends at its span's end time rounded to the millisecond, so
+/// the timing never drifts by more than half a millisecond.
 pub fn compressed(path: &PlannedPath, z: f64) -> Result<Vec<u8>, TrajectoryError> {
+    compressed_with(path, z, millimetre_points)
+}
+
+/// [`compressed`] with `points` choosing each coordinate's millimetre control points (exact
+/// points in mm per piece, durations in s).
+fn compressed_with(
+    path: &PlannedPath,
+    z: f64,
+    points: fn(&[[f64; COEFFICIENTS]], &[f64]) -> Vec<[f64; COEFFICIENTS]>,
+) -> Result<Vec<u8>, TrajectoryError> {
     let spans = bezier7(path);
     let start = spans.first().map_or(Point2::origin(), |(_, c)| c[0]);
     let mut out = Vec::with_capacity(COMPRESSED_START_BYTES + spans.len() * (3 + 2 * 2 * STORED_POINTS) + COMPRESSED_END.len());
@@ -212,20 +223,27 @@ pub fn compressed(path: &PlannedPath, z: f64) -> Result<Vec<u8>, TrajectoryError
         out.extend_from_slice(&millimetres(|| what.into(), v)?.to_le_bytes());
     }
     out.extend_from_slice(&0i16.to_le_bytes());
-    let (mut end, mut end_ms) = (0.0, 0.0);
-    for (k, (dt, control)) in spans.iter().enumerate() {
-        let header = FULL_BEZIER | (FULL_BEZIER << 2);
+    let (mut end, mut end_ms, mut durations) = (0.0, 0.0, Vec::with_capacity(spans.len()));
+    for (k, (dt, _)) in spans.iter().enumerate() {
         end += dt;
         let ms = (end * 1000.0).round() - end_ms;
         end_ms += ms;
         if !(1.0..=f64::from(i16::MAX)).contains(&ms) {
             return Err(TrajectoryError::OutOfRange { what: format!("span {k}'s duration (ms)"), value: dt * 1000.0, limit: "1 to 32767 ms" });
         }
-        out.push(header);
-        out.extend_from_slice(&(ms as u16).to_le_bytes());
-        for (axis, pick) in [("x", (|p: &Point2<f64>| p.x) as fn(&Point2<f64>) -> f64), ("y", |p| p.y)] {
-            for (i, p) in control.iter().enumerate().skip(1) {
-                out.extend_from_slice(&millimetres(|| format!("span {k}'s {axis} control point {i}"), pick(p))?.to_le_bytes());
+        durations.push(ms / 1000.0);
+    }
+    let axis = |pick: fn(&Point2<f64>) -> f64| {
+        let exact: Vec<[f64; COEFFICIENTS]> = spans.iter().map(|(_, c)| std::array::from_fn(|i| pick(&c[i]) * 1000.0)).collect();
+        points(&exact, &durations)
+    };
+    let points = [axis(|p| p.x), axis(|p| p.y)];
+    for (k, ms) in durations.iter().map(|d| (d * 1000.0).round() as u16).enumerate() {
+        out.push(FULL_BEZIER | (FULL_BEZIER << 2));
+        out.extend_from_slice(&ms.to_le_bytes());
+        for (name, axis) in ["x", "y"].iter().zip(&points) {
+            for (i, &mm) in axis[k].iter().enumerate().skip(1) {
+                out.extend_from_slice(&quantise(|| format!("span {k}'s {name} control point {i}"), mm, "±32.767 m in mm")?.to_le_bytes());
             }
         }
     }
@@ -234,6 +252,49 @@ pub fn compressed(path: &PlannedPath, z: f64) -> Result<Vec<u8>, TrajectoryError
         return Err(TrajectoryError::CompressedTooLarge { bytes: out.len() });
     }
     Ok(out)
+}
+
+/// One coordinate's degree-7 control points in whole millimetres, per piece (`exact` in mm,
+/// `durations` in s as stored). Rounding each point to the nearest millimetre leaves steps in
+/// velocity and acceleration where pieces join (v = 7(b1 − b0)/T, a = 42(b2 − 2b1 + b0)/T² at
+/// a piece's start, likewise at its end), up to 3.7 m/s² on env2's pieces of 0.1–0.3 s. So at
+/// every join the join point (within 1 mm of the curve's) and the two points either side of it
+/// (within 2 mm) are chosen together to minimise Δa² + (k_d Δv)²: the step that the Lee and
+/// Mellinger controllers command, their thrust being m·(a_ref + k_p e_p + k_d e_v + g), with
+/// the firmware's k_d = 4 s⁻¹ (`controller_lee.c`). The other points are rounded. Joins are
+/// independent: a piece's first three points meet the join before it, its last three the one
+/// after. Ties go to the first candidate in a fixed order, so the choice is deterministic.
+fn millimetre_points(exact: &[[f64; COEFFICIENTS]], durations: &[f64]) -> Vec<[f64; COEFFICIENTS]> {
+    let kd = crate::flight::controller::LeeGains::default().kd.x;
+    let mut out: Vec<[f64; COEFFICIENTS]> = exact.iter().map(|b| b.map(f64::round)).collect();
+    for k in 1..out.len() {
+        out[k][0] = out[k - 1][7];
+    }
+    let near = |v: f64, reach: f64| ((v.floor() - (reach - 1.0)) as i64..=(v.ceil() + (reach - 1.0)) as i64).map(|q| q as f64);
+    for k in 0..exact.len().saturating_sub(1) {
+        let (left, right, t, u) = (&exact[k], &exact[k + 1], durations[k], durations[k + 1]);
+        let mut best = (f64::INFINITY, [0.0; 5]);
+        for join in near(left[7], 1.0) {
+            for b5 in near(left[5], 2.0) {
+                for b6 in near(left[6], 2.0) {
+                    for b1 in near(right[1], 2.0) {
+                        for b2 in near(right[2], 2.0) {
+                            let dv = 7.0 * ((b1 - join) / u - (join - b6) / t);
+                            let da = 42.0 * ((b2 - 2.0 * b1 + join) / (u * u) - (join - 2.0 * b6 + b5) / (t * t));
+                            let cost = da * da + (kd * dv).powi(2);
+                            if cost < best.0 {
+                                best = (cost, [b5, b6, join, b1, b2]);
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        let [b5, b6, join, b1, b2] = best.1;
+        (out[k][5], out[k][6], out[k][7]) = (b5, b6, join);
+        (out[k + 1][0], out[k + 1][1], out[k + 1][2]) = (join, b1, b2);
+    }
+    out
 }
 
 /// Reads a compressed trajectory back into pieces, as the firmware expands it: each coordinate's
@@ -337,24 +398,7 @@ pub fn export(path: &PlannedPath, z: f64, format: Format, plan: &str) -> Result<
         Format::Csv => (csv(&raw).into_bytes(), stored()),
     };
     let accuracy = accuracy(&flown, &raw);
-    let mut warnings = Vec::new();
-    if accuracy.join_step[1] > ACCELERATION_STEP_LIMIT {
-        let fix = if raw.len() * POLY4D_BYTES <= MEMORY_BYTES {
-            format!("use --format poly4d (it fits: {} bytes), or a longer [plan] control_spacing_m", raw.len() * POLY4D_BYTES)
-        } else {
-            format!("use a longer [plan] control_spacing_m (fewer, longer pieces; {} pieces are too many for poly4d)", raw.len())
-        };
-        // An acceleration is 42 second differences of control points over T², so a millimetre
-        // of rounding costs most on the shortest piece.
-        let shortest = flown.iter().map(|p| p.duration).fold(f64::INFINITY, f64::min);
-        warnings.push(format!(
-            "the acceleration steps by up to {:.2} m/s² where pieces join (limit {ACCELERATION_STEP_LIMIT:.2} m/s², 0.1 g: a {:.1}° step of the \
-             commanded tilt), from the millimetre control points of short pieces (the shortest lasts {:.0} ms): {fix}",
-            accuracy.join_step[1],
-            (accuracy.join_step[1] / crate::crazyflie::GRAVITY).atan().to_degrees(),
-            shortest * 1000.0,
-        ));
-    }
+    let warnings: Vec<String> = join_warning(&accuracy, &flown).into_iter().collect();
     let [p, v, a] = accuracy.max_error;
     let planner = path.planner.name();
     let file = format!("{planner}.{}", format.name());
@@ -385,6 +429,30 @@ pub fn export(path: &PlannedPath, z: f64, format: Format, plan: &str) -> Result<
         accuracy,
         warnings,
     })
+}
+
+/// The warning for `flown`'s pieces when their acceleration steps exceed
+/// [`ACCELERATION_STEP_LIMIT`], with the fixes that apply to them.
+fn join_warning(accuracy: &Accuracy, flown: &[Piece]) -> Option<String> {
+    let step = accuracy.join_step[1];
+    if step <= ACCELERATION_STEP_LIMIT {
+        return None;
+    }
+    let raw_bytes = flown.len() * POLY4D_BYTES;
+    let fix = if raw_bytes <= MEMORY_BYTES {
+        format!("use --format poly4d (it fits: {raw_bytes} bytes), or a longer [plan] control_spacing_m")
+    } else {
+        format!("use a longer [plan] control_spacing_m (fewer, longer pieces; {} pieces are too many for poly4d)", flown.len())
+    };
+    // An acceleration is 42 second differences of control points over T², so a millimetre
+    // costs most on the shortest piece.
+    let shortest = flown.iter().map(|p| p.duration).fold(f64::INFINITY, f64::min);
+    Some(format!(
+        "the acceleration steps by up to {step:.2} m/s² where pieces join (limit {ACCELERATION_STEP_LIMIT:.2} m/s², 0.1 g: a {:.1}° step of the \
+         commanded tilt), from the millimetre control points of short pieces (the shortest lasts {:.0} ms): {fix}",
+        (step / crate::crazyflie::GRAVITY).atan().to_degrees(),
+        shortest * 1000.0,
+    ))
 }
 
 /// Where piece and local time a trajectory time falls (the last piece holds past its end).
@@ -517,12 +585,12 @@ mod tests {
             assert_eq!(&bytes[128..132], &(raw[0].duration as f32).to_le_bytes());
             let decoded = decode_compressed(&packed).unwrap();
             assert_eq!(decoded.len(), raw.len());
-            // Half a millimetre per control point and axis bounds the curve (convex hull): √2·0.5
-            // mm in the plane; every piece ends within half a millisecond of its span's end, so
-            // the timing is off by at most that anywhere.
+            // A control point within 2 mm of the curve's per axis bounds the curve (convex hull)
+            // to 2√2 mm in the plane; every piece ends within half a millisecond of its span's
+            // end, so the timing is off by at most that anywhere.
             let fit = accuracy(&decoded, &raw);
             let [p, _, a] = fit.max_error;
-            let bound = 5e-4 * std::f64::consts::SQRT_2 + 5e-4 * path.summary.max_speed;
+            let bound = 2e-3 * std::f64::consts::SQRT_2 + 5e-4 * path.summary.max_speed;
             assert!(p <= bound + 1e-9, "{:?}: {p:e} m, bound {bound:e} m", path.planner);
             // Both sides of a join are compared with the one curve at one time: a step is the
             // difference of two errors.
@@ -581,21 +649,69 @@ mod tests {
         assert!((fit.join_step[0] - 0.007).abs() < 1e-12 && (fit.join_step[1] - 0.168).abs() < 1e-12, "{fit:?}");
     }
 
-    /// env2's compressed export warns about its acceleration steps and names the fixes; the
-    /// raw one, the curve itself, does not; the JSON carries the figures.
+    /// The joins' control points chosen together keep env2's compressed steps under the limit,
+    /// where rounding each point alone makes them 3.6 m/s² and more: the export does not warn,
+    /// and the JSON carries the figures. A step over the limit is warned of with the fixes that
+    /// apply (poly4d only where it fits).
     #[test]
-    fn the_compressed_export_warns_of_its_join_steps_and_says_the_figures() {
+    fn compressed_joins_stay_under_the_step_limit_and_a_step_over_it_is_warned_of() {
         let env = crate::report::sample_env();
         for path in &env.plans.paths {
             let compressed = export(path, env.scene.h_min, Format::Compressed, "env2:plan").unwrap();
-            assert!(compressed.accuracy.join_step[1] > ACCELERATION_STEP_LIMIT, "{:?}", compressed.accuracy);
-            let [warning] = compressed.warnings.as_slice() else { panic!("{:?}", compressed.warnings) };
-            assert!(warning.contains("--format poly4d (it fits") && warning.contains("control_spacing_m"), "{warning}");
+            assert!(compressed.accuracy.join_step[1] < ACCELERATION_STEP_LIMIT && compressed.warnings.is_empty(), "{:?}", compressed.accuracy);
             let json: serde_json::Value = serde_json::from_slice(&compressed.files[1].1).unwrap();
             assert_eq!(json["join_step"]["acceleration_mps2"].as_f64(), Some(compressed.accuracy.join_step[1]));
-            assert_eq!(json["warnings"][0].as_str(), Some(warning.as_str()));
-            let raw = export(path, env.scene.h_min, Format::Poly4d, "env2:plan").unwrap();
-            assert!(raw.warnings.is_empty() && raw.accuracy.join_step[1] < 1e-2, "{:?}", raw.accuracy);
+            assert_eq!(json["warnings"].as_array().map(Vec::len), Some(0));
+            // Each point rounded alone, as the firmware's documentation describes the format.
+            let rounded = compressed_with(path, env.scene.h_min, |exact, _| exact.iter().map(|b| b.map(f64::round)).collect()).unwrap();
+            let rounded = decode_compressed(&rounded).unwrap();
+            let alone = accuracy(&rounded, &pieces(path, env.scene.h_min));
+            assert!(alone.join_step[1] > 10.0 * compressed.accuracy.join_step[1], "{alone:?} against {:?}", compressed.accuracy);
+        }
+        let piece = Piece { duration: 0.02, x: [0.0; 8], y: [0.0; 8], z: [0.0; 8], yaw: [0.0; 8] };
+        let over = Accuracy { max_error: [0.0; 3], join_step: [0.0, 1.5] };
+        let warning = join_warning(&over, &vec![piece.clone(); 3]).unwrap();
+        assert!(
+            warning.contains("1.50 m/s²") && warning.contains("lasts 20 ms") && warning.contains("--format poly4d (it fits: 396 bytes)"),
+            "{warning}"
+        );
+        let warning = join_warning(&over, &vec![piece.clone(); 40]).unwrap();
+        assert!(!warning.contains("poly4d (it fits") && warning.contains("40 pieces are too many"), "{warning}");
+        assert_eq!(join_warning(&Accuracy { join_step: [0.0, 0.9], ..over }, &[piece]), None);
+    }
+
+    /// The chosen points stay within their reach of the exact ones (a join within 1 mm, its
+    /// neighbours within 2 mm, the rest rounded), pieces share their joins, and no join's
+    /// commanded step is larger than plain rounding's.
+    #[test]
+    fn millimetre_points_keep_their_reach_and_never_step_more_than_rounding() {
+        let exact: Vec<[f64; COEFFICIENTS]> =
+            (0..6).map(|k| std::array::from_fn(|i| 1000.0 * (0.37 * (k * 7 + i) as f64).sin() + 13.0 * (k * 7 + i) as f64)).collect();
+        let durations = [0.25, 0.11, 0.4, 0.09, 0.2, 0.3];
+        let chosen = millimetre_points(&exact, &durations);
+        let rounded: Vec<[f64; COEFFICIENTS]> = exact.iter().map(|b| b.map(f64::round)).collect();
+        let kd = crate::flight::controller::LeeGains::default().kd.x;
+        let step = |q: &[[f64; COEFFICIENTS]], k: usize| {
+            let (l, r, t, u) = (&q[k], &q[k + 1], durations[k], durations[k + 1]);
+            let dv = 7.0 * ((r[1] - r[0]) / u - (l[7] - l[6]) / t);
+            let da = 42.0 * ((r[2] - 2.0 * r[1] + r[0]) / (u * u) - (l[7] - 2.0 * l[6] + l[5]) / (t * t));
+            da * da + (kd * dv).powi(2)
+        };
+        for (k, (q, b)) in chosen.iter().zip(&exact).enumerate() {
+            for (i, (q, b)) in q.iter().zip(b).enumerate() {
+                let reach = match i {
+                    0 if k == 0 => 0.5,
+                    7 if k == exact.len() - 1 => 0.5,
+                    0 | 7 => 1.0,
+                    1 | 2 | 5 | 6 => 2.0,
+                    _ => 0.5,
+                };
+                assert!(q.fract() == 0.0 && (q - b).abs() <= reach, "piece {k} point {i}: {q} for {b}");
+            }
+            if k + 1 < exact.len() {
+                assert_eq!(chosen[k][7], chosen[k + 1][0]);
+                assert!(step(&chosen, k) <= step(&rounded, k), "join {k}");
+            }
         }
     }
 

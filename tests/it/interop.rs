@@ -281,8 +281,9 @@ print(f"cflib ok: {len(pieces)} pieces, {len(ours)} bytes identical")
     // polynomial turned into its degree-7 Bézier control points (b_i = Σ_j C(i,j)/C(7,j) a_j T^j),
     // in mm, each piece ending at its cumulative end time in ms, packed by cflib's
     // CompressedStart and CompressedSegment, ended by cflib's zero-duration segment. cflib
-    // truncates (int()), so each value is given half a unit away from zero of its rounding. The
-    // CSV holds f32 coefficients, so a value may round to the neighbouring millimetre.
+    // truncates (int()), so each value is given half a unit away from zero of its rounding.
+    // wespr moves the points beside each join by up to 2 mm from the curve's (to keep the
+    // velocity and acceleration continuous there), so its points are within 2 mm of these.
     let compressed = r#"
 import csv, math, sys
 from cflib.crazyflie.mem import MemoryElement
@@ -325,7 +326,7 @@ while at < len(ours) - 3:
     for k in range(at + 3, at + 31, 2):
         worst = max(worst, abs(int.from_bytes(ours[k:k + 2], "little", signed=True) - int.from_bytes(theirs[k:k + 2], "little", signed=True)))
     at += 31
-assert at == len(ours) - 3 and worst <= 1, (at, worst)
+assert at == len(ours) - 3 and worst <= 2, (at, worst)
 print(f"cflib compressed ok: {len(elements) - 2} pieces, {len(ours)} bytes, control points within {worst} mm")
 "#;
     let out = Command::new(&python)
@@ -347,12 +348,15 @@ print(f"cflib compressed ok: {len(elements) - 2} pieces, {len(ours)} bytes, cont
     // The script says the export's warnings, and refuses a compressed file without its end
     // marker (as an older wespr wrote it), the manifest's size matching.
     let script = dir("compressed").join("fly_trajectory.py");
-    let out = Command::new(&python).arg(&script).arg("--check").output().unwrap();
-    assert!(String::from_utf8_lossy(&out.stderr).contains("warning: the acceleration steps"), "{}", String::from_utf8_lossy(&out.stderr));
     let (file, manifest) = (dir("compressed").join("wespr.compressed"), dir("compressed").join("wespr.json"));
+    let mut json: serde_json::Value = serde_json::from_slice(&std::fs::read(&manifest).unwrap()).unwrap();
+    assert_eq!(json["warnings"], serde_json::json!([]), "env2's compressed joins are within the limit");
+    json["warnings"] = serde_json::json!(["the acceleration steps by up to 1.50 m/s²"]);
+    std::fs::write(&manifest, serde_json::to_vec(&json).unwrap()).unwrap();
+    let out = Command::new(&python).arg(&script).arg("--check").output().unwrap();
+    assert!(out.status.success() && String::from_utf8_lossy(&out.stderr).contains("warning: the acceleration steps by up to 1.50"), "{out:?}");
     let bytes = std::fs::read(&file).unwrap();
     std::fs::write(&file, &bytes[..bytes.len() - 3]).unwrap();
-    let mut json: serde_json::Value = serde_json::from_slice(&std::fs::read(&manifest).unwrap()).unwrap();
     json["bytes"] = serde_json::json!(bytes.len() - 3);
     std::fs::write(&manifest, serde_json::to_vec(&json).unwrap()).unwrap();
     let out = Command::new(&python).arg(&script).arg("--check").output().unwrap();
