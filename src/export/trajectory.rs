@@ -36,14 +36,15 @@ const STORED_POINTS: usize = 7;
 /// point (cflib writes the same bytes for `CompressedSegment(0, [], [], [], [])`).
 pub const COMPRESSED_END: [u8; 3] = [0, 0, 0];
 /// Samples per piece in [`accuracy`], both ends included: the error inside a piece is a
-/// polynomial of degree 7 at most, whose extremes 64 intervals resolve to well under its
-/// half-millimetre scale; the peaks sit at the joins, which are sampled exactly.
+/// polynomial of degree 7 at most, with at most 6 extremes between its ends, so 64 intervals
+/// find each to within a small fraction of the piece; the ends, where pieces join and
+/// quantisation errors peak, are sampled exactly.
 const SAMPLES_PER_PIECE: usize = 64;
 /// The acceleration step at a join above which an export warns: 0.1 g. The Lee and Mellinger
-/// controllers command the thrust along m·(a_ref + g ẑ) (Mellinger & Kumar 2011, eq. 6), so a
-/// step of Δa in the reference steps the commanded tilt by atan(Δa/g): 5.7° at this limit,
-/// within a control period, where the format's design intends a continuous acceleration
-/// (crazyflie-firmware, "Trajectory formats": its Bézier pieces are meant to be C2).
+/// controllers command the thrust along m·(a_ref + g ẑ) (Lee et al. 2010; Mellinger & Kumar
+/// 2011), so a step of Δa in the reference steps the commanded tilt by atan(Δa/g): 5.7° at this
+/// limit, within a control period, where the format's design intends a continuous
+/// acceleration (crazyflie-firmware, "Trajectory formats": its Bézier pieces are meant to be C2).
 pub const ACCELERATION_STEP_LIMIT: f64 = 0.1 * crate::crazyflie::GRAVITY;
 
 /// One piece: polynomials in local time τ ∈ [0, duration] (seconds), coefficient k of τ^k; x, y,
@@ -209,13 +210,12 @@ pub fn compressed(path: &PlannedPath, z: f64) -> Result<Vec<u8>, TrajectoryError
     compressed_with(path, z, millimetre_points)
 }
 
+/// One coordinate's degree-7 Bézier control points on one piece.
+type Control = [f64; COEFFICIENTS];
+
 /// [`compressed`] with `points` choosing each coordinate's millimetre control points (exact
 /// points in mm per piece, durations in s).
-fn compressed_with(
-    path: &PlannedPath,
-    z: f64,
-    points: fn(&[[f64; COEFFICIENTS]], &[f64]) -> Vec<[f64; COEFFICIENTS]>,
-) -> Result<Vec<u8>, TrajectoryError> {
+fn compressed_with(path: &PlannedPath, z: f64, points: fn(&[Control], &[f64]) -> Vec<Control>) -> Result<Vec<u8>, TrajectoryError> {
     let spans = bezier7(path);
     let start = spans.first().map_or(Point2::origin(), |(_, c)| c[0]);
     let mut out = Vec::with_capacity(COMPRESSED_START_BYTES + spans.len() * (3 + 2 * 2 * STORED_POINTS) + COMPRESSED_END.len());
@@ -234,7 +234,7 @@ fn compressed_with(
         durations.push(ms / 1000.0);
     }
     let axis = |pick: fn(&Point2<f64>) -> f64| {
-        let exact: Vec<[f64; COEFFICIENTS]> = spans.iter().map(|(_, c)| std::array::from_fn(|i| pick(&c[i]) * 1000.0)).collect();
+        let exact: Vec<Control> = spans.iter().map(|(_, c)| std::array::from_fn(|i| pick(&c[i]) * 1000.0)).collect();
         points(&exact, &durations)
     };
     let points = [axis(|p| p.x), axis(|p| p.y)];
@@ -264,9 +264,9 @@ fn compressed_with(
 /// the firmware's k_d = 4 s⁻¹ (`controller_lee.c`). The other points are rounded. Joins are
 /// independent: a piece's first three points meet the join before it, its last three the one
 /// after. Ties go to the first candidate in a fixed order, so the choice is deterministic.
-fn millimetre_points(exact: &[[f64; COEFFICIENTS]], durations: &[f64]) -> Vec<[f64; COEFFICIENTS]> {
+fn millimetre_points(exact: &[Control], durations: &[f64]) -> Vec<Control> {
     let kd = crate::flight::controller::LeeGains::default().kd.x;
-    let mut out: Vec<[f64; COEFFICIENTS]> = exact.iter().map(|b| b.map(f64::round)).collect();
+    let mut out: Vec<Control> = exact.iter().map(|b| b.map(f64::round)).collect();
     for k in 1..out.len() {
         out[k][0] = out[k - 1][7];
     }
@@ -689,9 +689,9 @@ mod tests {
             (0..6).map(|k| std::array::from_fn(|i| 1000.0 * (0.37 * (k * 7 + i) as f64).sin() + 13.0 * (k * 7 + i) as f64)).collect();
         let durations = [0.25, 0.11, 0.4, 0.09, 0.2, 0.3];
         let chosen = millimetre_points(&exact, &durations);
-        let rounded: Vec<[f64; COEFFICIENTS]> = exact.iter().map(|b| b.map(f64::round)).collect();
+        let rounded: Vec<Control> = exact.iter().map(|b| b.map(f64::round)).collect();
         let kd = crate::flight::controller::LeeGains::default().kd.x;
-        let step = |q: &[[f64; COEFFICIENTS]], k: usize| {
+        let step = |q: &[Control], k: usize| {
             let (l, r, t, u) = (&q[k], &q[k + 1], durations[k], durations[k + 1]);
             let dv = 7.0 * ((r[1] - r[0]) / u - (l[7] - l[6]) / t);
             let da = 42.0 * ((r[2] - 2.0 * r[1] + r[0]) / (u * u) - (l[7] - 2.0 * l[6] + l[5]) / (t * t));
