@@ -169,7 +169,7 @@ fn submit(store: &Path, plan: &Plan, todo: &[usize], args: &SweepArgs, path: &Pa
     let jobs = slurm::submit(plan, todo, &options)?;
     if !quiet {
         for job in &jobs {
-            println!("submitted {} job {} ({} points)", job.role, job.id, job.points.len());
+            println!("submitted {} job {} ({})", job.role, job.id, count(job.points.len(), "point", "points"));
         }
         println!("follow it with: wespr --store {} sweep status {}", store.display(), path.display());
     }

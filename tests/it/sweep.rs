@@ -211,7 +211,7 @@ fn a_slurm_sweep_runs_as_job_arrays_and_a_lost_task_is_resubmitted() {
     let before = point_files(&out);
 
     let resubmitted = ok(&sandbox.wespr(&["sweep", "--executor", "slurm", "--resume", sandbox.file().to_str().unwrap()]));
-    assert!(resubmitted.contains("points job") && resubmitted.contains("(1 points)") && !resubmitted.contains("fields job"), "{resubmitted}");
+    assert!(resubmitted.contains("points job") && resubmitted.contains("(1 point)") && !resubmitted.contains("fields job"), "{resubmitted}");
     let status = wait_for_jobs(&sandbox);
     assert!(status.contains("4 done, 0 failed, 0 pending") && status.contains("all done"), "{status}");
     let after = point_files(&out);
