@@ -44,6 +44,7 @@ use crate::flight::PoseSample;
 use crate::logs::Imported;
 use crate::logs::csv::{CsvError, MocapPoses, at, decode, import_poses, imported_meta, number};
 use crate::logs::variables::orientation_from_quaternion;
+use crate::text::count;
 
 /// Importer names in [`crate::flight::Source::Imported::format`].
 pub const MOTIVE_FORMAT: &str = "motive_csv";
@@ -70,18 +71,13 @@ fn lines(text: &str, separator: char) -> Vec<Row<'_>> {
         .collect()
 }
 
-/// "1 segment", "5 rigid bodies".
-fn plural(n: usize, one: &str, many: &str) -> String {
-    format!("{n} {}", if n == 1 { one } else { many })
-}
-
 /// The one body to import: `wanted`, or the only one there is; `[what, whats]` names them.
 fn pick_body<'a>(bodies: &'a [String], wanted: Option<&str>, line: usize, [what, whats]: [&str; 2]) -> Result<&'a str, CsvError> {
     let listed = || bodies.iter().map(|b| format!("{b:?}")).collect::<Vec<_>>().join(", ");
     match (wanted, bodies) {
         (_, []) => Err(at(line, 1, format!("no {what} in the file"))),
         (None, [only]) => Ok(only),
-        (None, _) => Err(at(line, 1, format!("the file has {} ({}): pick one with --body NAME", plural(bodies.len(), what, whats), listed()))),
+        (None, _) => Err(at(line, 1, format!("the file has {} ({}): pick one with --body NAME", count(bodies.len(), what, whats), listed()))),
         (Some(name), _) => bodies
             .iter()
             .find(|b| *b == name || b.rsplit(':').next() == Some(name))
@@ -385,8 +381,6 @@ mod tests {
 
     #[test]
     fn plurals() {
-        assert_eq!(plural(1, "rigid body", "rigid bodies"), "1 rigid body");
-        assert_eq!(plural(5, "rigid body", "rigid bodies"), "5 rigid bodies");
         let err = pick_body(&["a".into(), "b".into()], None, 3, ["segment", "segments"]).unwrap_err().to_string();
         assert_eq!(err, "line 3, column 1: the file has 2 segments (\"a\", \"b\"): pick one with --body NAME");
     }
