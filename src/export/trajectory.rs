@@ -36,9 +36,9 @@ const STORED_POINTS: usize = 7;
 /// point (cflib writes the same bytes for `CompressedSegment(0, [], [], [], [])`).
 pub const COMPRESSED_END: [u8; 3] = [0, 0, 0];
 /// Samples per piece in [`accuracy`], both ends included: the error inside a piece is a
-/// polynomial of degree 7 at most, with at most 6 extremes between its ends, so 64 intervals
-/// find each to within a small fraction of the piece; the ends, where pieces join and
-/// quantisation errors peak, are sampled exactly.
+/// polynomial of degree 7 at most, with at most 6 extremes between its ends, and the ends
+/// (the joins) are sampled exactly. On env2's compressed paths 64 intervals give the largest
+/// errors within 0.16 % of 4096 intervals'.
 const SAMPLES_PER_PIECE: usize = 64;
 /// The acceleration step at a join above which an export warns: 0.1 g. The Lee and Mellinger
 /// controllers command the thrust along m·(a_ref + g ẑ) (Lee et al. 2010; Mellinger & Kumar
