@@ -223,22 +223,23 @@ fn compressed_with(path: &PlannedPath, z: f64, points: fn(&[Control], &[f64]) ->
         out.extend_from_slice(&millimetres(|| what.into(), v)?.to_le_bytes());
     }
     out.extend_from_slice(&0i16.to_le_bytes());
-    let (mut end, mut end_ms, mut durations) = (0.0, 0.0, Vec::with_capacity(spans.len()));
+    let (mut end, mut end_ms, mut durations_ms) = (0.0, 0.0, Vec::with_capacity(spans.len()));
     for (k, (dt, _)) in spans.iter().enumerate() {
         end += dt;
         let ms = (end * 1000.0).round() - end_ms;
         end_ms += ms;
         if !(1.0..=f64::from(i16::MAX)).contains(&ms) {
-            return Err(TrajectoryError::OutOfRange { what: format!("span {k}'s duration (ms)"), value: dt * 1000.0, limit: "1 to 32767 ms" });
+            return Err(TrajectoryError::OutOfRange { what: format!("span {k}'s duration (ms)"), value: ms, limit: "1 to 32767 ms" });
         }
-        durations.push(ms / 1000.0);
+        durations_ms.push(ms as u16);
     }
+    let durations: Vec<f64> = durations_ms.iter().map(|&ms| f64::from(ms) / 1000.0).collect();
     let axis = |pick: fn(&Point2<f64>) -> f64| {
         let exact: Vec<Control> = spans.iter().map(|(_, c)| std::array::from_fn(|i| pick(&c[i]) * 1000.0)).collect();
         points(&exact, &durations)
     };
     let points = [axis(|p| p.x), axis(|p| p.y)];
-    for (k, ms) in durations.iter().map(|d| (d * 1000.0).round() as u16).enumerate() {
+    for (k, ms) in durations_ms.into_iter().enumerate() {
         out.push(FULL_BEZIER | (FULL_BEZIER << 2));
         out.extend_from_slice(&ms.to_le_bytes());
         for (name, axis) in ["x", "y"].iter().zip(&points) {

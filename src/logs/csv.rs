@@ -528,10 +528,19 @@ fn read<'m>(text: &str, columns: Option<&'m Columns>) -> Result<(Layout<'m>, Vec
 /// Parse a Crazyflie CSV log read by default (see the module docs) into named series, times in
 /// seconds on the log's clock (`Timestamp` / 1000 for cfclient's). Blank cells are skipped.
 pub fn parse_cfclient(text: &str) -> Result<Vec<(String, Series)>, CsvError> {
+    series_in(text, 1.0)
+}
+
+/// A Crazyflie CSV log read by default as named series, times in units of 1/`per` s (1:
+/// seconds, 1000: milliseconds), converted from the time column's unit where it differs.
+fn series_in(text: &str, per: f64) -> Result<Vec<(String, Series)>, CsvError> {
     let (layout, mut vars) = read(text, None)?;
-    for (_, series) in &mut vars {
-        for p in series.iter_mut() {
-            p.0 /= layout.time.unit.per;
+    let logged = layout.time.unit.per;
+    if logged != per {
+        for (_, series) in &mut vars {
+            for p in series.iter_mut() {
+                p.0 = p.0 / logged * per;
+            }
         }
     }
     Ok(vars)
@@ -585,16 +594,7 @@ pub fn import_csv(bytes: &[u8], file_name: &str, columns: Option<&Columns>) -> R
 /// log block (26 bytes of variables each), so a session is several of these, merged by
 /// [`cfclient_flight`].
 pub fn parse_cfclient_block(bytes: &[u8]) -> Result<Vec<(String, Series)>, CsvError> {
-    let (layout, mut vars) = read(decode(bytes)?, None)?;
-    let per = layout.time.unit.per;
-    if per != 1e3 {
-        for (_, series) in &mut vars {
-            for p in series.iter_mut() {
-                p.0 = p.0 / per * 1e3;
-            }
-        }
-    }
-    Ok(vars)
+    series_in(decode(bytes)?, MILLISECONDS.per)
 }
 
 /// A flight from the series of one or more log blocks of one session, times in milliseconds:
