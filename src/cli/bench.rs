@@ -383,7 +383,7 @@ fn room_cases(pipeline: &Pipeline) -> Result<Vec<RoomCase>> {
 /// The 3-D kernel on [`room_cases`] against the 3-D reference kernel, bracketed as
 /// [`bench_lbm_cpu`] brackets the 2-D cases.
 fn bench_lbm_cpu3(pipeline: &Pipeline, steps: u64) -> Result<()> {
-    use crate::lbm::d3q19::{kernel, reference};
+    use crate::lbm::d3q19::{Domain3, Storage, kernel, reference};
     let all = std::thread::available_parallelism().map_or(1, |n| n.get());
     let cases = room_cases(pipeline)?;
     if cases.is_empty() {
@@ -392,9 +392,12 @@ fn bench_lbm_cpu3(pipeline: &Pipeline, steps: u64) -> Result<()> {
     }
     println!();
     println!(
-        "3-D (D3Q19): wespr {} B per node (one lattice), {} B moved per update (19 f32 loads + 19 stores + the mask); reference {} B per node, {} B per update",
-        kernel::BYTES_PER_NODE,
+        "3-D (D3Q19): wespr {} B per node (one lattice), {} B moved per update (19 f32 loads + 19 stores + the mask), \
+         in 16 bits (rows marked f16) {} B per node, {} B per update; reference {} B per node, {} B per update",
+        kernel::bytes_per_node(Storage::F32),
         19 * 8 + 4,
+        kernel::bytes_per_node(Storage::F16),
+        19 * 4 + 4,
         reference::BYTES_PER_NODE,
         19 * 8
     );
@@ -402,11 +405,13 @@ fn bench_lbm_cpu3(pipeline: &Pipeline, steps: u64) -> Result<()> {
         "{:<36} {:>8} {:>7} {:>6} {:>8} {:>7} {:>15} {:>6}",
         "case", "cells", "threads", "steps", "seconds", "MLUPS", "reference MLUPS", "ratio"
     );
-    for RoomCase { label, domain: d, params } in &cases {
-        for threads in [1, all] {
+    for RoomCase { label, domain, params } in &cases {
+        for (storage, threads) in [Storage::F32, Storage::F16].into_iter().flat_map(|s| [(s, 1), (s, all)]) {
+            let d = &Domain3 { storage, ..domain.clone() };
+            let label = if storage.is_f32() { label.clone() } else { format!("{label} f16") };
             let reference = || stepping_reference3("reference", d, params, threads, steps, 3).mlups();
             let before = reference();
-            let m = stepping_cpu3(label, d, params, threads, steps, 3);
+            let m = stepping_cpu3(&label, d, params, threads, steps, 3);
             let after = reference();
             println!(
                 "{:<36} {:>8} {:>7} {:>6} {:>8.3} {:>7.1} {:>15} {:>6.2}",

@@ -7,6 +7,7 @@ use anyhow::{Context, Result};
 
 use crate::artifact::{Artifact, Lineage};
 use crate::lbm::Collision;
+use crate::lbm::d3q19::Storage;
 use crate::lbm::field::FieldParams;
 use crate::lbm::validation::{CaseResult, cavity, cylinder, plane_jet, poiseuille, square_cylinder};
 
@@ -43,6 +44,12 @@ pub struct ValidateArgs {
     /// Cell edge of the round jet's room, metres (the 0.3 m disc is 4 cells across at 0.075).
     #[arg(long, default_value_t = 0.075)]
     jet_resolution_m: f64,
+    /// How the 3-D cases store their populations (f16: Lehmann et al. 2022's FP16S).
+    #[arg(long, value_enum, default_value_t = Storage::F32)]
+    storage: Storage,
+    /// Cube side in cells for the surface-mounted cube (the channel is 2 sides high).
+    #[arg(long, default_value_t = 10)]
+    cube_cells: usize,
     /// Write each case's mean field as a wespr.field artifact into DIR.
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
@@ -68,6 +75,9 @@ enum Case {
     /// spreading rate and centreline intensity against Hussein et al. 1994 and Panchapakesan &
     /// Lumley 1993 (D3Q19 LES; minutes).
     RoundJet,
+    /// 3-D: a cube on the floor of a channel at Re_H 40 000: separation ahead of it and
+    /// reattachment behind it against Martinuzzi & Tropea 1993 (D3Q19 LES; minutes).
+    Cube,
     All,
 }
 
@@ -154,10 +164,11 @@ fn validate_3d(args: &ValidateArgs, wants: &dyn Fn(Case) -> bool) -> Result<()> 
     let row = |label: &str, quantity: &str, measured: String, reference: String, source: &str| {
         println!("{label:<30} {quantity:<32} {measured:>12} {reference:>22}  {source}");
     };
+    let bits = if args.storage.is_f32() { "" } else { " f16" };
     if wants(Case::TaylorGreen) {
         let t = Instant::now();
-        let v = validation::taylor_green(32);
-        let label = format!("Taylor–Green 3-D Re {} (32³)", v.reynolds);
+        let v = validation::taylor_green(32, args.storage);
+        let label = format!("Taylor–Green 3-D Re {} (32³){bits}", v.reynolds);
         row(
             &label,
             "energy decay rate (1/step)",
@@ -170,22 +181,23 @@ fn validate_3d(args: &ValidateArgs, wants: &dyn Fn(Case) -> bool) -> Result<()> 
     }
     if wants(Case::Duct) {
         let t = Instant::now();
-        let d = validation::square_duct(24);
-        let label = "square duct (24², TRT Λ = 3/16)";
+        let d = validation::square_duct(24, args.storage);
+        let label = &format!("square duct (24², TRT Λ = 3/16){bits}");
         row(label, "centreline u (lattice)", format!("{:.6}", d.centre), format!("{:.6}", d.analytic_centre), "series, White 2006 eq. 3-48");
         row(label, "relative L2 error", format!("{:.2e}", d.l2_error), "≤ 1.00e-2".into(), "tolerance: second-order bounce-back");
         row(label, "wall time (s)", format!("{:.1}", t.elapsed().as_secs_f64()), String::new(), "");
     }
     if wants(Case::FanTable) {
         let t = Instant::now();
-        let field = FieldParams { max_steps: 8_000, window_steps: 500, sample_every: 10, tolerance: 0.01, ..FieldParams::default() };
+        let field =
+            FieldParams { max_steps: 8_000, window_steps: 500, sample_every: 10, tolerance: 0.01, storage: args.storage, ..FieldParams::default() };
         let res = args.fan_resolution_m;
         let solve = |room| fan::centreline(room, res, &field, &|_| ()).map_err(anyhow::Error::msg);
         let calibration = solve(fan::CALIBRATION_ROOM)?;
         let others = fan::TRANSFER_ROOMS.iter().map(|&r| solve(r)).collect::<Result<Vec<_>>>()?;
         for fit in fan::fit_settings(&calibration, &others).map_err(anyhow::Error::msg)? {
             for (room, simulated, error) in &fit.rooms {
-                let label = format!("fan {} {}×{}×{} m ({res} m)", fit.setting.name(), room.length_m, room.width_m, room.height_m);
+                let label = format!("fan {} {}×{}×{} m ({res} m){bits}", fit.setting.name(), room.length_m, room.width_m, room.height_m);
                 let measured = crate::scene::MEASURED_FAN_SPEEDS.iter().map(|r| if fit.setting == crate::scene::FanSetting::Low { r.1 } else { r.2 });
                 let pairs: Vec<String> = simulated.iter().zip(measured).map(|(s, m)| format!("{s:.2}/{m:.1}")).collect();
                 row(&label, "outlet speed fitted (m/s)", format!("{:.3}", fit.outlet_speed_mps), String::new(), "fitted in the 4×2×2 m room");
@@ -216,11 +228,12 @@ fn validate_3d(args: &ValidateArgs, wants: &dyn Fn(Case) -> bool) -> Result<()> 
             sample_every: 10,
             tolerance: 0.01,
             spin_up_steps: Some(8_000),
+            storage: args.storage,
             ..FieldParams::default()
         };
         let res = args.jet_resolution_m;
         let jet = round_jet(res, &field, &|_| ()).map_err(anyhow::Error::msg)?;
-        let label = format!("round jet ({}×{}×{}, D = {:.0} cells)", jet.cells[0], jet.cells[1], jet.cells[2], fan::FAN_DIAMETER_M / res);
+        let label = format!("round jet ({}×{}×{}, D = {:.0} cells){bits}", jet.cells[0], jet.cells[1], jet.cells[2], fan::FAN_DIAMETER_M / res);
         let range = format!("x/D {FIT_FROM_D}–{FIT_TO_D}");
         row(
             &label,
@@ -252,6 +265,18 @@ fn validate_3d(args: &ValidateArgs, wants: &dyn Fn(Case) -> bool) -> Result<()> 
             .collect();
         row(&label, "x/D: U_c/U₀ / r½/D", profile.join(" "), String::new(), "");
         row(&label, "steps", format!("{} {}", jet.steps, if jet.converged { "converged" } else { "step limit" }), String::new(), "");
+        row(&label, "wall time (s)", format!("{:.1}", t.elapsed().as_secs_f64()), String::new(), "");
+    }
+    if wants(Case::Cube) {
+        use crate::lbm::d3q19::cube::{REATTACHMENT_H, REYNOLDS, SEPARATION_H, cube};
+        let t = Instant::now();
+        let flow = cube(args.cube_cells, args.smagorinsky_cs.unwrap_or(crate::lbm::field::DEFAULT_SMAGORINSKY_CS), args.storage, &|_| ())
+            .map_err(anyhow::Error::msg)?;
+        let label = format!("cube Re_H {REYNOLDS} ({}×{}×{}){bits}", flow.cells[0], flow.cells[1], flow.cells[2]);
+        let source = "Martinuzzi & Tropea 1993 (oil film)";
+        row(&label, "separation ahead X_F/H", format!("{:.2}", flow.separation_h), format!("{SEPARATION_H:.2}"), source);
+        row(&label, "reattachment behind X_R/H", format!("{:.2}", flow.reattachment_h), format!("{REATTACHMENT_H:.2}"), source);
+        row(&label, "steps", format!("{} {}", flow.steps, if flow.converged { "converged" } else { "step limit" }), String::new(), "");
         row(&label, "wall time (s)", format!("{:.1}", t.elapsed().as_secs_f64()), String::new(), "");
     }
     Ok(())

@@ -77,12 +77,15 @@ impl Backend {
     }
 }
 
-/// What only the CPU backend does, if a run asks for any of it.
-pub fn cpu_only(inlet_turbulence: bool, frames: bool) -> Option<&'static str> {
+/// What only the CPU backend does, if a run asks for any of it: fluctuating inlets, recorded
+/// frames, 16-bit populations.
+pub fn cpu_only(inlet_turbulence: bool, frames: bool, sixteen_bits: bool) -> Option<&'static str> {
     if inlet_turbulence {
         Some("fluctuating fan inlets ([field] inlet_turbulence)")
     } else if frames {
         Some("recording frames ([field] frames)")
+    } else if sixteen_bits {
+        Some("16-bit populations ([field] storage = \"f16\")")
     } else {
         None
     }
@@ -109,7 +112,7 @@ pub fn solve_with(
     control: &Control,
     on_step: &(dyn Fn(u64) + Sync),
 ) -> Result<Solved, SolveError> {
-    let backend = Backend::resolve(choice, cpu_only(domain.inlet_turbulence.is_some(), false))?;
+    let backend = Backend::resolve(choice, cpu_only(domain.inlet_turbulence.is_some(), false, false))?;
     solve_recorded(&backend, domain, params, control, on_step, None)
 }
 
@@ -123,7 +126,7 @@ pub fn solve_recorded(
     on_step: &(dyn Fn(u64) + Sync),
     mut frames: Option<&mut Frames>,
 ) -> Result<Solved, SolveError> {
-    let cpu_only = cpu_only(domain.inlet_turbulence.is_some(), frames.is_some());
+    let cpu_only = cpu_only(domain.inlet_turbulence.is_some(), frames.is_some(), false);
     let cpu = || {
         let observe = &mut |lattice: &Lattice, step| frames.as_mut().map_or((), |f| f.observe(lattice, step));
         solve_observed(domain, params, control, on_step, observe).map(|solution| Solved { solution, backend: Backend::CPU.name() })
@@ -140,7 +143,7 @@ pub fn solve3_on(
     on_step: &(dyn Fn(u64) + Sync),
 ) -> Result<Solved<Solution3>, SolveError> {
     let cpu = || solve3(domain, params, control, on_step).map(|solution| Solved { solution, backend: Backend::CPU.name() });
-    let cpu_only = cpu_only(domain.inlet_turbulence.is_some(), false);
+    let cpu_only = cpu_only(domain.inlet_turbulence.is_some(), false, !domain.storage.is_f32());
     on_backend(backend, cpu_only, cpu, |hardware_only| solve_gpu3(hardware_only, domain, params, control, on_step))
 }
 

@@ -8,6 +8,7 @@ use anyhow::{Result, anyhow};
 use serde::{Deserialize, Serialize};
 
 use super::backend::cpu_only;
+use super::d3q19::Storage;
 use super::d3q19::from_scene::wind_problem3;
 use super::frames::{FrameSchedule, Frames};
 use super::from_scene::wind_problem;
@@ -144,6 +145,10 @@ pub struct FieldParams {
     pub inlet_turbulence: Option<InletTurbulenceParams>,
     /// Backend: "auto" (a hardware GPU if there is one, else the CPU), "cpu" or "gpu".
     pub solver: SolverChoice,
+    /// How the 3-D lattice stores its populations: "f32" (default) or "f16", half the memory
+    /// (Lehmann et al. 2022's FP16S; model = "d3q19" on the CPU backend only).
+    #[serde(skip_serializing_if = "Storage::is_f32")]
+    pub storage: Storage,
 }
 
 impl Default for FieldParams {
@@ -167,6 +172,7 @@ impl Default for FieldParams {
             frames: None,
             inlet_turbulence: None,
             solver: SolverChoice::default(),
+            storage: Storage::F32,
         }
     }
 }
@@ -174,7 +180,7 @@ impl Default for FieldParams {
 impl FieldParams {
     /// The backend `solver` resolves to on this machine; the field stage keys on it.
     pub fn backend(&self) -> Result<Backend, SolveError> {
-        Backend::resolve(self.solver, cpu_only(self.inlet_turbulence.is_some(), self.frames.is_some()))
+        Backend::resolve(self.solver, cpu_only(self.inlet_turbulence.is_some(), self.frames.is_some(), !self.storage.is_f32()))
     }
 
     /// The Reynolds number the lattice runs at, for a scene whose fastest fan blows at
@@ -329,6 +335,9 @@ impl FieldParams {
         let resolution = self.resolution(grid_resolution);
         self.lattice(resolution, scene.fastest_fan_mps())?;
         self.inlet_turbulence(resolution, scene.fastest_fan_mps())?;
+        if self.model == Model::D2q9 && !self.storage.is_f32() {
+            return Err("storage = \"f16\" is for the 3-D lattice: add model = \"d3q19\" or remove storage".into());
+        }
         if self.model == Model::D3q19 {
             if self.frames.is_some() {
                 return Err("frames is set with model = \"d3q19\"; the 3-D field records no frames yet: remove frames or use model = \"d2q9\"".into());
@@ -477,6 +486,7 @@ fn compute_volume(
     let (control, _) = params.run_control(scene, resolution).map_err(|m| anyhow!("[field] {m}"))?;
     let mut problem = wind_problem3(scene, resolution, params.u_lb).map_err(|m| anyhow!("[field] {m}"))?;
     (problem.domain.sponge_cells, problem.domain.inlet_turbulence) = params.additions(resolution, fastest).map_err(|m| anyhow!("[field] {m}"))?;
+    problem.domain.storage = params.storage;
     let domain = &problem.domain;
     let solid: Vec<bool> = domain.fluid_mask().iter().map(|f| !f).collect();
     let cells = solid.len();
@@ -537,6 +547,13 @@ mod tests {
         assert!(p.tau > 0.5 && p.tau < 0.5001, "τ = {}", p.tau);
         // Without the model, the calibrated laminar Re as before.
         assert_eq!(FieldParams::default().lattice(0.01, 8.85).unwrap().re, crate::scene::CALIBRATED_RE);
+    }
+
+    #[test]
+    fn sixteen_bit_storage_is_for_the_3d_lattice_only() {
+        let (scene, _) = jet_room();
+        let p = FieldParams { storage: Storage::F16, ..FieldParams::default() };
+        assert!(p.validate(0.02, &scene).unwrap_err().contains("add model = \"d3q19\""));
     }
 
     #[test]

@@ -6,13 +6,14 @@ use wespr::config::SourceFile;
 use wespr::config::scene::SceneDoc;
 use wespr::grid::{GridParams, rasterise};
 use wespr::lbm::Backend;
+use wespr::lbm::d3q19::Storage;
 use wespr::lbm::d3q19::validation::{square_duct, taylor_green};
 use wespr::lbm::field::{FieldParams, Model, compute_field};
 use wespr::scene::{Room, Scene, Top};
 
 #[test]
 fn the_kernel_decays_a_taylor_green_vortex_at_the_stokes_rate() {
-    let v = taylor_green(32);
+    let v = taylor_green(32, Storage::F32);
     eprintln!("Taylor–Green 32³: rate {:.6} against {:.6} ({:.2} %)", v.measured_rate, v.analytic_rate, 100.0 * v.relative_error());
     // Lattice viscosity error O((kΔx)²) ≈ 4 % of (2π/32)², and the Re² nonlinear transfer: 2 %.
     assert!(v.relative_error() < 0.02, "{v:?}");
@@ -20,7 +21,7 @@ fn the_kernel_decays_a_taylor_green_vortex_at_the_stokes_rate() {
 
 #[test]
 fn the_kernel_carries_poiseuille_flow_through_a_square_duct() {
-    let d = square_duct(24);
+    let d = square_duct(24, Storage::F32);
     eprintln!("square duct 24²: L2 error {:.2e}, centre {:.6} against {:.6}", d.l2_error, d.centre, d.analytic_centre);
     // TRT at Λ = 3/16 puts the walls halfway; what is left is the series' discretisation at the
     // cell centres and f32 round-off: 1 % is ten times the measured 3.6e-4.
@@ -101,4 +102,43 @@ fn the_plane_at_h_min_of_a_tall_obstacle_scene_has_the_2d_fields_structure() {
         at(&slice, 1.4)
     );
     assert!(correlation > 0.8 && alignment > 0.9, "correlation {correlation:.3}, alignment {alignment:.3}");
+}
+
+/// In 16 bits (Lehmann et al. 2022's FP16S) the analytic cases stay in the f32 bands. The
+/// populations carry 11 significant bits; a force increment below half a unit in their last
+/// place rounds away, which shows as a small bias of the duct's driven flow (measured at 24²:
+/// L2 4.1e-3 against f32's 3.6e-4, centre 0.5 % slow), and not in the free decay.
+#[test]
+fn sixteen_bit_populations_keep_the_analytic_cases_in_their_bands() {
+    let v = taylor_green(32, Storage::F16);
+    eprintln!("Taylor–Green 32³ f16: {:.2} %", 100.0 * v.relative_error());
+    assert!(v.relative_error() < 0.02, "{v:?}");
+    let d = square_duct(16, Storage::F16);
+    eprintln!("square duct 16² f16: L2 error {:.2e}, centre {:.6} against {:.6}", d.l2_error, d.centre, d.analytic_centre);
+    assert!(d.l2_error < 0.01, "{d:?}");
+}
+
+/// A scene's 3-D field in 16 bits is its f32 field to well within what the planner sees: the
+/// steady jet of the tall-obstacle scene differs by under 1 % (relative L2 of the plane's
+/// velocity), a tenth of the 5 % a grid must hold to count as converged
+/// (docs/grid-convergence.md). The GPU backend keeps f32 only and says so.
+#[test]
+fn sixteen_bit_populations_give_the_f32_field_of_a_scene() {
+    let scene = tall_obstacle_scene();
+    let grid = rasterise(&scene, 0.05, GridParams { resolution_m: 0.05 }.shape(&scene).unwrap(), &|| ());
+    let hidden = |_: u64, _: &str| indicatif::ProgressBar::hidden();
+    let params = FieldParams { model: Model::D3q19, max_steps: 3000, window_steps: 300, ..FieldParams::default() };
+    let full = compute_field(&scene, &grid, &params, &Backend::CPU, &hidden).unwrap().field;
+    let sixteen = FieldParams { storage: Storage::F16, ..params };
+    let half = compute_field(&scene, &grid, &sixteen, &Backend::CPU, &hidden).unwrap().field;
+    let (mut difference, mut norm) = (0.0f64, 0.0f64);
+    for k in 0..full.ux.len() {
+        difference += ((full.ux[k] - half.ux[k]) as f64).powi(2) + ((full.uy[k] - half.uy[k]) as f64).powi(2);
+        norm += (full.ux[k] as f64).powi(2) + (full.uy[k] as f64).powi(2);
+    }
+    let relative = (difference / norm).sqrt();
+    eprintln!("f16 against f32: relative L2 {relative:.2e}");
+    assert!(relative < 0.01 && relative > 0.0, "{relative}");
+    let gpu = FieldParams { solver: wespr::lbm::SolverChoice::Gpu, ..sixteen };
+    assert!(gpu.backend().unwrap_err().to_string().contains("16-bit populations"));
 }

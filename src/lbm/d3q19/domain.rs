@@ -2,6 +2,7 @@
 //! is. One ghost layer surrounds the `nx × ny × nz` interior, so the fused kernel never tests
 //! for a face; a ghost's kind is its face's condition.
 
+use super::storage::Storage;
 use crate::lbm::inlet_turbulence::InletTurbulence;
 
 /// Velocities are lattice units.
@@ -51,6 +52,8 @@ pub struct Domain3 {
     /// Width in cells of the absorbing layer inside every open face (0: none); read by the
     /// subgrid model only, as in 2-D (`crate::lbm::Domain::sponge_tau0`).
     pub sponge_cells: usize,
+    /// How the CPU lattice stores its populations.
+    pub storage: Storage,
 }
 
 impl Domain3 {
@@ -90,7 +93,7 @@ impl Domain3 {
                 }
             }
         }
-        Domain3 { nx, ny, nz, nodes, force: [0.0; 3], inlet_turbulence: None, sponge_cells: 0 }
+        Domain3 { nx, ny, nz, nodes, force: [0.0; 3], inlet_turbulence: None, sponge_cells: 0, storage: Storage::F32 }
     }
 
     pub fn padded(&self) -> [usize; 3] {

@@ -89,6 +89,7 @@ pub fn room_jet(room: EmptyRoom, diameter: f64, resolution: f64, field: &FieldPa
     };
     let mut problem = wind_problem3(&scene, resolution, field.u_lb)?;
     problem.domain.sponge_cells = crate::lbm::field::OPEN_EDGE_SPONGE_CELLS;
+    problem.domain.storage = field.storage;
     let d = &problem.domain;
     let control = field.control(d.nx.max(d.ny).max(d.nz));
     let s = solve3(d, &lattice, &control, on_step).map_err(|e| e.to_string())?;

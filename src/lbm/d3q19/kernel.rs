@@ -6,7 +6,8 @@
 //!   into the neighbours' slots ahead. Each node touches only its own 19 slots in either
 //!   parity, so rows never race, and after an even step count slot `A[q][x]` holds `f_q(x)`.
 //! - **Layout**: a row is a line along x at one (y, z); each row holds its 19 populations as 19
-//!   contiguous runs, `f[((pk·(ny + 2) + pj)·19 + q)·(nx + 2) + pi]`.
+//!   contiguous runs, `f[((pk·(ny + 2) + pj)·19 + q)·(nx + 2) + pi]`, in f32 or 16 bits
+//!   ([`Storage`]; every function that touches slots is generic over the stored type).
 //! - **Tiles**: the sweep copies 16 cells of the 19 runs into a small array, collides them
 //!   there and copies them back. Nineteen distinct output slices defeat the vectoriser's alias
 //!   checks; one local tile has none, and it stays in L1, so the copies cost little next to the
@@ -21,18 +22,24 @@
 
 use std::ops::{ControlFlow, Range};
 
+use half::f16;
+
 use super::domain::{Domain3, Node3};
+use super::storage::{MAX_RUN, Population, Slots, Storage};
 use super::{C, OPPOSITE, W, W0, W1, W2, moments, shifted_equilibrium};
 use crate::lbm::inlet_turbulence::{GustTable, InletGusts};
 use crate::lbm::kernel::Isa;
 use crate::lbm::team::{SpinBarrier, band, rounds};
 use crate::lbm::units::{LatticeParams, Subgrid};
 
-/// Bytes held per node: one lattice of 19 f32 and the f32 relaxation flag.
-pub const BYTES_PER_NODE: usize = 19 * 4 + 4;
+/// Bytes held per node: one lattice of 19 populations and the f32 relaxation flag.
+pub const fn bytes_per_node(storage: Storage) -> usize {
+    19 * storage.bytes() + 4
+}
 
 /// Cells collided together, the width of one AVX-512 vector of f32.
 const TILE: usize = 16;
+const _: () = assert!(TILE <= MAX_RUN);
 
 #[derive(Debug, Clone, Copy)]
 struct Bounce {
@@ -88,7 +95,7 @@ pub struct Lattice3 {
     nz: usize,
     width: usize,
     height: usize,
-    f: Vec<f32>,
+    f: Slots,
     relax: Vec<f32>,
     sponge: Vec<f32>,
     steps: u64,
@@ -193,7 +200,7 @@ impl Lattice3 {
             nz,
             width,
             height,
-            f: vec![0.0; 19 * width * height * depth],
+            f: Slots::zeroed(domain.storage, 19 * width * height * depth),
             relax,
             sponge,
             steps: 0,
@@ -243,17 +250,17 @@ impl Lattice3 {
         let first_step = self.steps;
         let mut table = std::mem::take(&mut self.gust_table);
         table.draw(self.gusts.as_mut(), every * samples);
-        let base = SharedSlots(self.f.as_mut_ptr(), self.f.len());
+        let base = Shared::of(&mut self.f);
         let this = &*self;
         // Sample k of thread t's band: its steps, then its read.
         let sample = |t: usize, k: u64, barrier: &SpinBarrier| {
             let rows = band(this.rows(), t, threads);
             for s in k * every..(k + 1) * every {
                 let odd = (first_step + s) % 2 == 1;
-                this.sweep(base, rows.clone(), odd);
-                barrier.wait();
-                this.boundaries(base, t, threads, odd, table.at(s));
-                barrier.wait();
+                match base {
+                    Shared::F32(base) => this.step(base, rows.clone(), t, threads, odd, table.at(s), barrier),
+                    Shared::F16(base) => this.step(base, rows.clone(), t, threads, odd, table.at(s), barrier),
+                }
             }
             read(rows, this)
         };
@@ -268,8 +275,27 @@ impl Lattice3 {
         (r / self.ny + 1) * self.height + r % self.ny + 1
     }
 
+    /// One step of thread `t`'s band `rows`: its sweep, then (after every band's) its share of
+    /// the boundary passes.
+    #[allow(clippy::too_many_arguments)]
+    fn step<P: Population>(
+        &self,
+        base: SharedSlots<P>,
+        rows: Range<usize>,
+        t: usize,
+        threads: usize,
+        odd: bool,
+        gusts: &[[f32; 2]],
+        barrier: &SpinBarrier,
+    ) {
+        self.sweep(base, rows, odd);
+        barrier.wait();
+        self.boundaries(base, t, threads, odd, gusts);
+        barrier.wait();
+    }
+
     /// Collides and streams interior rows `rows`.
-    fn sweep(&self, base: SharedSlots, rows: Range<usize>, odd: bool) {
+    fn sweep<P: Population>(&self, base: SharedSlots<P>, rows: Range<usize>, odd: bool) {
         let rates =
             Rates { omega_plus: self.omega_plus, omega_minus: self.omega_minus, force: self.force, subgrid: self.subgrid.unwrap_or_default() };
         let (width, nx) = (self.width, self.nx);
@@ -286,20 +312,20 @@ impl Lattice3 {
         }
     }
 
-    fn isa_sweep(&self, runs: [&mut [f32]; 19], relax: &[f32], sponge: &[f32], rates: Rates, odd: bool) {
+    fn isa_sweep<P: Population>(&self, runs: [&mut [P]; 19], relax: &[f32], sponge: &[f32], rates: Rates, odd: bool) {
         let les = self.subgrid.is_some();
         let forced = self.force != [0.0; 3];
         macro_rules! level {
             ($row:ident) => {
                 match (odd, les, forced) {
-                    (false, false, false) => $row::<false, false, false>(runs, relax, sponge, rates),
-                    (true, false, false) => $row::<true, false, false>(runs, relax, sponge, rates),
-                    (false, true, false) => $row::<false, true, false>(runs, relax, sponge, rates),
-                    (true, true, false) => $row::<true, true, false>(runs, relax, sponge, rates),
-                    (false, false, true) => $row::<false, false, true>(runs, relax, sponge, rates),
-                    (true, false, true) => $row::<true, false, true>(runs, relax, sponge, rates),
-                    (false, true, true) => $row::<false, true, true>(runs, relax, sponge, rates),
-                    (true, true, true) => $row::<true, true, true>(runs, relax, sponge, rates),
+                    (false, false, false) => $row::<P, false, false, false>(runs, relax, sponge, rates),
+                    (true, false, false) => $row::<P, true, false, false>(runs, relax, sponge, rates),
+                    (false, true, false) => $row::<P, false, true, false>(runs, relax, sponge, rates),
+                    (true, true, false) => $row::<P, true, true, false>(runs, relax, sponge, rates),
+                    (false, false, true) => $row::<P, false, false, true>(runs, relax, sponge, rates),
+                    (true, false, true) => $row::<P, true, false, true>(runs, relax, sponge, rates),
+                    (false, true, true) => $row::<P, false, true, true>(runs, relax, sponge, rates),
+                    (true, true, true) => $row::<P, true, true, true>(runs, relax, sponge, rates),
                 }
             };
         }
@@ -318,7 +344,7 @@ impl Lattice3 {
     /// last ones to the last band). Each entry writes its own slot, and no entry reads a slot
     /// another writes (ghost, wall and fed-fluid slots are disjoint by node kind), so the
     /// shares need no order among themselves.
-    fn boundaries(&self, f: SharedSlots, t: usize, threads: usize, odd: bool, gusts: &[[f32; 2]]) {
+    fn boundaries<P: Population>(&self, f: SharedSlots<P>, t: usize, threads: usize, odd: bool, gusts: &[[f32; 2]]) {
         let (width, height) = (self.width, self.height);
         let rows = band(self.rows(), t, threads);
         let first = if t == 0 { 0 } else { self.padded_row(rows.start) };
@@ -372,29 +398,42 @@ impl Lattice3 {
     /// (each of length nx), in the canonical state (an even step count; inside
     /// [`Lattice3::sampled`] the caller knows it is).
     pub(super) fn canonical_row_moments(&self, r: usize, rho: &mut [f32], u: [&mut [f32]; 3]) {
+        match &self.f {
+            Slots::F32(f) => self.row_moments(f, r, rho, u),
+            Slots::F16(f) => self.row_moments(f, r, rho, u),
+        }
+    }
+
+    fn row_moments<P: Population>(&self, f: &[P], r: usize, rho: &mut [f32], u: [&mut [f32]; 3]) {
         let (width, nx) = (self.width, self.nx);
         let base = self.padded_row(r) * 19 * width + 1;
-        let h: [&[f32]; 19] = std::array::from_fn(|q| &self.f[base + q * width..][..nx]);
+        let h: [&[P]; 19] = std::array::from_fn(|q| &f[base + q * width..][..nx]);
         let [ux, uy, uz] = u;
-        let (rho, ux, uy, uz) = (&mut rho[..nx], &mut ux[..nx], &mut uy[..nx], &mut uz[..nx]);
         let [fx, fy, fz] = self.force;
-        for i in 0..nx {
-            let f: [f32; 19] = std::array::from_fn(|q| h[q][i]);
-            let r = 1.0 + f.iter().sum::<f32>();
-            let inv = 1.0 / r;
-            let [jx, jy, jz] = momentum(&f);
-            rho[i] = r;
-            // Pre-collision populations: the physical velocity adds half the force impulse.
-            ux[i] = (jx + 0.5 * fx) * inv;
-            uy[i] = (jy + 0.5 * fy) * inv;
-            uz[i] = (jz + 0.5 * fz) * inv;
+        let mut tile = [[0.0f32; TILE]; 19];
+        for start in (0..nx).step_by(TILE) {
+            let len = TILE.min(nx - start);
+            for q in 0..19 {
+                P::load_run(&h[q][start..start + len], &mut tile[q][..len]);
+            }
+            for i in start..start + len {
+                let f: [f32; 19] = std::array::from_fn(|q| tile[q][i - start]);
+                let r = 1.0 + f.iter().sum::<f32>();
+                let inv = 1.0 / r;
+                let [jx, jy, jz] = momentum(&f);
+                rho[i] = r;
+                // Pre-collision populations: the physical velocity adds half the force impulse.
+                ux[i] = (jx + 0.5 * fx) * inv;
+                uy[i] = (jy + 0.5 * fy) * inv;
+                uz[i] = (jz + 0.5 * fz) * inv;
+            }
         }
     }
 
     /// Density and velocity of interior node (i, j, k).
     pub fn macroscopic(&self, i: usize, j: usize, k: usize) -> (f32, [f32; 3]) {
         assert!(self.steps.is_multiple_of(2), "moments are read in the canonical state (an even step count)");
-        let h: [f32; 19] = std::array::from_fn(|q| self.f[pop(self.width, self.height, [i + 1, j + 1, k + 1], q)]);
+        let h: [f32; 19] = std::array::from_fn(|q| self.f.get(pop(self.width, self.height, [i + 1, j + 1, k + 1], q)));
         let (rho, u) = moments(&h);
         (rho, std::array::from_fn(|d| u[d] + 0.5 * self.force[d] / rho))
     }
@@ -408,7 +447,7 @@ impl Lattice3 {
                 for i in 0..self.nx {
                     let (rho, u) = state(i, j, k);
                     for q in 0..19 {
-                        self.f[pop(self.width, self.height, [i + 1, j + 1, k + 1], q)] = shifted_equilibrium(q, rho, u);
+                        self.f.set(pop(self.width, self.height, [i + 1, j + 1, k + 1], q), shifted_equilibrium(q, rho, u));
                     }
                 }
             }
@@ -427,21 +466,44 @@ fn momentum(f: &[f32; 19]) -> [f32; 3] {
 }
 
 /// The lattice buffer shared by the row tasks of one sweep, which touch disjoint slots.
-#[derive(Clone, Copy)]
-struct SharedSlots(*mut f32, usize);
+struct SharedSlots<P>(*mut P, usize);
+
+impl<P> Clone for SharedSlots<P> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+
+impl<P> Copy for SharedSlots<P> {}
 
 // SAFETY: only used inside `Lattice3::sampled`, whose threads touch disjoint slots between
 // barriers (see `sweep` and `boundaries`).
-unsafe impl Send for SharedSlots {}
-unsafe impl Sync for SharedSlots {}
+unsafe impl<P> Send for SharedSlots<P> {}
+unsafe impl<P> Sync for SharedSlots<P> {}
 
-impl SharedSlots {
+/// [`SharedSlots`] of either storage.
+#[derive(Clone, Copy)]
+enum Shared {
+    F32(SharedSlots<f32>),
+    F16(SharedSlots<f16>),
+}
+
+impl Shared {
+    fn of(slots: &mut Slots) -> Shared {
+        match slots {
+            Slots::F32(f) => Shared::F32(SharedSlots(f.as_mut_ptr(), f.len())),
+            Slots::F16(f) => Shared::F16(SharedSlots(f.as_mut_ptr(), f.len())),
+        }
+    }
+}
+
+impl<P: Population> SharedSlots<P> {
     /// # Safety
     /// `k` in bounds, and no other thread writing slot `k` now.
     #[inline(always)]
     unsafe fn get(self, k: usize) -> f32 {
         debug_assert!(k < self.1);
-        unsafe { *self.0.add(k) }
+        unsafe { (*self.0.add(k)).load() }
     }
 
     /// # Safety
@@ -449,14 +511,14 @@ impl SharedSlots {
     #[inline(always)]
     unsafe fn set(self, k: usize, value: f32) {
         debug_assert!(k < self.1);
-        unsafe { *self.0.add(k) = value }
+        unsafe { *self.0.add(k) = P::store(value) }
     }
 
     /// The 19 runs padded row `row` reads and writes in this step's parity.
     ///
     /// # Safety
     /// No other live reference may touch these slots; `Lattice3::sweep` guarantees it.
-    unsafe fn runs<'a>(self, width: usize, height: usize, nx: usize, row: usize, odd: bool) -> [&'a mut [f32]; 19] {
+    unsafe fn runs<'a>(self, width: usize, height: usize, nx: usize, row: usize, odd: bool) -> [&'a mut [P]; 19] {
         std::array::from_fn(|q| {
             let (target, column) =
                 if odd { (row as isize + C[q][1] as isize + C[q][2] as isize * height as isize, 1 + C[q][0] as isize) } else { (row as isize, 1) };
@@ -470,20 +532,35 @@ impl SharedSlots {
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn collide_row_avx2<const ODD: bool, const LES: bool, const FORCED: bool>(runs: [&mut [f32]; 19], relax: &[f32], sponge: &[f32], rates: Rates) {
-    collide_row::<ODD, LES, FORCED>(runs, relax, sponge, rates)
+fn collide_row_avx2<P: Population, const ODD: bool, const LES: bool, const FORCED: bool>(
+    runs: [&mut [P]; 19],
+    relax: &[f32],
+    sponge: &[f32],
+    rates: Rates,
+) {
+    collide_row::<P, ODD, LES, FORCED>(runs, relax, sponge, rates)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-fn collide_row_avx512<const ODD: bool, const LES: bool, const FORCED: bool>(runs: [&mut [f32]; 19], relax: &[f32], sponge: &[f32], rates: Rates) {
-    collide_row::<ODD, LES, FORCED>(runs, relax, sponge, rates)
+fn collide_row_avx512<P: Population, const ODD: bool, const LES: bool, const FORCED: bool>(
+    runs: [&mut [P]; 19],
+    relax: &[f32],
+    sponge: &[f32],
+    rates: Rates,
+) {
+    collide_row::<P, ODD, LES, FORCED>(runs, relax, sponge, rates)
 }
 
 /// One row, tile by tile: gather the populations into direction order (even: run q holds
 /// f_q; odd: run opp(q) does), collide, scatter (even: g_q to run opp(q); odd: to run q).
 #[inline(always)]
-fn collide_row<const ODD: bool, const LES: bool, const FORCED: bool>(runs: [&mut [f32]; 19], relax: &[f32], sponge: &[f32], rates: Rates) {
+fn collide_row<P: Population, const ODD: bool, const LES: bool, const FORCED: bool>(
+    runs: [&mut [P]; 19],
+    relax: &[f32],
+    sponge: &[f32],
+    rates: Rates,
+) {
     let n = relax.len();
     let mut tile = [[0.0f32; TILE]; 19];
     let (mut mask, mut layer) = ([0.0f32; TILE], [0.0f32; TILE]);
@@ -492,7 +569,7 @@ fn collide_row<const ODD: bool, const LES: bool, const FORCED: bool>(runs: [&mut
         let len = TILE.min(n - start);
         for q in 0..19 {
             let from = if ODD { OPPOSITE[q] } else { q };
-            tile[q][..len].copy_from_slice(&runs[from][start..start + len]);
+            P::load_run(&runs[from][start..start + len], &mut tile[q][..len]);
         }
         mask[..len].copy_from_slice(&relax[start..start + len]);
         mask[len..].fill(0.0);
@@ -502,7 +579,7 @@ fn collide_row<const ODD: bool, const LES: bool, const FORCED: bool>(runs: [&mut
         collide_tile::<LES, FORCED>(&mut tile, &mask, &layer, rates);
         for q in 0..19 {
             let to = if ODD { q } else { OPPOSITE[q] };
-            runs[to][start..start + len].copy_from_slice(&tile[q][..len]);
+            P::store_run(&tile[q][..len], &mut runs[to][start..start + len]);
         }
         start += len;
     }
@@ -596,7 +673,7 @@ mod tests {
 
     /// A duct with every node kind: a moving-wall west face, an open east face, periodic
     /// south and north faces, a still floor and an open top, a solid block and an inlet.
-    fn lattice(force: [f32; 3], smagorinsky: Option<f64>) -> Lattice3 {
+    fn lattice(force: [f32; 3], smagorinsky: Option<f64>, storage: Storage) -> Lattice3 {
         let (nx, ny, nz) = (21, 9, 11);
         let faces = [Face::Wall { u: [0.0, 0.03, 0.0] }, Face::Open, Face::Periodic, Face::Periodic, Face::STILL_WALL, Face::Open];
         let mut domain = Domain3::new(nx, ny, nz, faces);
@@ -605,38 +682,64 @@ mod tests {
         }
         domain.set_interior(3, 4, 5, Node3::Inlet { u: [0.04, 0.0, 0.01], fan: 0 });
         domain.force = force;
+        domain.storage = storage;
         domain.sponge_cells = if smagorinsky.is_some() { 3 } else { 0 };
         let collision = if smagorinsky.is_some() { Collision::Bgk } else { Collision::Trt };
         let params = LatticeParams::new(collision, 0.05, 40.0, 10.0, 3.0 / 16.0, smagorinsky).unwrap();
         Lattice3::new(&domain, &params)
     }
 
-    fn run(isa: Isa, threads: usize, force: [f32; 3], smagorinsky: Option<f64>, steps: u64) -> Vec<u32> {
+    fn run(isa: Isa, threads: usize, force: [f32; 3], smagorinsky: Option<f64>, storage: Storage, steps: u64) -> Vec<u32> {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
         pool.install(|| {
-            let mut lattice = lattice(force, smagorinsky);
+            let mut lattice = lattice(force, smagorinsky, storage);
             lattice.isa = isa;
             lattice.advance(steps);
-            lattice.f.iter().map(|v| v.to_bits()).collect()
+            lattice.f.bits()
         })
     }
 
-    /// Same bits on every instruction-set level and thread count, for each monomorphised sweep,
-    /// over an odd number of steps so both parities and an unfinished pair are in.
+    /// Same bits on every instruction-set level and thread count, for each monomorphised sweep
+    /// and both storages, over an odd number of steps so both parities and an unfinished pair
+    /// are in.
     #[test]
     fn every_level_and_thread_count_gives_the_same_bits() {
-        for (force, smagorinsky) in [([0.0; 3], None), ([1e-6, -2e-6, 1e-6], None), ([0.0; 3], Some(0.17)), ([1e-6, 0.0, 0.0], Some(0.17))] {
-            let reference = run(Isa::Generic, 1, force, smagorinsky, 31);
-            assert!(reference.iter().any(|&b| b != 0), "the flow moved");
-            for isa in levels() {
-                for threads in [1, 2, 4] {
-                    assert!(
-                        run(isa, threads, force, smagorinsky, 31) == reference,
-                        "{isa:?}, {threads} threads, force {force:?}, LES {smagorinsky:?}"
-                    );
+        for storage in [Storage::F32, Storage::F16] {
+            for (force, smagorinsky) in [([0.0; 3], None), ([1e-6, -2e-6, 1e-6], None), ([0.0; 3], Some(0.17)), ([1e-6, 0.0, 0.0], Some(0.17))] {
+                let reference = run(Isa::Generic, 1, force, smagorinsky, storage, 31);
+                assert!(reference.iter().any(|&b| b != 0), "the flow moved");
+                for isa in levels() {
+                    for threads in [1, 2, 4] {
+                        assert!(
+                            run(isa, threads, force, smagorinsky, storage, 31) == reference,
+                            "{isa:?}, {threads} threads, force {force:?}, LES {smagorinsky:?}, {storage:?}"
+                        );
+                    }
                 }
             }
         }
+    }
+
+    /// In 16 bits the flow is the f32 flow to within half precision's rounding: the stored
+    /// shifted populations carry 11 significant bits, so each step adds a relative error of
+    /// about 2⁻¹² of a population's deviation, and the velocity after a few dozen steps
+    /// stays within a few 10⁻³ of the f32 run's largest speed.
+    #[test]
+    fn sixteen_bits_follow_the_f32_flow() {
+        let velocity = |storage| {
+            let mut l = lattice([1e-6, 0.0, 0.0], None, storage);
+            l.advance(40);
+            let [nx, ny, nz] = l.dims();
+            (0..nz)
+                .flat_map(|k| (0..ny).flat_map(move |j| (0..nx).map(move |i| (i, j, k))))
+                .map(|(i, j, k)| l.macroscopic(i, j, k).1)
+                .collect::<Vec<_>>()
+        };
+        let (full, half) = (velocity(Storage::F32), velocity(Storage::F16));
+        let peak = full.iter().map(|u| u.iter().map(|v| v * v).sum::<f32>().sqrt()).fold(0.0, f32::max);
+        let worst = full.iter().zip(&half).map(|(a, b)| (0..3).map(|d| (a[d] - b[d]).abs()).fold(0.0, f32::max)).fold(0.0, f32::max);
+        assert!(peak > 0.01, "the flow moved: {peak}");
+        assert!(worst < 5e-3 * peak, "worst {worst} of peak {peak}");
     }
 
     /// A fluid at rest stays at rest (every boundary kind but the inlet keeps ρ = 1, u = 0),
@@ -647,7 +750,8 @@ mod tests {
         let faces = [Face::Open, Face::Open, Face::Periodic, Face::Periodic, Face::STILL_WALL, Face::STILL_WALL];
         let mut still = Lattice3::new(&Domain3::new(8, 6, 5, faces), &params);
         still.advance(20);
-        assert!(still.f.iter().all(|&v| v.abs() < 1e-7));
+        let Slots::F32(f) = &still.f else { unreachable!("the default storage is f32") };
+        assert!(f.iter().all(|&v| v.abs() < 1e-7));
         let mut domain = Domain3::new(8, 6, 5, [Face::Periodic; 6]);
         domain.force = [1e-5, 0.0, 0.0];
         let mut boxed = Lattice3::new(&domain, &params);

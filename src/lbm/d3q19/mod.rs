@@ -9,6 +9,7 @@
 //! velocity (weight 1/3), six axis velocities (1/18) and twelve face diagonals (1/36). Opposite
 //! directions are neighbours, q and q + 1 for odd q.
 
+pub mod cube;
 pub mod domain;
 pub mod fan;
 pub mod from_scene;
@@ -16,10 +17,12 @@ pub mod kernel;
 pub mod reference;
 pub mod round_jet;
 pub mod solver;
+pub mod storage;
 pub mod validation;
 
 pub use domain::{Domain3, Face, Node3};
 pub use solver::{Solution3, solve3};
+pub use storage::Storage;
 
 /// Lattice velocities (x, y, z); z is up.
 pub const C: [[i32; 3]; 19] = [

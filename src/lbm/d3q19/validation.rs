@@ -6,6 +6,7 @@ use std::f64::consts::PI;
 
 use super::domain::{Domain3, Face};
 use super::kernel::Lattice3;
+use super::storage::Storage;
 use crate::lbm::units::{Collision, LatticeParams};
 
 /// A Taylor–Green vortex's measured kinetic-energy decay rate against the Stokes rate.
@@ -31,11 +32,12 @@ impl TaylorGreen {
 /// kinetic energy as e^(−6νk²t); at Re = U/(νk) = 0.5 the nonlinear correction is of order
 /// Re² / 100 (the transfer into the 2k modes, Brachet et al. 1983, J. Fluid Mech. 130:411,
 /// §3), below the lattice's own O((k Δx)²) viscosity error.
-pub fn taylor_green(n: usize) -> TaylorGreen {
+pub fn taylor_green(n: usize, storage: Storage) -> TaylorGreen {
     let (u0, reynolds) = (0.01, 0.5);
     let k = 2.0 * PI / n as f64;
     let params = LatticeParams::new(Collision::Trt, u0, reynolds, 1.0 / k, 3.0 / 16.0, None).expect("the vortex's lattice is stable");
-    let mut lattice = Lattice3::new(&Domain3::new(n, n, n, [Face::Periodic; 6]), &params);
+    let domain = Domain3 { storage, ..Domain3::new(n, n, n, [Face::Periodic; 6]) };
+    let mut lattice = Lattice3::new(&domain, &params);
     lattice.initialise(|i, j, l| {
         let (x, y, z) = ((i as f64 + 0.5) * k, (j as f64 + 0.5) * k, (l as f64 + 0.5) * k);
         (1.0, [(u0 * x.sin() * y.cos() * z.cos()) as f32, (-u0 * x.cos() * y.sin() * z.cos()) as f32, 0.0])
@@ -87,7 +89,7 @@ pub fn duct_velocity(y: f64, z: f64, a: f64, g: f64, mu: f64) -> f64 {
 /// Λ = 3/16, which puts them exactly there for this flow: Ginzburg & d'Humières 2003, Phys.
 /// Rev. E 68:066614), one periodic cell long, driven by a uniform body force to a centreline
 /// speed of 0.05, stepped until steady.
-pub fn square_duct(n: usize) -> Duct {
+pub fn square_duct(n: usize, storage: Storage) -> Duct {
     let (nu, centre_target) = (1.0 / 6.0, 0.05);
     let a = n as f64 / 2.0;
     let g = centre_target / duct_velocity(0.0, 0.0, a, 1.0, nu);
@@ -96,6 +98,7 @@ pub fn square_duct(n: usize) -> Duct {
     let faces = [Face::Periodic, Face::Periodic, Face::STILL_WALL, Face::STILL_WALL, Face::STILL_WALL, Face::STILL_WALL];
     let mut domain = Domain3::new(1, n, n, faces);
     domain.force = [g as f32, 0.0, 0.0];
+    domain.storage = storage;
     let mut lattice = Lattice3::new(&domain, &params);
     // Ten viscous times a²/ν: the slowest mode has decayed by e^(−10·π²/2).
     lattice.advance(((10.0 * a * a / nu) as u64).next_multiple_of(2));
@@ -128,10 +131,10 @@ mod tests {
 
     #[test]
     fn the_kernel_matches_the_duct_and_the_vortex() {
-        let duct = square_duct(16);
+        let duct = square_duct(16, Storage::F32);
         eprintln!("{duct:?}");
         assert!(duct.l2_error < 0.01, "{duct:?}");
-        let vortex = taylor_green(24);
+        let vortex = taylor_green(24, Storage::F32);
         eprintln!("{vortex:?} {}", vortex.relative_error());
         assert!(vortex.relative_error() < 0.02, "{vortex:?}");
     }
