@@ -47,8 +47,9 @@ pub struct ValidateArgs {
     /// How the 3-D cases store their populations (f16: Lehmann et al. 2022's FP16S).
     #[arg(long, value_enum, default_value_t = Storage::F32)]
     storage: Storage,
-    /// Cube side in cells for the surface-mounted cube (the channel is 2 sides high).
-    #[arg(long, default_value_t = 10)]
+    /// Cube side in cells for the surface-mounted cube (the channel is 2 sides high; 16 takes
+    /// about 10 minutes on 2 cores, 10 under one).
+    #[arg(long, default_value_t = 16)]
     cube_cells: usize,
     /// Write each case's mean field as a wespr.field artifact into DIR.
     #[arg(long, value_name = "DIR")]

@@ -483,10 +483,13 @@ impl Isa {
         let cap = std::env::var("WESPR_LBM_ISA").unwrap_or_default();
         #[cfg(target_arch = "x86_64")]
         {
-            if (cap.is_empty() || cap == "avx512") && std::arch::is_x86_feature_detected!("avx512f") {
+            // Both levels include F16C, the conversions of the 3-D kernel's 16-bit storage
+            // (every CPU with AVX2 has it: Intel since Ivy Bridge, AMD since Piledriver).
+            let f16c = std::arch::is_x86_feature_detected!("f16c");
+            if (cap.is_empty() || cap == "avx512") && f16c && std::arch::is_x86_feature_detected!("avx512f") {
                 return Isa::Avx512;
             }
-            if (cap.is_empty() || cap == "avx512" || cap == "avx2") && std::arch::is_x86_feature_detected!("avx2") {
+            if (cap.is_empty() || cap == "avx512" || cap == "avx2") && f16c && std::arch::is_x86_feature_detected!("avx2") {
                 return Isa::Avx2;
             }
         }

@@ -316,26 +316,26 @@ impl Lattice3 {
         let les = self.subgrid.is_some();
         let forced = self.force != [0.0; 3];
         macro_rules! level {
-            ($row:ident) => {
+            ($row:ident, $hw:literal) => {
                 match (odd, les, forced) {
-                    (false, false, false) => $row::<P, false, false, false>(runs, relax, sponge, rates),
-                    (true, false, false) => $row::<P, true, false, false>(runs, relax, sponge, rates),
-                    (false, true, false) => $row::<P, false, true, false>(runs, relax, sponge, rates),
-                    (true, true, false) => $row::<P, true, true, false>(runs, relax, sponge, rates),
-                    (false, false, true) => $row::<P, false, false, true>(runs, relax, sponge, rates),
-                    (true, false, true) => $row::<P, true, false, true>(runs, relax, sponge, rates),
-                    (false, true, true) => $row::<P, false, true, true>(runs, relax, sponge, rates),
-                    (true, true, true) => $row::<P, true, true, true>(runs, relax, sponge, rates),
+                    (false, false, false) => $row::<P, $hw, false, false, false>(runs, relax, sponge, rates),
+                    (true, false, false) => $row::<P, $hw, true, false, false>(runs, relax, sponge, rates),
+                    (false, true, false) => $row::<P, $hw, false, true, false>(runs, relax, sponge, rates),
+                    (true, true, false) => $row::<P, $hw, true, true, false>(runs, relax, sponge, rates),
+                    (false, false, true) => $row::<P, $hw, false, false, true>(runs, relax, sponge, rates),
+                    (true, false, true) => $row::<P, $hw, true, false, true>(runs, relax, sponge, rates),
+                    (false, true, true) => $row::<P, $hw, false, true, true>(runs, relax, sponge, rates),
+                    (true, true, true) => $row::<P, $hw, true, true, true>(runs, relax, sponge, rates),
                 }
             };
         }
         match self.isa {
-            Isa::Generic => level!(collide_row),
+            Isa::Generic => level!(collide_row, false),
             // SAFETY: `Isa::detect` chose these levels only where the CPU reports the features.
             #[cfg(target_arch = "x86_64")]
-            Isa::Avx2 => unsafe { level!(collide_row_avx2) },
+            Isa::Avx2 => unsafe { level!(collide_row_avx2, true) },
             #[cfg(target_arch = "x86_64")]
-            Isa::Avx512 => unsafe { level!(collide_row_avx512) },
+            Isa::Avx512 => unsafe { level!(collide_row_avx512, true) },
         }
     }
 
@@ -414,7 +414,7 @@ impl Lattice3 {
         for start in (0..nx).step_by(TILE) {
             let len = TILE.min(nx - start);
             for q in 0..19 {
-                P::load_run(&h[q][start..start + len], &mut tile[q][..len]);
+                P::load_run::<false>(&h[q][start..start + len], &mut tile[q][..len]);
             }
             for i in start..start + len {
                 let f: [f32; 19] = std::array::from_fn(|q| tile[q][i - start]);
@@ -531,31 +531,31 @@ impl<P: Population> SharedSlots<P> {
 }
 
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn collide_row_avx2<P: Population, const ODD: bool, const LES: bool, const FORCED: bool>(
+#[target_feature(enable = "avx2,f16c")]
+fn collide_row_avx2<P: Population, const F16C: bool, const ODD: bool, const LES: bool, const FORCED: bool>(
     runs: [&mut [P]; 19],
     relax: &[f32],
     sponge: &[f32],
     rates: Rates,
 ) {
-    collide_row::<P, ODD, LES, FORCED>(runs, relax, sponge, rates)
+    collide_row::<P, F16C, ODD, LES, FORCED>(runs, relax, sponge, rates)
 }
 
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-fn collide_row_avx512<P: Population, const ODD: bool, const LES: bool, const FORCED: bool>(
+#[target_feature(enable = "avx512f,f16c")]
+fn collide_row_avx512<P: Population, const F16C: bool, const ODD: bool, const LES: bool, const FORCED: bool>(
     runs: [&mut [P]; 19],
     relax: &[f32],
     sponge: &[f32],
     rates: Rates,
 ) {
-    collide_row::<P, ODD, LES, FORCED>(runs, relax, sponge, rates)
+    collide_row::<P, F16C, ODD, LES, FORCED>(runs, relax, sponge, rates)
 }
 
 /// One row, tile by tile: gather the populations into direction order (even: run q holds
 /// f_q; odd: run opp(q) does), collide, scatter (even: g_q to run opp(q); odd: to run q).
 #[inline(always)]
-fn collide_row<P: Population, const ODD: bool, const LES: bool, const FORCED: bool>(
+fn collide_row<P: Population, const F16C: bool, const ODD: bool, const LES: bool, const FORCED: bool>(
     runs: [&mut [P]; 19],
     relax: &[f32],
     sponge: &[f32],
@@ -569,7 +569,7 @@ fn collide_row<P: Population, const ODD: bool, const LES: bool, const FORCED: bo
         let len = TILE.min(n - start);
         for q in 0..19 {
             let from = if ODD { OPPOSITE[q] } else { q };
-            P::load_run(&runs[from][start..start + len], &mut tile[q][..len]);
+            P::load_run::<F16C>(&runs[from][start..start + len], &mut tile[q][..len]);
         }
         mask[..len].copy_from_slice(&relax[start..start + len]);
         mask[len..].fill(0.0);
@@ -579,7 +579,7 @@ fn collide_row<P: Population, const ODD: bool, const LES: bool, const FORCED: bo
         collide_tile::<LES, FORCED>(&mut tile, &mask, &layer, rates);
         for q in 0..19 {
             let to = if ODD { q } else { OPPOSITE[q] };
-            P::store_run(&tile[q][..len], &mut runs[to][start..start + len]);
+            P::store_run::<F16C>(&tile[q][..len], &mut runs[to][start..start + len]);
         }
         start += len;
     }
