@@ -1,6 +1,7 @@
 //! Flights: the canonical flight record every source produces (simulator, log importers), and
 //! the Crazyflie simulator that flies planned paths through the wind field.
 
+pub mod compensation;
 pub mod controller;
 pub mod gust;
 pub mod log;

@@ -6,9 +6,11 @@ use crate::common::{field, grid, scene};
 use nalgebra::Vector2;
 use wespr::artifact::{Artifact, Lineage};
 use wespr::crazyflie::{GRAVITY, MASS, aero_force};
+use wespr::flight::compensation::{Response, compensate, predicted_deviation};
+use wespr::flight::controller::LeeGains;
 use wespr::flight::sim::{FlyParams, NoisePairing, fly, fly_through_frames};
 use wespr::flight::{Condition, EventKind, FlightLog};
-use wespr::plan::{CostParams, PlanParams, PlannedPath, Planner, World, build_cost_map, plan};
+use wespr::plan::{CostParams, PlanParams, PlannedPath, Planner, Sample, World, build_cost_map, plan};
 use wespr::scene::Scene;
 use wespr::wind::{Precision, WindField, WindFrames};
 
@@ -186,4 +188,75 @@ fn a_flight_through_frames_feels_them_and_then_their_advected_last_snapshot() {
         }
     }
     assert!(inside > 90 && after > 40, "{inside} samples in the window, {after} after it");
+}
+
+/// The compensation's model against the simulator: hovering in a steady uniform wind, the
+/// predicted deviation is the simulator's settled offset. Both settle on |f|/(m k_p) (no
+/// integrator), and only how they get there differs. The model's slowest mode decays at
+/// 1.07 s⁻¹: the real part of the slowest root of τs³ + (1 + Jτ)s² + (K_d + J)s + K_p, with
+/// τ = 0.236 s, J = κ = 0.21 s⁻¹, K_d 4, K_p 7. After 12 s that leaves e^(−12.9) ≈ 2.6·10⁻⁶ of
+/// the offset. The simulator's loop, whose tilt and motors lag as the model's force does, is as
+/// settled. So 10⁻⁴ of the offset bounds their difference with margin.
+#[test]
+fn the_predicted_deviation_is_the_simulators_offset_in_a_steady_wind() {
+    let s = scene([1.3, 0.9], [1.7, 0.9], &[]);
+    let still = field(&s, |_, _| Vector2::zeros());
+    let path = planned(&s, &still, Planner::Base);
+    let params = FlyParams { settle_s: 12.0, ..quiet() };
+    for u in [1.0, 3.0] {
+        let wind = field(&s, |_, _| Vector2::new(0.0, u));
+        let flight = fly(&s, &path, Some(&wind), &params, 0);
+        let calm = fly(&s, &path, None, &params, 0);
+        let offset = flight.pose.last().unwrap().position - calm.pose.last().unwrap().position;
+        // The hover after the path, as samples at the goal.
+        let end = path.samples.last().unwrap();
+        let hover: Vec<Sample> =
+            (0..=1200).map(|k| Sample { t: k as f64 * 0.01, velocity: Vector2::zeros(), acceleration: Vector2::zeros(), ..*end }).collect();
+        let predicted = predicted_deviation(&hover, &wind, &LeeGains::default()).last().unwrap().offset;
+        eprintln!("u {u}: simulator {:.5} m, predicted {:.5} m", offset.y, predicted.y);
+        assert!((offset.y - predicted.y).abs() < 1e-4 * predicted.y, "simulator {} vs predicted {}", offset.y, predicted.y);
+        assert!(offset.x.abs() < 1e-6 && predicted.x.abs() < 1e-12);
+    }
+}
+
+/// A straight route across a crossflow jet (2 m/s at its core, 0.25 m e-folding half width):
+/// flown with the compensated reference the drone keeps to its still-air track, where
+/// uncompensated it is blown off; and the loop's lag matters: the quasi-static shift, which
+/// ignores it, does worse than no shift at all (measured: 4.7 cm uncompensated, 6.3 cm
+/// quasi-static, 1.0 cm closed loop with the actuation lead).
+#[test]
+fn the_compensated_reference_keeps_the_drone_on_its_still_air_track_across_a_jet() {
+    let s = scene([0.3, 0.9], [2.7, 0.9], &[]);
+    let still = field(&s, |_, _| Vector2::zeros());
+    let path = planned(&s, &still, Planner::Base);
+    let jet = field(&s, |x, _| Vector2::new(0.0, 2.0 * (-((x - 1.5) / 0.25).powi(2)).exp()));
+    let params = quiet();
+    let calm = fly(&s, &path, None, &params, 0);
+    let apart = |flight: &FlightLog| flight.pose.iter().zip(&calm.pose).map(|(a, b)| (a.position - b.position).norm()).fold(0.0, f64::max);
+    let flown = |response, limits: PlanParams| {
+        let c = compensate(&path, &jet, &s, &LeeGains::default(), &limits, response).unwrap();
+        eprintln!("{response:?}: peak speed {:.3} m/s, acceleration {:.3} m/s², scale {}", c.max_speed, c.max_acceleration, c.scale);
+        assert_eq!((c.clipped_samples, c.scale), (0, 1.0), "{response:?}: nothing to clip in open air");
+        assert!(c.fit_error_m <= 1e-3 && c.max_acceleration <= limits.a_max, "{response:?}");
+        let flight = fly(&s, &c.path, Some(&jet), &params, 0);
+        // The drone flies the plan, so it keeps the plan's speed limit though its setpoint may not.
+        let peak = |f: &FlightLog| f.velocity.iter().map(|v| v.velocity.xy().norm()).fold(0.0, f64::max);
+        let (speed, calm_speed) = (peak(&flight), peak(&calm));
+        eprintln!("{response:?}: flown peak speed {speed:.3} m/s, in still air {calm_speed:.3}");
+        assert!(speed <= calm_speed + 0.01, "{response:?}: flew at {speed}");
+        (apart(&flight), c.largest_shift_m, c.predicted_deviation_m)
+    };
+    let uncompensated = apart(&fly(&s, &path, Some(&jet), &params, 0));
+    let (closed, shift, predicted) = flown(Response::ClosedLoop, PlanParams::default());
+    // The quasi-static shift changes as fast as the wind along the path (its acceleration
+    // reaches 2.9 m/s²); judged without the a_max scaling, so that only the lag differs.
+    let (quasi, _, _) = flown(Response::QuasiStatic, PlanParams { a_max: 10.0, ..PlanParams::default() });
+    eprintln!(
+        "across the jet: uncompensated {uncompensated:.4} m (predicted {predicted:.4}), quasi-static {quasi:.4} m, closed loop {closed:.4} m; largest shift {shift:.4} m"
+    );
+    // The model predicts the uncompensated deviation to within what its one lag leaves out
+    // of the attitude loop's two and of the drag's linearisation (measured: 9 % high).
+    assert!((predicted - uncompensated).abs() < 0.2 * uncompensated, "{predicted} vs {uncompensated}");
+    assert!(closed < 0.3 * uncompensated, "closed loop {closed} vs uncompensated {uncompensated}");
+    assert!(closed < 0.7 * quasi, "closed loop {closed} vs quasi-static {quasi}");
 }
