@@ -29,22 +29,24 @@
 //! **The reference.** The shifted positions are refitted by least squares as a clamped quintic
 //! spline on the plan's knots, knots inserted at the worst span's middle until the fit is within
 //! [`FIT_TOLERANCE_M`]. The shift is clipped where it would put the reference closer to an
-//! obstacle or an arena edge than the drone's radius, and scaled down as a whole if the
-//! reference's acceleration would exceed the planner's a_max; both are reported.
+//! obstacle or an arena edge than the drone's radius (and smoothed in and out of the clip on the
+//! loop's time scale); the count of clipped samples is reported.
 //!
-//! **Speed.** The drone, compensated, flies the plan, so its speed is the plan's (within v_max
-//! by construction). The reference's own velocity setpoint p′ − c′ is faster where the shift
-//! moves across the path: a plan cruising at v_max, as time-optimal plans do, would get no
-//! compensation at all if the setpoint had to stay within v_max. So v_max bounds the drone's
-//! motion, not the setpoint; the setpoint's peak speed is reported.
+//! **Limits.** The drone, compensated, flies the plan, so its speed and acceleration are the
+//! plan's, within the planner's v_max and a_max by construction. The setpoints are not: p′ − c′
+//! and p″ − c″ add the shift's own rates, and a time-optimal plan touches both limits, so
+//! holding the setpoints to them would leave no compensation at all (measured on env2: a
+//! global scale of 0.01). What the setpoints must respect is the airframe: the thrust the
+//! reference's acceleration demands, with the weight, must be within the motors' (refused
+//! otherwise). The setpoints' peaks are reported.
 
 use nalgebra::{DMatrix, DVector, Matrix2, Point2, Vector2};
 use serde::{Deserialize, Serialize};
 
 use super::controller::LeeGains;
-use crate::crazyflie::{AIR_DENSITY, BODY_DRAG_AREA, DRAG_PER_MASS, MASS, MOTOR_TIME_CONSTANT, aero_force};
+use crate::crazyflie::{AIR_DENSITY, BODY_DRAG_AREA, DRAG_PER_MASS, GRAVITY, MASS, MAX_MOTOR_THRUST, MOTOR_TIME_CONSTANT, aero_force};
 use crate::plan::bspline::{Knots, Spline};
-use crate::plan::{PlanParams, PlannedPath, Sample};
+use crate::plan::{PlannedPath, Sample};
 use crate::scene::Scene;
 use crate::wind::WindField;
 
@@ -191,12 +193,10 @@ pub struct Compensated {
     pub largest_shift_m: f64,
     /// Samples whose shift was cut to keep the reference in the free space.
     pub clipped_samples: usize,
-    /// The factor the whole shift was scaled by to keep the reference within a_max (1: none).
-    pub scale: f64,
     /// Largest distance between the refitted spline and the shifted samples, m.
     pub fit_error_m: f64,
-    /// Peak speed and acceleration of the reference's setpoints (the speed may exceed v_max
-    /// by the shift's own rate; see the module's note on speed).
+    /// Peak speed and acceleration of the reference's setpoints (above the plan's by the
+    /// shift's own rates; see the module's note on limits).
     pub max_speed: f64,
     pub max_acceleration: f64,
 }
@@ -204,23 +204,26 @@ pub struct Compensated {
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum CompensationError {
     #[error(
-        "the compensated reference of the {planner} path cannot be refitted within {tolerance_m} m (best {error_m:.4} m after {insertions} knot insertions)"
+        "the compensated reference of the {planner} path cannot be refitted within {tolerance_m} m (best {error_m:.4} m between t = {from_s:.2} and {to_s:.2} s after {insertions} knot insertions)"
     )]
-    Fit { planner: &'static str, tolerance_m: f64, error_m: f64, insertions: usize },
+    Fit { planner: &'static str, tolerance_m: f64, error_m: f64, from_s: f64, to_s: f64, insertions: usize },
     #[error(
         "the compensated reference of the {planner} path comes {clearance_m:.3} m from {what} at t = {t:.2} s, inside the drone's {radius_m} m radius, even with the shift clipped; fly it uncompensated"
     )]
     Clearance { planner: &'static str, clearance_m: f64, what: String, t: f64, radius_m: f64 },
+    #[error(
+        "the compensated reference of the {planner} path asks for {needed_n:.3} N of thrust at t = {t:.2} s, more than the motors' {available_n:.3} N"
+    )]
+    Thrust { planner: &'static str, needed_n: f64, available_n: f64, t: f64 },
 }
 
 /// The reference for `path` that cancels the wind `field` predicts (its `response`), for a
-/// drone with `gains`, kept in `scene`'s free space and within `limits`' a_max.
+/// drone with `gains`, kept in `scene`'s free space and within the motors' thrust.
 pub fn compensate(
     path: &PlannedPath,
     field: &WindField,
     scene: &Scene,
     gains: &LeeGains,
-    limits: &PlanParams,
     response: Response,
 ) -> Result<Compensated, CompensationError> {
     let samples = &path.samples;
@@ -235,36 +238,24 @@ pub fn compensate(
     };
     // Clip: per sample the largest fraction of the shift that keeps the reference a drone's
     // radius from everything (bisection on the fraction; clearance is continuous in it).
+    // Clipped a fit tolerance inside the free space, so the refit stays in it.
     let free = |p: Point2<f64>| scene.clearance(p).0 >= scene.drone_radius;
+    let clear = |p: Point2<f64>| scene.clearance(p).0 >= scene.drone_radius + FIT_TOLERANCE_M;
     let mut fraction = vec![1.0f64; samples.len()];
     for (k, (s, c)) in samples.iter().zip(&shift).enumerate() {
-        if !free(s.position - c.offset) {
+        if !clear(s.position - c.offset) {
             let (mut lo, mut hi) = (0.0, 1.0);
             for _ in 0..20 {
                 let mid = 0.5 * (lo + hi);
-                if free(s.position - c.offset * mid) { lo = mid } else { hi = mid }
+                if clear(s.position - c.offset * mid) { lo = mid } else { hi = mid }
             }
             fraction[k] = lo;
         }
     }
     let clipped_samples = fraction.iter().filter(|&&f| f < 1.0).count();
+    let fraction = smoothed(samples, &fraction, 1.0 / gains.kp.x.sqrt());
     let planner = path.planner.name();
-    let refit = |scale: f64| fit(samples, &shift, &fraction, scale, &path.spline.knots, planner);
-    let mut scale = 1.0;
-    let mut spline = refit(scale)?;
-    let peaks = |spline: &Spline| peak_rates(spline, samples);
-    let within = |(_, a): (f64, f64)| a <= limits.a_max.max(path.summary.max_acceleration) * (1.0 + 1e-9);
-    if !within(peaks(&spline)) {
-        // The plan itself is within the limit (scale 0), so bisection finds the largest scale
-        // that keeps the reference within it.
-        let (mut lo, mut hi) = (0.0, 1.0);
-        for _ in 0..20 {
-            let mid = 0.5 * (lo + hi);
-            if within(peaks(&refit(mid)?)) { lo = mid } else { hi = mid }
-        }
-        scale = lo;
-        spline = refit(scale)?;
-    }
+    let spline = fit(samples, &shift, &fraction, &path.spline.knots, planner)?;
     let reference: Vec<Sample> = samples
         .iter()
         .map(|s| {
@@ -276,28 +267,51 @@ pub fn compensate(
         let (clearance_m, what) = scene.clearance(r.position);
         return Err(CompensationError::Clearance { planner, clearance_m, what: what.to_string(), t: s.t, radius_m: scene.drone_radius });
     }
-    let target = |k: usize| samples[k].position - shift[k].offset * (fraction[k] * scale);
+    // The thrust the setpoint's acceleration and the weight need, against all four motors'.
+    let available_n = 4.0 * MAX_MOTOR_THRUST;
+    for r in &reference {
+        let needed_n = MASS * r.acceleration.norm().hypot(GRAVITY);
+        if needed_n > available_n {
+            return Err(CompensationError::Thrust { planner, needed_n, available_n, t: r.t });
+        }
+    }
+    let target = |k: usize| samples[k].position - shift[k].offset * fraction[k];
     let fit_error_m = reference.iter().enumerate().map(|(k, r)| (r.position - target(k)).norm()).fold(0.0, f64::max);
     let largest_shift_m = reference.iter().zip(samples).map(|(r, s)| (r.position - s.position).norm()).fold(0.0, f64::max);
-    let (max_speed, max_acceleration) = peaks(&spline);
+    let (max_speed, max_acceleration) =
+        reference.iter().fold((0.0, 0.0), |(v, a), r| (f64::max(v, r.velocity.norm()), f64::max(a, r.acceleration.norm())));
     let mut compensated = path.clone();
     compensated.spline = spline;
     compensated.samples = reference;
-    Ok(Compensated { path: compensated, predicted_deviation_m, largest_shift_m, clipped_samples, scale, fit_error_m, max_speed, max_acceleration })
+    Ok(Compensated { path: compensated, predicted_deviation_m, largest_shift_m, clipped_samples, fit_error_m, max_speed, max_acceleration })
 }
 
-/// Peak speed and acceleration of `spline` at the samples' times.
-fn peak_rates(spline: &Spline, samples: &[Sample]) -> (f64, f64) {
-    samples.iter().fold((0.0, 0.0), |(v, a), s| {
-        let d = spline.derivatives(s.t);
-        (f64::max(v, d[1].norm()), f64::max(a, d[2].norm()))
-    })
+/// `fraction` made smooth without exceeding it: the least value within ±`width` of each
+/// instant (an erosion), then its mean over ±`width`. Every instant t lies in the erosion window
+/// of every s within `width` of it, so each averaged value is at most f(t): the smoothed shift
+/// keeps to the free space wherever the clipped one did. A clipped shift that jumps where the
+/// reference meets an obstacle would ask the loop for a step it cannot follow and the spline
+/// for a kink it cannot fit; smoothed, it fades in and out on the loop's own time scale.
+fn smoothed(samples: &[Sample], fraction: &[f64], width: f64) -> Vec<f64> {
+    let within = |k: usize| {
+        let t = samples[k].t;
+        let from = samples.partition_point(|s| s.t < t - width);
+        let to = samples.partition_point(|s| s.t <= t + width);
+        from..to
+    };
+    let eroded: Vec<f64> = (0..samples.len()).map(|k| fraction[within(k)].iter().copied().fold(1.0, f64::min)).collect();
+    (0..samples.len())
+        .map(|k| {
+            let window = &eroded[within(k)];
+            window.iter().sum::<f64>() / window.len() as f64
+        })
+        .collect()
 }
 
-/// Least-squares clamped quintic through p − scale·fraction·c at the samples' times, on `knots`
+/// Least-squares clamped quintic through p − fraction·c at the samples' times, on `knots`
 /// refined by midpoint insertion until within [`FIT_TOLERANCE_M`].
-fn fit(samples: &[Sample], shift: &[Shift], fraction: &[f64], scale: f64, knots: &Knots, planner: &'static str) -> Result<Spline, CompensationError> {
-    let targets: Vec<Point2<f64>> = samples.iter().zip(shift).zip(fraction).map(|((s, c), f)| s.position - c.offset * (f * scale)).collect();
+fn fit(samples: &[Sample], shift: &[Shift], fraction: &[f64], knots: &Knots, planner: &'static str) -> Result<Spline, CompensationError> {
+    let targets: Vec<Point2<f64>> = samples.iter().zip(shift).zip(fraction).map(|((s, c), f)| s.position - c.offset * *f).collect();
     let mut durations: Vec<f64> = (0..knots.spans()).map(|s| knots.span_duration(s)).collect();
     let mut insertions = 0;
     loop {
@@ -315,8 +329,9 @@ fn fit(samples: &[Sample], shift: &[Shift], fraction: &[f64], scale: f64, knots:
         }
         // Each span needs samples enough to pin its new points down.
         let samples_in = samples.iter().filter(|s| knots.span_at(s.t) == span).count();
-        if insertions == MAX_INSERTIONS || samples_in < 12 {
-            return Err(CompensationError::Fit { planner, tolerance_m: FIT_TOLERANCE_M, error_m: error, insertions });
+        if insertions == MAX_INSERTIONS || samples_in < 4 {
+            let (from_s, to_s) = (knots.span_start(span), knots.span_start(span) + knots.span_duration(span));
+            return Err(CompensationError::Fit { planner, tolerance_m: FIT_TOLERANCE_M, error_m: error, from_s, to_s, insertions });
         }
         let half = durations[span] / 2.0;
         durations.splice(span..=span, [half, half]);

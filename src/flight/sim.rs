@@ -11,6 +11,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
 
+use super::compensation::Compensation;
 use super::controller::{Estimate, LeeGains, Setpoint, lee};
 use super::gust::DrydenGust;
 use super::log::{Condition, Event, EventKind, FlightLog, FlightMeta, MotorSample, PoseSample, SetpointSample, Source, VelocitySample};
@@ -83,6 +84,15 @@ pub struct FlyParams {
     pub settle_s: f64,
     /// "off" (default), "obstacles_removed" or "fans_off": Base* flights beside Base's.
     pub base_star: BaseStar,
+    /// "none" (default) or "predicted_wind": both planners' paths flown again with the fans on
+    /// through the reference shifted against the wind the field predicts (rows "Base + comp."
+    /// and "WESPR + comp."; their still-air flights fly the path itself).
+    #[serde(skip_serializing_if = "is_uncompensated")]
+    pub compensation: Compensation,
+}
+
+fn is_uncompensated(c: &Compensation) -> bool {
+    *c == Compensation::None
 }
 
 impl Default for FlyParams {
@@ -102,6 +112,7 @@ impl Default for FlyParams {
             gust_length_scale_m: 0.1,
             settle_s: 1.0,
             base_star: BaseStar::Off,
+            compensation: Compensation::None,
         }
     }
 }

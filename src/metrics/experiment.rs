@@ -287,6 +287,12 @@ pub fn summarise(flights: &[Flown]) -> Vec<SummaryRow> {
                 rows.push(figure(kind, None, name, 2, relative_reduction(reference, wespr)));
             }
         }
+        // Each compensated label against Base (its row names it; WESPR's row has none).
+        for planner in [Planner::BaseCompensated, Planner::WesprCompensated] {
+            if let (Some(&base), Some(&compensated)) = (mean_delta.get(&(Planner::Base, name)), mean_delta.get(&(planner, name))) {
+                rows.push(figure("reduction", Some(planner), name, 2, relative_reduction(base, compensated)));
+            }
+        }
     }
     rows
 }

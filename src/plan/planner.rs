@@ -11,18 +11,22 @@ use super::refine::{PlanParams, Polyline, RefineError, Refined, Terms, World, re
 
 /// Whose path a flight flew. `BaseStar` plans nothing: it is Base's path flown in the original's
 /// simplified environment (`[fly] base_star`), which is what the original's E2 and E3 Base
-/// figures are, so the tables can compare like with like.
+/// figures are, so the tables can compare like with like. The `…Compensated` labels plan
+/// nothing either: their path's wind flights fly the reference shifted against the predicted
+/// wind (`[fly] compensation`), their still-air flights the path itself.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Planner {
     Base,
     BaseStar,
     Wespr,
+    BaseCompensated,
+    WesprCompensated,
 }
 
 impl Planner {
     /// Every label a flight can carry, in table order.
-    pub const ALL: [Planner; 3] = [Planner::Base, Planner::BaseStar, Planner::Wespr];
+    pub const ALL: [Planner; 5] = [Planner::Base, Planner::BaseStar, Planner::Wespr, Planner::BaseCompensated, Planner::WesprCompensated];
     /// The planners that plan a path of their own.
     pub const PLANNED: [Planner; 2] = [Planner::Base, Planner::Wespr];
 
@@ -31,6 +35,8 @@ impl Planner {
             Planner::Base => "base",
             Planner::BaseStar => "base_star",
             Planner::Wespr => "wespr",
+            Planner::BaseCompensated => "base_compensated",
+            Planner::WesprCompensated => "wespr_compensated",
         }
     }
 
@@ -44,15 +50,30 @@ impl Planner {
             Planner::Base => "Base",
             Planner::BaseStar => "Base*",
             Planner::Wespr => "WESPR",
+            Planner::BaseCompensated => "Base + comp.",
+            Planner::WesprCompensated => "WESPR + comp.",
         }
     }
 
     /// The planner whose path this one flies.
     pub fn path_planner(self) -> Planner {
         match self {
-            Planner::BaseStar => Planner::Base,
+            Planner::BaseStar | Planner::BaseCompensated => Planner::Base,
+            Planner::WesprCompensated => Planner::Wespr,
             other => other,
         }
+    }
+
+    /// The label whose wind flights fly `self`'s path compensated.
+    pub fn compensated(self) -> Planner {
+        match self.path_planner() {
+            Planner::Wespr => Planner::WesprCompensated,
+            _ => Planner::BaseCompensated,
+        }
+    }
+
+    pub fn is_compensated(self) -> bool {
+        matches!(self, Planner::BaseCompensated | Planner::WesprCompensated)
     }
 
     pub fn costs(self, costmap: &CostMap) -> &[f32] {

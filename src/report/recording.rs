@@ -434,6 +434,8 @@ fn planner_colour(planner: Option<Planner>) -> [u8; 3] {
         Some(Planner::Base) => [240, 130, 20],
         Some(Planner::BaseStar) => [240, 190, 40],
         Some(Planner::Wespr) => [30, 110, 230],
+        Some(Planner::BaseCompensated) => [204, 121, 167],
+        Some(Planner::WesprCompensated) => [0, 158, 115],
         None => [150, 150, 150],
     }
 }

@@ -69,14 +69,14 @@ fn flights_frame(envs: &[EnvResults]) -> PolarsResult<DataFrame> {
     ]
 }
 
-/// One row per planner that flew in each environment: the planned ones, and Base* (Base's path)
-/// where it flew.
+/// One row per planner that flew in each environment: the planned ones, and Base* and the
+/// compensated labels (their planner's path) where they flew.
 fn paths_frame(envs: &[EnvResults]) -> PolarsResult<DataFrame> {
     let rows = || {
         envs.iter().flat_map(|e| {
             Planner::ALL
                 .into_iter()
-                .filter(|&p| p != Planner::BaseStar || e.flights.iter().any(|f| f.planner == Some(p)))
+                .filter(|&p| Planner::PLANNED.contains(&p) || e.flights.iter().any(|f| f.planner == Some(p)))
                 .filter_map(move |p| e.plans.get(p).map(|path| (e.env, p, path)))
         })
     };
@@ -217,10 +217,13 @@ fn original_for<T>(env: &str, pick: impl Fn(usize) -> Option<T>) -> Option<T> {
     original::environment(env).and_then(pick)
 }
 
-/// η_r rows of `kind`, on the WESPR row, as column `name`.
+/// η_r rows of `kind`, as column `name`, on the row of the planner they name (a compensated
+/// label's), or WESPR's where they name none.
 fn reduction_column(summary: &DataFrame, kind: &str, name: &str) -> PolarsResult<DataFrame> {
-    let mut reduction = select_as(&rows_where(summary, &[("kind", kind)])?, &[("env", "env"), ("metric", "metric"), ("mean", name)])?;
-    reduction.with_column(Column::new("planner".into(), vec![Planner::Wespr.name(); reduction.height()]))?;
+    let rows = rows_where(summary, &[("kind", kind)])?;
+    let planner: Vec<&str> = rows.column("planner")?.str()?.into_iter().map(|p| p.unwrap_or(Planner::Wespr.name())).collect();
+    let mut reduction = select_as(&rows, &[("env", "env"), ("metric", "metric"), ("mean", name)])?;
+    reduction.with_column(Column::new("planner".into(), planner))?;
     Ok(reduction)
 }
 
@@ -245,8 +248,9 @@ fn comparison(summary: &DataFrame, envs: &[EnvResults]) -> Result<Table> {
     let table_rows = (0..env.len())
         .map(|k| {
             let orig = original_for(&env[k], |e| original::COMPARISON[e].iter().find(|c| c.metric == metric[k]).copied());
-            // The original's Base figures beside Base and Base* alike (for E2 and E3 they are Base*'s).
-            let wespr = planner[k] == Planner::Wespr.name();
+            // The original's Base figures beside Base and Base* alike (for E2 and E3 they are
+            // Base*'s), and each planner's beside its compensated label (the original has none).
+            let wespr = Planner::parse(&planner[k]).map(Planner::path_planner) == Some(Planner::Wespr);
             let side = orig.map(|o| if wespr { [o.wespr_no_wind, o.wespr_wind, o.wespr_delta] } else { [o.base_no_wind, o.base_wind, o.base_delta] });
             let mut row = vec![
                 Cell::Text(env[k].clone()),
@@ -264,7 +268,7 @@ fn comparison(summary: &DataFrame, envs: &[EnvResults]) -> Result<Table> {
                 Cell::Value(side.map(|s| s[0])),
                 Cell::Value(side.map(|s| s[1])),
                 Cell::Value(side.map(|s| s[2])),
-                Cell::Value(if wespr { orig.map(|o| o.reduction) } else { None }),
+                Cell::Value(if planner[k] == Planner::Wespr.name() { orig.map(|o| o.reduction) } else { None }),
             ]);
             row
         })
@@ -277,6 +281,9 @@ fn comparison(summary: &DataFrame, envs: &[EnvResults]) -> Result<Table> {
     let mut notes = vec![
         "Ours: over the flight up to the planned path's end (the goal hover after it is in the hover table); mean ± sample sd [95 % Student-t interval of the mean, which holds its coverage at n = 5 where a percentile bootstrap under-covers] over the trials; Δ between each Wind trial and the No Wind trial of the same number (simulated flights draw independent noise unless `[fly] noise = \"paired\"`); η_r = (Δ_Base − Δ_WESPR)/Δ_Base of the mean Δ.".into(),
     ];
+    if planner.iter().any(|p| Planner::parse(p).is_some_and(Planner::is_compensated)) {
+        notes.push("Base + comp., WESPR + comp.: the planner's path flown with the fans on through the reference shifted against the wind the field predicts (`[fly] compensation`), in still air through the path itself; measured against the planned path; η_r = (Δ_Base − Δ)/Δ_Base. The original compensated nothing: the original's figures beside them are their planner's.".into());
+    }
     if with_star {
         notes.push(format!("Base*: Base's path flown in the original's simplified environment ({BASE_STAR_NOTE}); η_r vs Base* = (Δ_Base* − Δ_WESPR)/Δ_Base*. The original's Base figures stand beside both Base rows: for E2 and E3 they are Base*'s."));
     }

@@ -1,14 +1,17 @@
 //! `fly`: each planner's path flown in the simulator, N trials with the fans off and on; with the
 //! fans on through the field's time-resolved frames when it has them, else its mean with
-//! Dryden gusts.
+//! Dryden gusts. With `[fly] compensation`, each path again as its compensated label, the wind
+//! flights through the reference shifted against the field's mean wind.
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use rayon::prelude::*;
 use serde_json::Value;
 
 use super::{FIELD, FIELD_BASE_STAR, FIELD_BASE_STAR_FRAMES, FIELD_FRAMES, PLAN, SCENE};
 use crate::artifact::flight::Surroundings;
 use crate::dag::{Slot, Stage, StageContext};
+use crate::flight::compensation::{Compensation, Response, compensate};
+use crate::flight::controller::LeeGains;
 use crate::flight::sim::{BaseStar, FlyParams, fly, fly_in_still_air, fly_through_frames};
 use crate::flight::{Condition, FlightId, FlightLog};
 use crate::plan::{PlannedPath, Planner};
@@ -26,6 +29,8 @@ impl Stage for FlyStage {
 
     fn version(&self) -> &'static str {
         // 2.1: flight files are protobuf (wespr.flight 2.0) with the flight's surroundings.
+        // `compensation` (which adds flights) keys by its parameter alone: without it, the
+        // stage's output is what it was.
         "2.1.0"
     }
 
@@ -57,10 +62,20 @@ impl Stage for FlyStage {
         let full = Environment { scene, wind: Some(wind_of((FIELD, FIELD_FRAMES))?) };
         // Base*: Base's path, relabelled, so its flights carry their own label and seeds.
         let star_path = star.as_ref().and_then(|_| plans.get(Planner::Base)).map(|p| PlannedPath { planner: Planner::BaseStar, ..p.clone() });
+        let compensated = match self.params.compensation {
+            Compensation::None => Vec::new(),
+            Compensation::PredictedWind => self.compensated(&plans.paths, &full)?,
+        };
         let flown = plans.paths.iter().map(|p| (p, &full)).chain(star_path.iter().zip(star.iter()));
-        let runs: Vec<(&PlannedPath, &Environment, Condition, u32)> = flown
+        let mut runs: Vec<(&PlannedPath, &Environment, Condition, u32)> = flown
             .flat_map(|(path, env)| Condition::ALL.into_iter().flat_map(move |c| (0..self.params.trials).map(move |k| (path, env, c, k))))
             .collect();
+        // A compensated label flies its reference with the fans on and its path in still air.
+        for (reference, path) in &compensated {
+            for trial in 0..self.params.trials {
+                runs.extend([(reference, &full, Condition::Wind, trial), (path, &full, Condition::NoWind, trial)]);
+            }
+        }
         let bar = ctx.progress(runs.len() as u64, "flights");
         let flights: Vec<FlightLog> = runs
             .par_iter()
@@ -85,6 +100,32 @@ impl Stage for FlyStage {
             )?;
         }
         Ok(())
+    }
+}
+
+impl FlyStage {
+    /// Per planned path, its compensated label's reference (shifted against `env`'s mean wind)
+    /// and its path, both under that label.
+    fn compensated(&self, paths: &[PlannedPath], env: &Environment) -> Result<Vec<(PlannedPath, PlannedPath)>> {
+        let field = &env.wind.as_ref().expect("the full environment has its fans").field;
+        paths
+            .iter()
+            .map(|path| {
+                let c = compensate(path, field, &env.scene, &LeeGains::default(), Response::ClosedLoop)
+                    .with_context(|| format!("fly: compensating the {} path", path.planner.name()))?;
+                tracing::info!(
+                    "fly: {} compensated: largest shift {:.3} m (predicted deviation {:.3} m), {} samples clipped at obstacles, setpoint peaks {:.2} m/s, {:.2} m/s²",
+                    path.planner.name(),
+                    c.largest_shift_m,
+                    c.predicted_deviation_m,
+                    c.clipped_samples,
+                    c.max_speed,
+                    c.max_acceleration
+                );
+                let label = path.planner.compensated();
+                Ok((PlannedPath { planner: label, ..c.path }, PlannedPath { planner: label, ..path.clone() }))
+            })
+            .collect()
     }
 }
 

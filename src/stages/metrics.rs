@@ -11,7 +11,7 @@ use crate::flight::FlightLog;
 use crate::metrics::Track;
 use crate::metrics::align::align_to_plan;
 use crate::metrics::experiment::{Flown, measure, path_end, setpoint_track, summarise};
-use crate::plan::PlanSet;
+use crate::plan::{PlanSet, Planner};
 
 pub struct MetricsStage {
     pub source: FlightSource,
@@ -49,8 +49,11 @@ impl Stage for MetricsStage {
                 // A recorded log on the path's clock and in the arena's frame.
                 let (flight, _) = align_to_plan(flight, &plans, scene.h_min);
                 let (name, flight) = (&name, &flight);
-                // A log without setpoints is compared with its planner's planned path at the flight altitude.
-                let reference = match setpoint_track(flight) {
+                // A log without setpoints is compared with its planner's planned path at the flight
+                // altitude, and so is a compensated flight, whose setpoints are shifted off the path
+                // on purpose.
+                let compensated = flight.meta.planner.is_some_and(Planner::is_compensated);
+                let reference = match setpoint_track(flight).filter(|_| !compensated) {
                     Some(track) => track,
                     None => planned_track(&plans, flight, scene.h_min)
                         .with_context(|| format!("metrics: flight {name} has no setpoints and no planner to compare with"))?,

@@ -233,13 +233,13 @@ fn the_compensated_reference_keeps_the_drone_on_its_still_air_track_across_a_jet
     let params = quiet();
     let calm = fly(&s, &path, None, &params, 0);
     let apart = |flight: &FlightLog| flight.pose.iter().zip(&calm.pose).map(|(a, b)| (a.position - b.position).norm()).fold(0.0, f64::max);
-    let flown = |response, limits: PlanParams| {
-        let c = compensate(&path, &jet, &s, &LeeGains::default(), &limits, response).unwrap();
-        eprintln!("{response:?}: peak speed {:.3} m/s, acceleration {:.3} m/s², scale {}", c.max_speed, c.max_acceleration, c.scale);
-        assert_eq!((c.clipped_samples, c.scale), (0, 1.0), "{response:?}: nothing to clip in open air");
-        assert!(c.fit_error_m <= 1e-3 && c.max_acceleration <= limits.a_max, "{response:?}");
+    let flown = |response| {
+        let c = compensate(&path, &jet, &s, &LeeGains::default(), response).unwrap();
+        eprintln!("{response:?}: setpoint peaks {:.3} m/s, {:.3} m/s²", c.max_speed, c.max_acceleration);
+        assert_eq!(c.clipped_samples, 0, "{response:?}: nothing to clip in open air");
+        assert!(c.fit_error_m <= 1e-3, "{response:?}");
         let flight = fly(&s, &c.path, Some(&jet), &params, 0);
-        // The drone flies the plan, so it keeps the plan's speed limit though its setpoint may not.
+        // The drone flies the plan, so it keeps the plan's speed though its setpoint does not.
         let peak = |f: &FlightLog| f.velocity.iter().map(|v| v.velocity.xy().norm()).fold(0.0, f64::max);
         let (speed, calm_speed) = (peak(&flight), peak(&calm));
         eprintln!("{response:?}: flown peak speed {speed:.3} m/s, in still air {calm_speed:.3}");
@@ -247,10 +247,8 @@ fn the_compensated_reference_keeps_the_drone_on_its_still_air_track_across_a_jet
         (apart(&flight), c.largest_shift_m, c.predicted_deviation_m)
     };
     let uncompensated = apart(&fly(&s, &path, Some(&jet), &params, 0));
-    let (closed, shift, predicted) = flown(Response::ClosedLoop, PlanParams::default());
-    // The quasi-static shift changes as fast as the wind along the path (its acceleration
-    // reaches 2.9 m/s²); judged without the a_max scaling, so that only the lag differs.
-    let (quasi, _, _) = flown(Response::QuasiStatic, PlanParams { a_max: 10.0, ..PlanParams::default() });
+    let (closed, shift, predicted) = flown(Response::ClosedLoop);
+    let (quasi, _, _) = flown(Response::QuasiStatic);
     eprintln!(
         "across the jet: uncompensated {uncompensated:.4} m (predicted {predicted:.4}), quasi-static {quasi:.4} m, closed loop {closed:.4} m; largest shift {shift:.4} m"
     );
@@ -259,4 +257,31 @@ fn the_compensated_reference_keeps_the_drone_on_its_still_air_track_across_a_jet
     assert!((predicted - uncompensated).abs() < 0.2 * uncompensated, "{predicted} vs {uncompensated}");
     assert!(closed < 0.3 * uncompensated, "closed loop {closed} vs uncompensated {uncompensated}");
     assert!(closed < 0.7 * quasi, "closed loop {closed} vs quasi-static {quasi}");
+}
+
+/// Where the shift would put the reference into an obstacle it is clipped (and smoothed in
+/// and out): the route passes about 0.2 m south of a box with a 5 m/s wind blowing south, so the
+/// reference would move north, towards the box, by up to ~0.25 m. Every sample of the refitted
+/// reference stays a drone's radius from everything, and it still shifts where it can.
+#[test]
+fn the_compensated_reference_is_clipped_at_obstacles_and_stays_in_the_free_space() {
+    let s = scene([0.3, 0.5], [2.7, 0.5], &[([1.5, 0.9], [0.6, 0.4])]);
+    let still = field(&s, |_, _| Vector2::zeros());
+    let path = planned(&s, &still, Planner::Base);
+    let southerly = field(&s, |_, _| Vector2::new(0.0, -5.0));
+    let c = compensate(&path, &southerly, &s, &LeeGains::default(), Response::ClosedLoop).unwrap();
+    let nearest = c.path.samples.iter().map(|r| s.clearance(r.position).0).fold(f64::INFINITY, f64::min);
+    eprintln!(
+        "clipped {} of {} samples, largest shift {:.3} m, nearest {nearest:.4} m (radius {})",
+        c.clipped_samples,
+        c.path.samples.len(),
+        c.largest_shift_m,
+        s.drone_radius
+    );
+    assert!(c.clipped_samples > 0, "the box is in the way");
+    assert!(nearest >= s.drone_radius, "{nearest}");
+    assert!(c.largest_shift_m > 0.05, "it still shifts away from the box: {}", c.largest_shift_m);
+    // The reference keeps the plan's times and ends where the plan ends, less the final shift.
+    assert_eq!(c.path.samples.len(), path.samples.len());
+    assert!(c.path.samples.iter().zip(&path.samples).all(|(r, p)| r.t == p.t));
 }

@@ -18,10 +18,13 @@ pub(super) const TITLE_H: u32 = 44;
 pub(super) const LEGEND_H: u32 = 60;
 
 /// Okabe–Ito vermillion and blue: told apart with any colour vision, and neither is in viridis;
-/// Base* in Okabe–Ito orange, Base's lighter kin.
+/// Base* in Okabe–Ito orange, Base's lighter kin; the compensated flights in its reddish purple
+/// (Base) and bluish green (WESPR).
 const BASE: RGBColor = RGBColor(213, 94, 0);
 const BASE_STAR: RGBColor = RGBColor(230, 159, 0);
 const WESPR: RGBColor = RGBColor(0, 114, 178);
+const BASE_COMPENSATED: RGBColor = RGBColor(204, 121, 167);
+const WESPR_COMPENSATED: RGBColor = RGBColor(0, 158, 115);
 /// Obstacles at flight altitude; greys do not occur in viridis either.
 pub(super) const OBSTACLE: RGBColor = RGBColor(96, 96, 96);
 /// Cells the planner may not enter (the dilated obstacles and the arena margin).
@@ -33,6 +36,8 @@ pub(super) fn planner_colour(planner: Planner) -> RGBColor {
         Planner::Base => BASE,
         Planner::BaseStar => BASE_STAR,
         Planner::Wespr => WESPR,
+        Planner::BaseCompensated => BASE_COMPENSATED,
+        Planner::WesprCompensated => WESPR_COMPENSATED,
     }
 }
 
