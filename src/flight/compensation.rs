@@ -229,12 +229,10 @@ pub fn compensate(
     let samples = &path.samples;
     let deviation = predicted_deviation(samples, field, gains);
     let predicted_deviation_m = deviation.iter().map(|d| d.offset.norm()).fold(0.0, f64::max);
-    let shift = match response {
-        Response::ClosedLoop => cancelling_shift(samples, field, gains),
-        Response::QuasiStatic => forcing(samples, field)
-            .into_iter()
-            .map(|a| Shift { offset: a.component_div(&gains.kp.xy()), velocity: Vector2::zeros(), acceleration: Vector2::zeros() })
-            .collect(),
+    // Only the offsets: the reference's rates come from the refitted spline.
+    let shift: Vec<Vector2<f64>> = match response {
+        Response::ClosedLoop => cancelling_shift(samples, field, gains).into_iter().map(|c| c.offset).collect(),
+        Response::QuasiStatic => forcing(samples, field).into_iter().map(|a| a.component_div(&gains.kp.xy())).collect(),
     };
     // Clip: per sample the largest fraction of the shift that keeps the reference a drone's
     // radius from everything (bisection on the fraction; clearance is continuous in it).
@@ -243,11 +241,11 @@ pub fn compensate(
     let clear = |p: Point2<f64>| scene.clearance(p).0 >= scene.drone_radius + FIT_TOLERANCE_M;
     let mut fraction = vec![1.0f64; samples.len()];
     for (k, (s, c)) in samples.iter().zip(&shift).enumerate() {
-        if !clear(s.position - c.offset) {
+        if !clear(s.position - c) {
             let (mut lo, mut hi) = (0.0, 1.0);
             for _ in 0..20 {
                 let mid = 0.5 * (lo + hi);
-                if clear(s.position - c.offset * mid) { lo = mid } else { hi = mid }
+                if clear(s.position - c * mid) { lo = mid } else { hi = mid }
             }
             fraction[k] = lo;
         }
@@ -275,7 +273,7 @@ pub fn compensate(
             return Err(CompensationError::Thrust { planner, needed_n, available_n, t: r.t });
         }
     }
-    let target = |k: usize| samples[k].position - shift[k].offset * fraction[k];
+    let target = |k: usize| samples[k].position - shift[k] * fraction[k];
     let fit_error_m = reference.iter().enumerate().map(|(k, r)| (r.position - target(k)).norm()).fold(0.0, f64::max);
     let largest_shift_m = reference.iter().zip(samples).map(|(r, s)| (r.position - s.position).norm()).fold(0.0, f64::max);
     let (max_speed, max_acceleration) =
@@ -310,8 +308,8 @@ fn smoothed(samples: &[Sample], fraction: &[f64], width: f64) -> Vec<f64> {
 
 /// Least-squares clamped quintic through p − fraction·c at the samples' times, on `knots`
 /// refined by midpoint insertion until within [`FIT_TOLERANCE_M`].
-fn fit(samples: &[Sample], shift: &[Shift], fraction: &[f64], knots: &Knots, planner: &'static str) -> Result<Spline, CompensationError> {
-    let targets: Vec<Point2<f64>> = samples.iter().zip(shift).zip(fraction).map(|((s, c), f)| s.position - c.offset * *f).collect();
+fn fit(samples: &[Sample], shift: &[Vector2<f64>], fraction: &[f64], knots: &Knots, planner: &'static str) -> Result<Spline, CompensationError> {
+    let targets: Vec<Point2<f64>> = samples.iter().zip(shift).zip(fraction).map(|((s, c), f)| s.position - c * *f).collect();
     let mut durations: Vec<f64> = (0..knots.spans()).map(|s| knots.span_duration(s)).collect();
     let mut insertions = 0;
     loop {
